@@ -1,0 +1,57 @@
+"""The ``aeromap-fg`` command line: a thin layer that parses arguments and calls the library.
+
+Every module in this package that defines ``register(subparsers)`` contributes one
+sub-command; heavy imports happen inside the command's handler so ``--help`` is instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import pkgutil
+import sys
+
+from aeromap_fg import __version__
+from aeromap_fg.errors import AeromapError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Assemble the parser from every command module in ``aeromap_fg.cli``."""
+    parser = argparse.ArgumentParser(prog="aeromap-fg", description="Map-anchored GNSS-denied UAV localization.")
+    parser.add_argument("--version", action="version", version=f"aeromap-fg {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and full tracebacks")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s: %(message)s")
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return 2
+    try:
+        result = args.handler(args)
+    except AeromapError as exc:
+        if args.verbose:
+            raise
+        print(f"aeromap-fg {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("aeromap-fg: interrupted", file=sys.stderr)
+        return 130
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""File formats shared between stages (see docs/formats.md)."""

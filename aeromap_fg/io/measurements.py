@@ -1,0 +1,141 @@
+"""The measurements CSV (front end -> back end): one absolute body pose per camera frame.
+
+Columns (header row required, order of the first 46 fixed, further columns optional):
+``t_capture, t_arrival, status, x, y, z, qx, qy, qz, qw, cov_00 ... cov_55`` then any
+extras (match counts, per-stage milliseconds).  See docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from aeromap_fg.errors import InputError
+from aeromap_fg.lie import make_T, quat_xyzw_to_R, R_to_quat_xyzw
+from aeromap_fg.types import PoseMeasurement
+
+POSE_COLUMNS = ["x", "y", "z", "qx", "qy", "qz", "qw"]
+COV_COLUMNS = [f"cov_{i}{j}" for i in range(6) for j in range(6)]
+CORE_COLUMNS = ["t_capture", "t_arrival", "status", *POSE_COLUMNS, *COV_COLUMNS]
+
+
+def _fmt(value: object) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def write_measurements(path: str | Path, measurements: Iterable[PoseMeasurement], extra_columns: list[str] | None = None) -> Path:
+    """Write measurements; failed ones (status != 'ok') keep their timestamp, empty pose."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    measurements = list(measurements)
+    if extra_columns is None:
+        extra_columns = []
+        for m in measurements:
+            for key in m.extras:
+                if key not in extra_columns:
+                    extra_columns.append(key)
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(CORE_COLUMNS + extra_columns)
+        for m in measurements:
+            row: list[str] = [repr(float(m.t_capture)), _fmt(None if m.t_arrival is None else float(m.t_arrival)), m.status]
+            if m.status == "ok":
+                T = np.asarray(m.T_world_body, dtype=float)
+                row += [repr(float(v)) for v in T[:3, 3]]
+                row += [repr(float(v)) for v in R_to_quat_xyzw(T[:3, :3])]
+                row += [repr(float(v)) for v in np.asarray(m.cov_xi, dtype=float).reshape(36)]
+            else:
+                row += [""] * (len(POSE_COLUMNS) + len(COV_COLUMNS))
+            row += [_fmt(m.extras.get(key)) for key in extra_columns]
+            writer.writerow(row)
+    return path
+
+
+def _parse_float(text: str, path: Path, lineno: int, column: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise InputError(f"{path}:{lineno}: column {column!r} is not a number: {text!r}") from None
+
+
+def read_measurements(path: str | Path, include_failed: bool = False) -> list[PoseMeasurement]:
+    """Read a measurements CSV.
+
+    Rows whose status is not ``ok`` are skipped unless ``include_failed``.  Non-finite
+    values, a non-symmetric or non-positive-definite covariance, or a missing column
+    raise InputError naming the file and line.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"measurements file not found: {path}")
+    with path.open(newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise InputError(f"{path}: empty measurements file") from None
+        missing = [c for c in CORE_COLUMNS if c not in header]
+        if missing:
+            raise InputError(f"{path}: missing columns {missing[:4]}{'...' if len(missing) > 4 else ''}")
+        index = {name: i for i, name in enumerate(header)}
+        extra_names = [h for h in header if h not in CORE_COLUMNS]
+        out: list[PoseMeasurement] = []
+        last_t = -math.inf
+        for lineno, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) < len(header):
+                raise InputError(f"{path}:{lineno}: {len(row)} columns, header has {len(header)}")
+            t_capture = _parse_float(row[index["t_capture"]], path, lineno, "t_capture")
+            if not math.isfinite(t_capture):
+                raise InputError(f"{path}:{lineno}: non-finite t_capture")
+            if t_capture < last_t:
+                raise InputError(f"{path}:{lineno}: t_capture {t_capture} goes back in time (previous {last_t})")
+            last_t = t_capture
+            arrival_text = row[index["t_arrival"]].strip()
+            t_arrival = None if arrival_text == "" else _parse_float(arrival_text, path, lineno, "t_arrival")
+            if t_arrival is not None and (not math.isfinite(t_arrival) or t_arrival < t_capture):
+                raise InputError(f"{path}:{lineno}: t_arrival {t_arrival} is before t_capture {t_capture} or not finite")
+            status = row[index["status"]].strip()
+            extras = {}
+            for name in extra_names:
+                text = row[index[name]].strip()
+                try:
+                    extras[name] = float(text) if text else None
+                except ValueError:
+                    extras[name] = text
+            if status != "ok":
+                if include_failed:
+                    out.append(PoseMeasurement(t_capture, np.full((4, 4), np.nan), np.full((6, 6), np.nan), t_arrival, status or "failed", extras))
+                continue
+            pose = np.array([_parse_float(row[index[c]], path, lineno, c) for c in POSE_COLUMNS])
+            cov = np.array([_parse_float(row[index[c]], path, lineno, c) for c in COV_COLUMNS]).reshape(6, 6)
+            if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(cov))):
+                raise InputError(f"{path}:{lineno}: non-finite pose or covariance")
+            q_norm = np.linalg.norm(pose[3:])
+            if q_norm < 1e-6:
+                raise InputError(f"{path}:{lineno}: zero quaternion")
+            check_covariance(cov, f"{path}:{lineno}")
+            T = make_T(quat_xyzw_to_R(pose[3:] / q_norm), pose[:3])
+            out.append(PoseMeasurement(t_capture, T, cov, t_arrival, "ok", extras))
+    return out
+
+
+def check_covariance(cov: np.ndarray, where: str) -> None:
+    """Raise InputError unless ``cov`` is a finite, symmetric, positive-definite 6x6 matrix."""
+    cov = np.asarray(cov, dtype=float)
+    if cov.shape != (6, 6) or not np.all(np.isfinite(cov)):
+        raise InputError(f"{where}: covariance must be a finite 6x6 matrix")
+    scale = max(float(np.max(np.abs(cov))), 1e-300)
+    if np.max(np.abs(cov - cov.T)) > 1e-6 * scale:
+        raise InputError(f"{where}: covariance is not symmetric")
+    if np.min(np.linalg.eigvalsh(0.5 * (cov + cov.T))) <= 0:
+        raise InputError(f"{where}: covariance is not positive definite")
