@@ -1,0 +1,26 @@
+"""Front end: one UAV frame + map priors -> a metric 6-DoF pose measurement.
+
+Stages (each its own module): scale-yaw adapter (``adapters``) -> rectified map tile ->
+feature matching (``matchers``) -> geometric verification (``verification``) -> OSM
+building mask and DEM lifting (``lifting``) -> RANSAC-PnP with refinement and covariance
+(``pnp``, ``covariance``) -> body pose in site ENU (``localizer``).  The paper's
+single-frame baselines live in ``baselines``.
+"""
+
+from __future__ import annotations
+
+__all__ = ["Localizer", "LocalizerConfig", "make_matcher"]
+
+
+def __getattr__(name: str):
+    # Lazy imports: ``import aeromap_fg.frontend`` stays cheap (the adapters subpackage and
+    # the CLI import it) and torch is only touched when a learned matcher is built.
+    if name in ("Localizer", "LocalizerConfig"):
+        from aeromap_fg.frontend import localizer
+
+        return getattr(localizer, name)
+    if name == "make_matcher":
+        from aeromap_fg.frontend.matchers import make_matcher
+
+        return make_matcher
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
