@@ -1,0 +1,226 @@
+"""Building footprints: GeoJSON, OSM XML and OSM PBF into the site frame, then the mask B.
+
+OSM files are read with osmium's area assembler, which turns closed ways and
+multipolygon relations tagged ``building=*`` into (multi)polygons; ways or relations
+whose members are missing from the extract cannot be assembled and are counted as
+``skipped``. Footprints are reprojected into the site frame and rasterised onto the site
+grid (a pixel is a building pixel when its centre lies inside a footprint), optionally
+after growing every footprint by a margin in metres.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import mapping, shape
+from shapely.geometry.base import BaseGeometry
+
+from aeromap_fg.errors import InputError
+from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame, as_crs, transformer
+from aeromap_fg.site.grid import MapGrid
+
+log = logging.getLogger(__name__)
+
+GEOJSON_SUFFIXES = (".geojson", ".json")
+OSM_SUFFIXES = (".osm", ".osm.pbf", ".pbf", ".osm.bz2", ".osm.gz", ".osm.xml")
+
+
+@dataclass
+class Footprints:
+    """Footprint polygons in site (E, N) plus where they came from."""
+
+    geometries: list[BaseGeometry]
+    source: str
+    source_crs: str
+    counts: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.geometries)
+
+
+def footprint_kind(path: str | Path) -> str:
+    """'geojson' or 'osm' from the file name; InputError for anything else."""
+    name = Path(path).name.lower()
+    if name.endswith(GEOJSON_SUFFIXES):
+        return "geojson"
+    if name.endswith(OSM_SUFFIXES):
+        return "osm"
+    raise InputError(
+        f"unsupported footprint file {Path(path).name}: use GeoJSON (.geojson, .json), OSM XML (.osm) or OSM PBF (.osm.pbf)"
+    )
+
+
+def load_footprints(path: str | Path, frame: SiteFrame, grid: MapGrid | None = None) -> Footprints:
+    """Read footprints from GeoJSON / .osm / .osm.pbf into the site frame, clipped to ``grid`` if given."""
+    path = Path(path)
+    kind = footprint_kind(path)
+    if not path.exists():
+        raise InputError(f"building footprint file not found: {path}")
+    if not path.is_file():
+        raise InputError(f"building footprint path is not a file: {path}")
+    if kind == "geojson":
+        geoms, crs, counts = _read_geojson(path)
+    else:
+        geoms, crs, counts = _read_osm(path)
+        crs = WGS84_CRS
+    site_geoms = to_site_frame(geoms, crs, frame)
+    counts["read"] = len(site_geoms)
+    if grid is not None:
+        box = shapely.box(*grid.bounds_enu)
+        site_geoms = [g for g in site_geoms if g.intersects(box)]
+        counts["inside_site"] = len(site_geoms)
+        if not site_geoms:
+            log.warning("no building footprint of %s lies inside the site extent; the building mask is empty", path.name)
+    return Footprints(site_geoms, str(path), as_crs(crs).to_string(), counts)
+
+
+def to_site_frame(geoms, crs, frame: SiteFrame) -> list[BaseGeometry]:
+    """Reproject shapely geometries from ``crs`` (x=east/lon, y=north/lat) into site (E, N)."""
+    tr = transformer(crs, frame.crs)
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        x, y = tr.transform(xy[:, 0], xy[:, 1])
+        return np.column_stack([x, y])
+
+    out = []
+    for g in geoms:
+        g = shapely.transform(g, fn)
+        if not g.is_valid:
+            g = shapely.make_valid(g)
+        g = _polygonal(g)
+        if g is not None and not g.is_empty:
+            out.append(g)
+    return out
+
+
+def _polygonal(g: BaseGeometry) -> BaseGeometry | None:
+    """Keep the polygonal part of a geometry (make_valid may return collections)."""
+    if g.geom_type in ("Polygon", "MultiPolygon"):
+        return g
+    if g.geom_type == "GeometryCollection":
+        parts = [p for p in g.geoms if p.geom_type in ("Polygon", "MultiPolygon")]
+        return shapely.union_all(parts) if parts else None
+    return None
+
+
+def _geojson_crs(doc: dict, path: Path):
+    """RFC 7946 GeoJSON is WGS84 lon/lat; honour the legacy ``crs`` member when present."""
+    crs = doc.get("crs") if isinstance(doc, dict) else None
+    if not crs:
+        return WGS84_CRS
+    name = (crs.get("properties") or {}).get("name") if isinstance(crs, dict) else None
+    if not name:
+        raise InputError(f"{path}: unsupported GeoJSON 'crs' member {crs!r}")
+    if "CRS84" in name.upper():
+        return WGS84_CRS
+    parsed = as_crs(name)
+    if parsed.is_geographic and parsed.equals(as_crs("EPSG:4326"), ignore_axis_order=True):
+        return WGS84_CRS  # GeoJSON always stores lon, lat order
+    return parsed
+
+
+def read_geojson_geometries(path: str | Path) -> list[BaseGeometry]:
+    """Polygonal geometries of a GeoJSON file in its own CRS."""
+    return _read_geojson(Path(path))[0]
+
+
+def _read_geojson(path: Path):
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read footprint file {path}: {exc}") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(f"footprint file {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+    if not isinstance(doc, dict) or "type" not in doc:
+        raise InputError(f"footprint file {path} is not GeoJSON (no 'type')")
+    if doc["type"] == "FeatureCollection":
+        raw = [f.get("geometry") for f in doc.get("features") or []]
+    elif doc["type"] == "Feature":
+        raw = [doc.get("geometry")]
+    else:
+        raw = [doc]
+    geoms, skipped = [], 0
+    for i, gj in enumerate(raw):
+        if not gj:
+            skipped += 1
+            continue
+        try:
+            g = shape(gj)
+        except Exception as exc:  # shapely raises several types for malformed geometry
+            raise InputError(f"footprint file {path}: feature {i} has invalid geometry ({exc})") from exc
+        if g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty:
+            geoms.append(g)
+        else:
+            skipped += 1
+    if skipped:
+        log.info("%s: skipped %d features without polygon geometry", path.name, skipped)
+    return geoms, _geojson_crs(doc, path), {"features": len(raw), "skipped": skipped}
+
+
+def _read_osm(path: Path):
+    import osmium
+
+    factory = osmium.geom.WKBFactory()
+    building = osmium.filter.KeyFilter("building")
+    counts = {"ways": 0, "relations": 0, "areas_from_ways": 0, "areas_from_relations": 0}
+    geoms = []
+    try:
+        # with_areas assembles closed ways and multipolygon relations; the filter keeps the
+        # area handler and our loop to building-tagged objects only.
+        fp = osmium.FileProcessor(str(path)).with_areas(building).with_filter(building)
+        for obj in fp:
+            if obj.is_area():
+                try:
+                    wkb = factory.create_multipolygon(obj)
+                except RuntimeError:
+                    continue  # degenerate ring: osmium cannot build it
+                geoms.append(shapely.from_wkb(bytes.fromhex(wkb)))
+                counts["areas_from_ways" if obj.from_way() else "areas_from_relations"] += 1
+            elif obj.is_way():
+                counts["ways"] += 1
+            elif obj.is_relation():
+                counts["relations"] += 1
+    except RuntimeError as exc:
+        raise InputError(f"cannot read OSM file {path}: {str(exc).splitlines()[0] if str(exc) else exc}") from exc
+    counts["skipped"] = counts["ways"] + counts["relations"] - len(geoms)
+    if counts["skipped"]:
+        log.info(
+            "%s: %d of %d building ways/relations could not be assembled (members missing from the extract)",
+            path.name, counts["skipped"], counts["ways"] + counts["relations"],
+        )  # fmt: skip
+    return geoms, WGS84_CRS, counts
+
+
+def rasterize_footprints(geoms, grid: MapGrid, margin_m: float = 0.0) -> np.ndarray:
+    """Boolean building mask on ``grid``: pixel centres inside a footprint grown by ``margin_m``."""
+    from rasterio.features import rasterize
+
+    if margin_m < 0 or not np.isfinite(margin_m):
+        raise InputError(f"building margin must be a non-negative number of metres, got {margin_m}")
+    shapes = [g.buffer(margin_m) if margin_m > 0 else g for g in geoms]
+    shapes = [(mapping(g), 1) for g in shapes if not g.is_empty]
+    if not shapes:
+        return np.zeros(grid.shape, dtype=bool)
+    mask = rasterize(shapes, out_shape=grid.shape, transform=grid.transform, fill=0, all_touched=False, dtype="uint8")
+    return mask.astype(bool)
+
+
+def write_geojson(path: str | Path, geoms, frame: SiteFrame) -> None:
+    """Write site-frame footprints as RFC 7946 GeoJSON (WGS84 lon/lat)."""
+    tr = transformer(frame.crs, WGS84_CRS)
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        lon, lat = tr.transform(xy[:, 0], xy[:, 1])
+        return np.round(np.column_stack([lon, lat]), 11)  # 1e-11 deg ~ 1 micrometre
+
+    features = []
+    for i, g in enumerate(geoms):
+        if not isinstance(g, BaseGeometry):
+            g = shape(g)
+        features.append({"type": "Feature", "properties": {"id": i}, "geometry": mapping(shapely.transform(g, fn))})
+    Path(path).write_text(json.dumps({"type": "FeatureCollection", "features": features}))
