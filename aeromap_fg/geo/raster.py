@@ -37,6 +37,13 @@ def open_raster(path: str | Path, what: str, *, require_crs: bool = True) -> Ite
         src.close()
 
 
+def apply_affine(t, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """Apply an ``affine.Affine`` (e.g. a rasterio transform or its inverse) to arrays x, y."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    return t.a * x + t.b * y + t.c, t.d * x + t.e * y + t.f
+
+
 def bilinear(grid: np.ndarray, u, v) -> np.ndarray:
     """Bilinear sample of a 2-D grid at pixel coordinates (u=column, v=row; centre of pixel (i, j) at (j, i)).
 

@@ -77,14 +77,14 @@ class VerticalDatum:
 def sample_geoid_raster(path: str | Path, lat, lon) -> np.ndarray:
     """Bilinear sample of a geoid-undulation GeoTIFF (metres, any CRS) at WGS84 (lat, lon)."""
     from aeromap_fg.geo.frame import WGS84_CRS, transformer
-    from aeromap_fg.geo.raster import bilinear, open_raster
+    from aeromap_fg.geo.raster import apply_affine, bilinear, open_raster
 
     lat = np.asarray(lat, dtype=float)
     lon = np.asarray(lon, dtype=float)
     with open_raster(path, "geoid raster") as src:
         grid = src.read(1, masked=True).astype(float).filled(np.nan)
         x, y = transformer(WGS84_CRS, src.crs).transform(lon, lat)
-        col, row = (~src.transform) * (np.asarray(x), np.asarray(y))
+        col, row = apply_affine(~src.transform, x, y)
     # rasterio's inverse transform gives corner-based pixel coordinates; centres sit at +0.5.
     values = bilinear(grid, np.asarray(col) - 0.5, np.asarray(row) - 0.5)
     if np.any(~np.isfinite(values)):

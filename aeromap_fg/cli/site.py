@@ -1,0 +1,83 @@
+"""``aeromap-fg site build`` and ``aeromap-fg site info``: make and inspect site directories."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("site", help="build or inspect a site directory (map priors on one local frame)")
+    sub = p.add_subparsers(dest="site_command", metavar="SITE_COMMAND")
+
+    b = sub.add_parser("build", help="resample a satellite GeoTIFF, a DEM and building footprints onto one site grid")
+    b.add_argument("--satellite", required=True, metavar="S.tif", help="orthophoto GeoTIFF, RGB or RGBN, any CRS")
+    b.add_argument("--dem", required=True, metavar="D.tif", help="bare-earth DEM GeoTIFF, any CRS, with nodata")
+    b.add_argument("--buildings", metavar="B", help="footprints: .geojson, .osm or .osm.pbf (building=*)")
+    b.add_argument("--dem-vertical", choices=("orthometric", "ellipsoidal"), default="ellipsoidal",
+                   help="vertical datum of the DEM heights (default: ellipsoidal)")  # fmt: skip
+    b.add_argument("--geoid-separation", type=float, metavar="N",
+                   help="geoid separation N in metres (h = H + N), for an orthometric DEM")  # fmt: skip
+    b.add_argument("--geoid-raster", metavar="G.tif", help="geoid undulation raster (m) instead of a constant N")
+    b.add_argument("--gsd", type=float, metavar="METRES", help="ground sample distance (default: the satellite's)")
+    b.add_argument("--building-margin", type=float, default=0.0, metavar="M",
+                   help="grow every footprint by M metres before rasterising (default 0)")  # fmt: skip
+    b.add_argument("--origin", type=float, nargs=2, metavar=("LAT", "LON"),
+                   help="site origin (default: centre of the satellite extent)")  # fmt: skip
+    b.add_argument("--name", help="site name (default: the output folder's name)")
+    b.add_argument("--out", required=True, metavar="SITE", help="output site directory")
+    b.set_defaults(handler=run_build)
+
+    i = sub.add_parser("info", help="print a site's extent, CRS, GSD, size, DEM range and building fraction")
+    i.add_argument("site", metavar="SITE", help="site directory")
+    i.add_argument("--json", action="store_true", help="print one JSON object")
+    i.set_defaults(handler=run_info)
+
+    p.set_defaults(handler=lambda args: (p.print_help(), 2)[1])
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from aeromap_fg.site.build import build_site
+
+    path = build_site(
+        args.satellite,
+        args.dem,
+        args.out,
+        buildings=args.buildings,
+        dem_vertical=args.dem_vertical,
+        geoid_separation=args.geoid_separation,
+        geoid_raster=args.geoid_raster,
+        gsd=args.gsd,
+        building_margin=args.building_margin,
+        origin=tuple(args.origin) if args.origin else None,
+        name=args.name,
+    )
+    print(f"site written to {path}")
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    import json
+
+    from aeromap_fg.site import load_site
+
+    info = load_site(args.site).info()
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    e0, n0, e1, n1 = info["bounds_enu"]
+    lon0, lat0, lon1, lat1 = info["bounds_wgs84"]
+    fmt = lambda x: "n/a" if x is None else f"{x:.2f}"  # noqa: E731
+    lines = [
+        f"site        {info['name']}  ({info['path']})",
+        f"origin      lat {info['origin']['lat']:.7f}  lon {info['origin']['lon']:.7f}  h {info['origin']['h']:.2f} m",
+        f"crs         {info['crs']}",
+        f"grid        {info['width']} x {info['height']} px at {info['gsd_m']:g} m/px  ({info['extent_m'][0]:.1f} x {info['extent_m'][1]:.1f} m)",
+        f"extent ENU  E {e0:.2f} .. {e1:.2f}  N {n0:.2f} .. {n1:.2f} m",
+        f"extent WGS  lon {lon0:.7f} .. {lon1:.7f}  lat {lat0:.7f} .. {lat1:.7f}",
+        f"DEM         {fmt(info['dem_min_m'])} .. {fmt(info['dem_max_m'])} m ellipsoidal  (valid {100 * info['dem_valid_fraction']:.1f}%)",
+        f"vertical    {info['vertical']}",
+        f"buildings   {100 * info['building_fraction']:.2f}% of the map, {info['n_footprints']} footprints",
+        f"satellite   {info['satellite_bands']} bands",
+    ]
+    print("\n".join(lines))
+    return 0
