@@ -1,0 +1,67 @@
+"""Semantic conditioning and DEM lifting of map matches (the paper's l(m) = [E, N, h_DEM]).
+
+A bare-earth DEM is wrong on roofs: a match on a building lifts to the ground below it,
+metres away from the true 3D point.  So matches whose map pixel falls in the OSM building
+mask are dropped first (optionally with the mask grown by ``dilate_px`` pixels, since
+roof edges and facades leak into neighbouring pixels), then the rest are lifted on the
+DEM and those on nodata are dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LiftResult:
+    """World points of the kept matches and which input matches they came from."""
+
+    points_world: np.ndarray  # (M, 3) site E, N, U (ellipsoidal)
+    keep: np.ndarray  # (N,) bool over the input matches
+    n_in: int
+    n_building: int  # dropped by the building mask
+    n_nodata: int  # dropped on DEM nodata / outside the map
+
+
+class BuildingMask:
+    """The site's building mask, optionally dilated, queried at map pixels (nearest pixel)."""
+
+    def __init__(self, buildings: np.ndarray, dilate_px: int = 0):
+        mask = np.asarray(buildings, bool)
+        if dilate_px > 0:
+            k = 2 * int(dilate_px) + 1
+            mask = cv2.dilate(mask.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))).astype(bool)
+        self.mask = mask
+
+    def __call__(self, map_uv: np.ndarray) -> np.ndarray:
+        uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
+        j = np.floor(uv[:, 0] + 0.5)
+        i = np.floor(uv[:, 1] + 0.5)
+        h, w = self.mask.shape
+        inside = (j >= 0) & (j < w) & (i >= 0) & (i < h)
+        jj = np.where(inside, j, 0).astype(np.int64)
+        ii = np.where(inside, i, 0).astype(np.int64)
+        return inside & self.mask[ii, jj]
+
+
+def lift_matches(site, map_uv: np.ndarray, building_mask: BuildingMask | None) -> LiftResult:
+    """Drop matches in buildings (when a mask is given), lift the rest on the DEM, drop NaN.
+
+    ``map_uv`` are full-map pixels (N, 2) of the tile side of the matches.
+    """
+    uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
+    n = len(uv)
+    in_building = building_mask(uv) if building_mask is not None else np.zeros(n, bool)
+    points = site.lift_pixels(uv[:, 0], uv[:, 1]).reshape(-1, 3)
+    finite = np.all(np.isfinite(points), axis=1)
+    keep = ~in_building & finite
+    return LiftResult(
+        points_world=points[keep],
+        keep=keep,
+        n_in=n,
+        n_building=int(in_building.sum()),
+        n_nodata=int((~in_building & ~finite).sum()),
+    )

@@ -1,0 +1,244 @@
+"""One UAV frame + map priors -> a metric 6-DoF body-pose measurement (the AeroMap3D front end).
+
+Per frame: the prior pose fixes a north-up map tile around the prior position sized from
+the prior height above the DEM and the camera's field of view; the scale-yaw adapter (or
+the prior heading, with ``adapter: none``) gives the rectification; the rectified tile is
+rendered at the UAV image's ground resolution and matched; tile pixels go back to the
+map through ``MapTile.tile_to_map``; matches on OSM buildings are dropped, the rest lifted
+on the DEM; RANSAC-PnP + LM refinement gives the camera pose and its covariance, which
+the gimbal extrinsics carry to the body.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from aeromap_fg.config import from_dict
+from aeromap_fg.errors import ConfigError
+from aeromap_fg.frontend.baselines import BASELINES, footprint_pnp_pose, homography_pose
+from aeromap_fg.frontend.covariance import camera_to_body_covariance
+from aeromap_fg.frontend.lifting import BuildingMask, lift_matches
+from aeromap_fg.frontend.matchers import Matcher, make_matcher
+from aeromap_fg.frontend.pnp import DEFAULT_SOLVER, SOLVERS, solve_pnp
+from aeromap_fg.frontend.verification import verify
+from aeromap_fg.lie import inv_T
+from aeromap_fg.types import PoseMeasurement
+
+log = logging.getLogger(__name__)
+
+#: Extras columns every measurement carries (``docs/formats.md``, measurements CSV).
+EXTRA_COLUMNS = [
+    "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
+    "adapter_confidence", "tile_size_m", "tile_px", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total",
+]  # fmt: skip
+
+
+@dataclass
+class LocalizerConfig:
+    """Front-end settings (YAML presets in ``configs/frontend/``)."""
+
+    matcher: str = "auto"
+    matcher_config: dict = field(default_factory=dict)
+    adapter: str = "none"  # none | fourier-mellin | learned | any registered adapter
+    adapter_config: dict = field(default_factory=dict)
+    use_prior_heading: bool = True  # adapter none: rectify with the prior heading (else north-up)
+    adapter_tile_px: int = 256  # north-up tile handed to the adapter
+    adapter_tile_margin: float = 1.5  # its side = margin x footprint diagonal
+    min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
+    osm_mask: bool = True  # drop matches on OSM buildings before lifting
+    osm_dilate_px: int = 1
+    footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
+    prior_radius_m: float = 25.0
+    min_tile_px: int = 256
+    max_tile_px: int = 1024
+    min_agl_m: float = 5.0
+    prefilter: str = "none"  # none | fundamental | homography (MAGSAC) before PnP
+    prefilter_threshold_px: float = 6.0
+    baseline: str = "none"  # none (dense DEM-PnP) | homography | footprint-pnp
+    pnp_solver: str = DEFAULT_SOLVER
+    pnp_threshold_px: float = 4.0
+    pnp_max_iters: int = 1000
+    min_matches: int = 12
+    min_inliers: int = 12
+    min_sigma_px: float = 0.5
+    max_prior_offset_m: float = 0.0  # reject poses this far from the prior (0: half the tile side)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.baseline not in ("none", *BASELINES):
+            raise ConfigError(f"frontend.baseline must be none, {', '.join(BASELINES)}; got {self.baseline!r}")
+        if self.pnp_solver not in SOLVERS:
+            raise ConfigError(f"frontend.pnp_solver must be one of {', '.join(SOLVERS)}; got {self.pnp_solver!r}")
+        if self.prefilter not in ("none", "fundamental", "homography"):
+            raise ConfigError(f"frontend.prefilter must be none, fundamental or homography; got {self.prefilter!r}")
+        if not (self.footprint_margin >= 1.0 and self.adapter_tile_margin >= 1.0):
+            raise ConfigError("frontend margins must be >= 1")
+
+    @classmethod
+    def from_mapping(cls, data: dict | None) -> "LocalizerConfig":
+        return from_dict(cls, data, "frontend")
+
+
+def heading_of(R_world_body: np.ndarray) -> float:
+    """Heading psi (rad, clockwise from north) of the body x axis; psi = pi/2 - yaw_enu."""
+    forward = np.asarray(R_world_body)[:, 0]
+    return float(math.pi / 2 - math.atan2(forward[1], forward[0]))
+
+
+def _adapter_prior(AdapterPrior, **values):
+    """Build the adapter's prior record from whichever of ``values`` its fields name."""
+    if dataclasses.is_dataclass(AdapterPrior):
+        names = {f.name for f in dataclasses.fields(AdapterPrior)}
+        return AdapterPrior(**{k: v for k, v in values.items() if k in names})
+    return AdapterPrior(**values)
+
+
+class Localizer:
+    """``localize(image, t_capture, gimbal_rpy_deg, prior_T_world_body) -> PoseMeasurement``."""
+
+    def __init__(self, site, camera, config: LocalizerConfig | dict | None = None, matcher: Matcher | None = None):
+        self.site = site
+        self.camera = camera
+        self.config = config if isinstance(config, LocalizerConfig) else LocalizerConfig.from_mapping(config)
+        cfg = self.config
+        self.K = np.asarray(camera.K, np.float64)
+        self.dist = None if getattr(camera, "dist", None) is None else np.asarray(camera.dist, np.float64)
+        self.matcher = matcher if matcher is not None else make_matcher(cfg.matcher, **cfg.matcher_config)
+        self.adapter = None
+        self._AdapterPrior = None
+        if cfg.adapter != "none":
+            from aeromap_fg.frontend.adapters import AdapterPrior, make_adapter
+
+            self.adapter = make_adapter(cfg.adapter, **cfg.adapter_config)
+            self._AdapterPrior = AdapterPrior
+        self.building_mask = BuildingMask(site.buildings, cfg.osm_dilate_px) if cfg.osm_mask else None
+        self._dem_median = float(np.nanmedian(site.dem)) if np.isfinite(site.dem).any() else 0.0
+
+    # --- geometry of the tile -------------------------------------------------------------
+    def ground_height(self, e: float, n: float) -> float:
+        h = float(self.site.height(e, n))
+        return h if math.isfinite(h) else self._dem_median
+
+    def nadir_gsd_m(self, agl_m: float) -> float:
+        """Ground size of one UAV pixel at the image centre for a nadir view."""
+        return agl_m / float(np.sqrt(self.K[0, 0] * self.K[1, 1]))
+
+    def rectification(self, image: np.ndarray, prior_T: np.ndarray, agl_m: float) -> tuple[float, float, float, float]:
+        """(footprint width m, heading rad, adapter scale, confidence) for this frame.
+
+        The footprint width is the ground width of the UAV image (its ``width`` pixels).
+        """
+        cam_w, cam_h = int(self.camera.width), int(self.camera.height)
+        gsd = self.nadir_gsd_m(agl_m)
+        width_m = gsd * cam_w
+        psi_prior = heading_of(prior_T[:3, :3]) if self.config.use_prior_heading else 0.0
+        if self.adapter is None:
+            return width_m, psi_prior, 1.0, 1.0
+        cfg = self.config
+        size0 = cfg.adapter_tile_margin * gsd * math.hypot(cam_w, cam_h)
+        e, n = float(prior_T[0, 3]), float(prior_T[1, 3])
+        tile0 = self.site.tile((e, n), size0, cfg.adapter_tile_px)
+        prior = _adapter_prior(
+            self._AdapterPrior, yaw_rad=heading_of(prior_T[:3, :3]), heading_rad=heading_of(prior_T[:3, :3]),
+            scale=width_m / size0, altitude_m=agl_m, agl_m=agl_m, tile_size_m=size0, K=self.K,
+            image_size=(cam_w, cam_h), footprint_m=width_m,
+        )
+        result = self.adapter.estimate(image, tile0.image, prior)
+        if not (np.isfinite(result.scale) and result.scale > 0 and np.isfinite(result.yaw_rad)) or result.confidence < cfg.min_adapter_confidence:
+            return width_m, psi_prior, float("nan"), float(result.confidence)
+        # Adapter contract: tile(centre, size0, ., yaw, scale) covers the UAV image's ground.
+        return float(result.scale) * size0, float(result.yaw_rad), float(result.scale), float(result.confidence)
+
+    # --- the measurement ----------------------------------------------------------------------
+    def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
+        """One frame's body pose in site ENU, or a failed measurement with its reason."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        extras: dict = {"n_raw": 0, "n_masked": 0, "n_inliers": 0}
+        prior_T = np.asarray(prior_T_world_body, np.float64)
+
+        def failed(reason: str) -> PoseMeasurement:
+            extras["ms_total"] = 1000 * (time.perf_counter() - t0)
+            return PoseMeasurement(float(t_capture), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, reason, extras)
+
+        e0, n0, u0 = (float(x) for x in prior_T[:3, 3])
+        if not self.site.grid.contains(e0, n0):
+            return failed("prior_outside_map")
+        agl = u0 - self.ground_height(e0, n0)
+        if not (agl >= cfg.min_agl_m):
+            return failed("prior_below_ground")
+
+        ta = time.perf_counter()
+        width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
+        extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
+        extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
+        gsd = width_m / int(self.camera.width)
+        side = cfg.footprint_margin * width_m + 2 * cfg.prior_radius_m
+        px = int(np.clip(round(side / gsd), cfg.min_tile_px, cfg.max_tile_px))
+        tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
+        extras.update(tile_size_m=side, tile_px=px)
+
+        tm = time.perf_counter()
+        matches = self.matcher.match(image, tile.image)
+        if len(matches):
+            kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
+            matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])
+        extras["ms_matching"] = 1000 * (time.perf_counter() - tm)
+        extras["n_raw"] = len(matches)
+        if len(matches) < cfg.min_matches:
+            return failed("too_few_matches")
+        if cfg.prefilter != "none":
+            v = verify(matches.kpts_uav, matches.kpts_tile, cfg.prefilter, cfg.prefilter_threshold_px)
+            if not v.ok:
+                return failed("verification_failed")
+            matches = matches.subset(v.inliers)
+
+        tp = time.perf_counter()
+        map_uv = tile.tile_px_to_map_px(matches.kpts_tile)
+        if cfg.baseline == "homography":
+            en = np.stack(self.site.grid.pixel_to_enu(map_uv[:, 0], map_uv[:, 1]), axis=1)
+            heights = self.site.lift_pixels(map_uv[:, 0], map_uv[:, 1])[:, 2]
+            h0 = float(np.nanmedian(heights))  # flat ground at the DEM median under the matches if np.isfinite(heights).any() else self._dem_median
+            extras["n_masked"] = len(matches)
+            result = homography_pose(matches.kpts_uav, en, h0, self.K, self.dist, cfg.pnp_threshold_px, cfg.min_inliers, cfg.min_sigma_px)
+        elif cfg.baseline == "footprint-pnp":
+            extras["n_masked"] = len(matches)
+            # homography threshold in map pixels: the tile's pixels are gsd/map_gsd map pixels
+            thr = cfg.pnp_threshold_px * tile.gsd_m / self.site.grid.gsd_m
+            result = footprint_pnp_pose(
+                matches.kpts_uav, map_uv, (int(self.camera.width), int(self.camera.height)), self.site.lift_pixels,
+                self.K, self.dist, thr, cfg.min_inliers, cfg.min_sigma_px,
+            )
+        else:
+            lifted = lift_matches(self.site, map_uv, self.building_mask)
+            extras["n_masked"] = int(lifted.keep.sum())
+            if lifted.keep.sum() < cfg.min_matches:
+                extras["ms_pnp"] = 1000 * (time.perf_counter() - tp)
+                return failed("too_few_matches_after_mask")
+            result = solve_pnp(
+                matches.kpts_uav[lifted.keep], lifted.points_world, self.K, self.dist, cfg.pnp_solver, cfg.pnp_threshold_px,
+                max_iters=cfg.pnp_max_iters, min_inliers=cfg.min_inliers, min_sigma_px=cfg.min_sigma_px, seed=cfg.seed,
+            )
+        extras["ms_pnp"] = 1000 * (time.perf_counter() - tp)
+        if result is None:
+            return failed("pnp_failed")
+        extras.update(n_inliers=result.n_inliers, reproj_rmse_px=result.rmse_px, sigma_px=result.sigma_px)
+        if result.n_inliers < cfg.min_inliers:
+            return failed("too_few_inliers")
+
+        T_body_camera = np.asarray(self.camera.T_body_camera(gimbal_rpy_deg), np.float64)
+        T_world_body = result.T_world_camera @ inv_T(T_body_camera)
+        cov_body = camera_to_body_covariance(result.cov_camera, T_body_camera)
+        gate = cfg.max_prior_offset_m or 0.5 * side
+        if np.linalg.norm(T_world_body[:2, 3] - prior_T[:2, 3]) > gate:
+            return failed("pose_far_from_prior")
+        lat, lon, h = self.site.frame.enu_to_wgs84(*T_world_body[:3, 3])
+        extras.update(lat=float(lat), lon=float(lon), h=float(h))
+        extras["ms_total"] = 1000 * (time.perf_counter() - t0)
+        return PoseMeasurement(float(t_capture), T_world_body, cov_body, None, "ok", extras)

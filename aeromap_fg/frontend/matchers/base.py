@@ -1,0 +1,101 @@
+"""Matcher plug-in interface: two RGB images in, pixel correspondences with confidences out."""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from importlib import metadata
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from aeromap_fg.errors import PluginError
+
+log = logging.getLogger(__name__)
+
+#: Entry-point group third-party packages use to add matchers (``name = "pkg.module:Class"``).
+ENTRY_POINT_GROUP = "aeromap_fg.matchers"
+
+
+class Matches(NamedTuple):
+    """Correspondences between a UAV image and a map tile, in each image's pixel coordinates."""
+
+    kpts_uav: np.ndarray  # (N, 2) float64, (u, v) = (column, row)
+    kpts_tile: np.ndarray  # (N, 2) float64
+    confidence: np.ndarray  # (N,) float64 in [0, 1], higher is better
+
+    def __len__(self) -> int:  # NamedTuple len would be 3; the number of matches is meant
+        return int(self.kpts_uav.shape[0])
+
+    @staticmethod
+    def empty() -> "Matches":
+        return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+    def subset(self, mask: np.ndarray) -> "Matches":
+        return Matches(self.kpts_uav[mask], self.kpts_tile[mask], self.confidence[mask])
+
+
+class Matcher(ABC):
+    """Base class: ``match(uav_rgb, tile_rgb) -> Matches`` on (H, W, 3) uint8 images."""
+
+    name: str = "matcher"
+
+    @abstractmethod
+    def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
+        """Correspondences from the UAV image to the tile."""
+
+
+def as_rgb(image: np.ndarray) -> np.ndarray:
+    """(H, W), (H, W, 3) or (H, W, 4) uint8 -> contiguous (H, W, 3) uint8."""
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        raise PluginError(f"matchers take uint8 images, got {image.dtype}")
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    elif image.ndim == 3 and image.shape[2] >= 3:
+        image = image[:, :, :3]
+    else:
+        raise PluginError(f"expected an (H, W[, 3|4]) image, got shape {image.shape}")
+    return np.ascontiguousarray(image)
+
+
+_REGISTRY: dict[str, Callable[..., Matcher]] = {}
+
+
+def register_matcher(name: str) -> Callable:
+    """Decorator registering a matcher class (or factory) under ``name``."""
+
+    def wrap(factory: Callable[..., Matcher]) -> Callable[..., Matcher]:
+        _REGISTRY[name] = factory
+        return factory
+
+    return wrap
+
+
+def _entry_points() -> dict[str, metadata.EntryPoint]:
+    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def available_matchers() -> list[str]:
+    """Names of the built-in and entry-point matchers (installed or not)."""
+    return sorted(set(_REGISTRY) | set(_entry_points()))
+
+
+def make_matcher(name: str, **config) -> Matcher:
+    """Build a matcher by name; unknown names and missing optional deps raise PluginError."""
+    factory = _REGISTRY.get(name)
+    if factory is None:
+        ep = _entry_points().get(name)
+        if ep is None:
+            raise PluginError(f"unknown matcher {name!r}; known: {', '.join(available_matchers())}")
+        try:
+            factory = ep.load()
+        except Exception as exc:  # a broken third-party plug-in must not crash with a traceback
+            raise PluginError(f"matcher plug-in {name!r} ({ep.value}) failed to load: {exc}") from exc
+    try:
+        matcher = factory(**config)
+    except TypeError as exc:
+        raise PluginError(f"matcher {name!r}: bad configuration {config}: {exc}") from None
+    if not isinstance(matcher, Matcher):
+        raise PluginError(f"matcher plug-in {name!r} did not return a Matcher")
+    return matcher
