@@ -1,0 +1,475 @@
+"""The estimator interface shared by ``ekf``, ``fixed-lag`` and ``isam2``, and its registry.
+
+An estimator receives odometry steps (in time order) and absolute pose measurements
+(in *arrival* order: a measurement captured at ``t_capture`` may arrive later, after
+further odometry).  The base class owns everything the three estimators must do the
+same way, so that their outputs differ only by the estimation method:
+
+* the odometry timeline (one entry per odometry time, its increment and covariance);
+* measurement association: a measurement is attached to the odometry time nearest its
+  capture time; when they differ it is moved there along the odometry increment
+  (``Z_k = Z @ D``), its covariance transported and widened by that fraction of the
+  increment's covariance;
+* the effective measurement noise ``R = cov_scale * cov + diag(floor)``;
+* the chi2 gate on ``gamma = e^T (H P H^T + R)^-1 e`` with ``e = Log(Z^-1 T_k)``
+  against the estimator's predicted marginal covariance ``P`` at the capture time;
+* gate lock-out recovery (covariance inflation after N consecutive refusals);
+* the causal record (the estimate of each odometry time while it was the newest),
+  statistics and per-update timings.
+
+Subclasses implement the ``_hook`` methods.  Adding an estimator::
+
+    from aeromap_fg.backend import Estimator, register_estimator
+
+    @register_estimator("my-filter")
+    class MyFilter(Estimator):
+        ...  # implement _on_initialize, _on_odometry, _predict, _apply, _inflate,
+             # _current, _oldest_index, _smoothed_poses
+
+or expose the class in the ``aeromap_fg.estimators`` entry-point group of a package.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+from importlib import metadata
+from typing import Callable
+
+import numpy as np
+
+from aeromap_fg.backend import se3
+from aeromap_fg.backend.config import BackendConfig, as_config
+from aeromap_fg.errors import InputError, PluginError
+from aeromap_fg.io.trajectory import Trajectory
+from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
+
+ENTRY_POINT_GROUP = "aeromap_fg.estimators"
+TIME_TOL = 1e-6
+
+_REGISTRY: dict[str, type["Estimator"]] = {}
+
+
+def register_estimator(name: str) -> Callable[[type["Estimator"]], type["Estimator"]]:
+    """Class decorator: make an Estimator subclass available to ``make_estimator(name)``."""
+
+    def deco(cls: type["Estimator"]) -> type["Estimator"]:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def _load_entry_points() -> None:
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY:
+            continue
+        try:
+            cls = ep.load()
+        except Exception as exc:  # a broken third-party plug-in must not hide the built-ins
+            raise PluginError(f"estimator plug-in {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
+        cls.name = ep.name
+        _REGISTRY[ep.name] = cls
+
+
+def available_estimators() -> list[str]:
+    """Names accepted by ``make_estimator`` (built-ins and entry points)."""
+    _load_entry_points()
+    return sorted(_REGISTRY)
+
+
+def make_estimator(name: str, config: BackendConfig | dict | None = None) -> "Estimator":
+    """Build the estimator registered under ``name`` with ``config`` (defaults if None)."""
+    if name not in _REGISTRY:
+        _load_entry_points()
+    if name not in _REGISTRY:
+        raise PluginError(f"unknown estimator {name!r}; known: {', '.join(available_estimators())}")
+    return _REGISTRY[name](as_config(config))
+
+
+def _validate_pose(T: np.ndarray, where: str) -> np.ndarray:
+    T = np.asarray(T, dtype=float)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise InputError(f"{where}: pose must be a finite 4x4 matrix")
+    R = T[:3, :3]
+    err = float(np.abs(R.T @ R - _I3).max())
+    if err > 1e-5 or np.linalg.det(R) < 0 or float(np.abs(T[3] - _LAST_ROW).max()) > 1e-9:
+        raise InputError(f"{where}: pose is not a rigid transform (rotation not orthonormal)")
+    return T if err < 1e-12 else se3.orthonormalize(T)
+
+
+def _validate_cov(cov: np.ndarray, where: str, allow_psd: bool = False) -> np.ndarray:
+    cov = np.asarray(cov, dtype=float)
+    if cov.shape != (6, 6) or not np.isfinite(cov).all():
+        raise InputError(f"{where}: covariance must be a finite 6x6 matrix")
+    scale = max(float(np.abs(cov).max()), 1e-300)
+    if float(np.abs(cov - cov.T).max()) > 1e-6 * scale:
+        raise InputError(f"{where}: covariance is not symmetric")
+    cov = 0.5 * (cov + cov.T)
+    try:
+        np.linalg.cholesky(cov)  # fast path: positive definite
+        return cov
+    except np.linalg.LinAlgError:
+        pass
+    eig_min = float(np.min(np.linalg.eigvalsh(cov)))
+    if eig_min < -1e-12 * scale or not allow_psd:
+        raise InputError(f"{where}: covariance is not positive {'semi-' if allow_psd else ''}definite (min eigenvalue {eig_min:.3g})")
+    return cov
+
+
+_I3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+class _Grow:
+    """Append-only array with amortised O(1) growth (the odometry timeline is long)."""
+
+    def __init__(self, shape: tuple[int, ...], capacity: int = 1024):
+        self._data = np.empty((capacity, *shape))
+        self.n = 0
+
+    def append(self, value: np.ndarray) -> None:
+        if self.n == len(self._data):
+            self._data = np.concatenate([self._data, np.empty_like(self._data)])
+        self._data[self.n] = value
+        self.n += 1
+
+    def __getitem__(self, i):
+        if isinstance(i, int) and i >= self.n:
+            raise IndexError(i)
+        return self._data[i]
+
+    def __setitem__(self, i, value):
+        self.view[i] = value
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._data[: self.n]
+
+
+def _summary_ms(samples: list[float]) -> dict:
+    if not samples:
+        return {"n": 0, "mean": None, "p95": None, "max": None, "total_s": 0.0}
+    a = np.asarray(samples) * 1e3
+    return {"n": int(a.size), "mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "max": float(a.max()),
+            "total_s": float(a.sum() / 1e3)}
+
+
+class Estimator:
+    """Base class: see the module docstring for what it does and what subclasses add."""
+
+    name = "base"
+    #: smoothers may add gate-refused measurements with a robust kernel
+    can_use_refused = False
+
+    def __init__(self, config: BackendConfig):
+        self.config = config
+        self.times = _Grow(())
+        self.increments = _Grow((4, 4))
+        self.inc_covs = _Grow((6, 6))
+        self.causal_poses = _Grow((4, 4))
+        self.causal_cov_index: list[int] = []
+        self.causal_covs: list[np.ndarray] = []
+        self._pending: list[PoseMeasurement] = []
+        self._initialized = False
+        self._consecutive_refusals = 0
+        self._last_cov_record_t = -math.inf
+        self.gammas: list[float] = []
+        self.counts = {"received": 0, "accepted": 0, "rejected": 0, "dropped_late": 0, "dropped_before_start": 0,
+                       "deferred": 0, "lockout_inflations": 0, "lockout_recoveries": 0, "refused_added_robust": 0}
+        self._max_assoc_offset = 0.0
+        self._update_s: list[float] = []
+        self._odom_s: list[float] = []
+        self.events: list[dict] = []  # per measurement: t_capture, t_arrival, index, gamma, outcome
+
+    # ------------------------------------------------------------------ public API
+    def initialize(self, initial: Estimate) -> None:
+        """Set the first pose (time, pose, covariance; config sigmas when cov is None)."""
+        if self._initialized:
+            raise InputError("estimator already initialized")
+        T0 = _validate_pose(initial.T_world_body, "initial estimate")
+        if initial.cov_xi is None:
+            c = self.config
+            sig = np.r_[[math.radians(c.initial_sigma_rot_deg)] * 3, [c.initial_sigma_pos_m] * 3]
+            P0 = np.diag(sig**2)
+        else:
+            P0 = _validate_cov(initial.cov_xi, "initial estimate")
+        if not math.isfinite(initial.t):
+            raise InputError("initial estimate: non-finite time")
+        self.times.append(float(initial.t))
+        self.increments.append(np.eye(4))
+        self.inc_covs.append(np.zeros((6, 6)))
+        self._on_initialize(T0, P0)
+        self._initialized = True
+        self._record_causal(force_cov=True)
+
+    def add_odometry(self, step: OdometryStep, where: str | None = None) -> None:
+        """Append the increment from the newest time ``t_from`` to ``t_to``."""
+        self._require_init()
+        where = where or f"odometry step t_from={step.t_from}"
+        t_new = self.times[self.times.n - 1]
+        if not (math.isfinite(step.t_from) and math.isfinite(step.t_to)):
+            raise InputError(f"{where}: non-finite time")
+        if abs(step.t_from - t_new) > TIME_TOL * max(1.0, abs(t_new)):
+            raise InputError(f"{where}: t_from {step.t_from} does not continue the newest time {t_new}")
+        if step.t_to <= step.t_from:
+            raise InputError(f"{where}: t_to {step.t_to} is not after t_from {step.t_from}")
+        inc = _validate_pose(step.T_from_to, where)
+        Q = _validate_cov(step.cov_xi, where, allow_psd=True)
+        t0 = time.perf_counter()
+        self.times.append(float(step.t_to))
+        self.increments.append(inc)
+        self.inc_covs.append(Q)
+        self._on_odometry(self.times.n - 1)
+        self._odom_s.append(time.perf_counter() - t0)
+        if self._pending and self._pending[0].t_capture <= step.t_to + TIME_TOL:
+            ready = [m for m in self._pending if m.t_capture <= step.t_to + TIME_TOL]
+            self._pending = [m for m in self._pending if m.t_capture > step.t_to + TIME_TOL]
+            for m in ready:
+                self._handle(m)
+        self._record_causal()
+
+    def add_pose(self, measurement: PoseMeasurement, where: str | None = None) -> bool:
+        """Offer an absolute pose measurement; returns whether it was accepted by the gate.
+
+        A measurement captured after the newest odometry time is held until the
+        odometry reaches its capture time (``False`` now; its outcome is in ``stats()``).
+        """
+        self._require_init()
+        m = measurement
+        where = where or f"measurement t_capture={m.t_capture}"
+        if m.status != "ok":
+            return False
+        if not math.isfinite(m.t_capture):
+            raise InputError(f"{where}: non-finite capture time")
+        T = _validate_pose(m.T_world_body, where)
+        cov = _validate_cov(m.cov_xi, where)
+        m = PoseMeasurement(m.t_capture, T, cov, m.t_arrival, m.status, m.extras)
+        self.counts["received"] += 1
+        if m.t_capture > self.times[self.times.n - 1] + TIME_TOL:
+            self.counts["deferred"] += 1
+            self._pending.append(m)
+            self._pending.sort(key=lambda x: x.t_capture)
+            return False
+        accepted = self._handle(m)
+        self._record_causal()
+        return accepted
+
+    def current(self) -> Estimate:
+        """The causal estimate at the newest odometry time, with its marginal covariance."""
+        self._require_init()
+        T, P = self._current(with_cov=True)
+        return Estimate(float(self.times[self.times.n - 1]), T, P)
+
+    def trajectory(self, output: str = "causal") -> Trajectory:
+        """``causal``: each odometry time's estimate when it was newest; ``smoothed``: final."""
+        self._require_init()
+        if output == "causal":
+            return Trajectory(self.times.view.copy(), self.causal_poses.view.copy())
+        if output == "smoothed":
+            return Trajectory(self.times.view.copy(), self._smoothed_poses())
+        raise InputError(f"trajectory output must be 'causal' or 'smoothed', not {output!r}")
+
+    def finish(self) -> None:
+        """End of the flight: let a smoother converge its final estimate (no-op for filters).
+
+        Does not change the causal record."""
+
+    def causal_covariances(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times, (M,6,6)) marginal covariances of the causal estimate, every covariance_record_s."""
+        idx = np.asarray(self.causal_cov_index, dtype=int)
+        return self.times.view[idx].copy(), np.asarray(self.causal_covs).reshape(-1, 6, 6)
+
+    def smoothed_covariances(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(times, covs) of the smoothed output where the estimator provides them."""
+        return None
+
+    def stats(self) -> dict:
+        """Counts, gate statistics, timings (ms) and estimator-specific details."""
+        g = np.asarray(self.gammas) if self.gammas else np.zeros(0)
+        finite = g[np.isfinite(g)]
+        out = {
+            "estimator": self.name,
+            "n_odometry": int(self.times.n - 1),
+            "duration_s": float(self.times[self.times.n - 1] - self.times[0]) if self.times.n else 0.0,
+            **self.counts,
+            "pending": len(self._pending),
+            "gate": {"chi2": self.config.gate.chi2, "gamma_median": float(np.median(finite)) if finite.size else None,
+                     "gamma_p95": float(np.percentile(finite, 95)) if finite.size else None,
+                     "accept_rate": (self.counts["accepted"] / max(1, self.counts["accepted"] + self.counts["rejected"]))},
+            "max_association_offset_s": self._max_assoc_offset,
+            "update_ms": _summary_ms(self._update_s),
+            "odometry_ms": _summary_ms(self._odom_s),
+        }
+        out.update(self._extra_stats())
+        return out
+
+    def update_times(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-call wall times in seconds: (pose updates, odometry steps)."""
+        return np.asarray(self._update_s), np.asarray(self._odom_s)
+
+    # ------------------------------------------------------------------ shared logic
+    def _require_init(self) -> None:
+        if not self._initialized:
+            raise InputError("estimator not initialized: call initialize(Estimate) first")
+
+    def _effective_R(self, cov: np.ndarray) -> np.ndarray:
+        c = self.config.measurement
+        R = c.cov_scale * cov
+        floor = np.r_[[math.radians(c.floor_rot_deg) ** 2] * 3, [c.floor_pos_m**2] * 3]
+        return R + np.diag(floor)
+
+    def _associate(self, m: PoseMeasurement) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """(index, Z moved to that odometry time, its covariance), None before the start."""
+        times = self.times.view
+        t = m.t_capture
+        if t < times[0] - TIME_TOL:
+            return None
+        j = bisect.bisect_left(times, t)  # times[j-1] < t <= times[j]
+        if j >= len(times):
+            j = len(times) - 1
+        k = j if (j == 0 or abs(times[j] - t) <= abs(t - times[j - 1])) else j - 1
+        Z = m.T_world_body
+        R = self._effective_R(m.cov_xi)
+        dt = times[k] - t
+        self._max_assoc_offset = max(self._max_assoc_offset, abs(dt))
+        if abs(dt) <= TIME_TOL:
+            return k, Z, R
+        if dt > 0:  # capture inside step k (t_{k-1} -> t_k): move forward by the rest of it
+            s = dt / (times[k] - times[k - 1])
+            D = se3.expmap(s * se3.logmap(self.increments[k]))
+            Q = s * self.inc_covs[k]
+            return k, Z @ D, se3.propagate_cov(R, D, Q)
+        if k + 1 >= len(times):  # cannot happen: capture after the newest time is deferred
+            return k, Z, R
+        s = -dt / (times[k + 1] - times[k])  # capture inside step k+1: move back
+        D_inv = se3.inv(se3.expmap(s * se3.logmap(self.increments[k + 1])))
+        Q = s * self.inc_covs[k + 1]
+        return k, Z @ D_inv, se3.propagate_cov(R, D_inv, Q)
+
+    @staticmethod
+    def _gate_stat(T: np.ndarray, P: np.ndarray, Z: np.ndarray, R: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        e, H = se3.logmap_with_jacobian(se3.inv(Z) @ T)
+        S = H @ P @ H.T + R
+        try:
+            gamma = float(e @ np.linalg.solve(S, e))
+        except np.linalg.LinAlgError:
+            gamma = math.inf
+        return gamma, e, H
+
+    def _robust_weight(self, gamma: float) -> float:
+        rc = self.config.robust
+        d = math.sqrt(max(gamma, 0.0))
+        if rc.kernel == "huber":
+            return 1.0 if d <= rc.k else rc.k / d
+        if rc.kernel == "cauchy":
+            return 1.0 / (1.0 + (d / rc.k) ** 2)
+        return 1.0
+
+    def _handle(self, m: PoseMeasurement) -> bool:
+        t0 = time.perf_counter()
+        event = {"t_capture": float(m.t_capture), "t_arrival": float(m.arrival), "index": None, "gamma": None}
+        assoc = self._associate(m)
+        if assoc is None:
+            self.counts["dropped_before_start"] += 1
+            event["outcome"] = "before_start"
+            self.events.append(event)
+            return False
+        k, Z, R = assoc
+        event["index"] = k
+        if k < self._oldest_index():
+            self.counts["dropped_late"] += 1
+            event["outcome"] = "dropped_late"
+            self.events.append(event)
+            self._update_s.append(time.perf_counter() - t0)
+            return False
+        gate = self.config.gate
+        T_k, P_k = self._predict(k)
+        gamma, _, _ = self._gate_stat(T_k, P_k, Z, R)
+        accepted = gate.chi2 <= 0 or gamma < gate.chi2
+        if not accepted and gate.lockout_after > 0 and self._consecutive_refusals + 1 >= gate.lockout_after:
+            # Lock-out: the estimate has coasted away and refuses everything; widen its
+            # covariance at the measurement (once per refusal from now on) and re-gate.
+            if self._inflate(k, gate.lockout_inflate):
+                self.counts["lockout_inflations"] += 1
+                T_k, P_k = self._predict(k)
+                gamma, _, _ = self._gate_stat(T_k, P_k, Z, R)
+                accepted = gamma < gate.chi2
+                if accepted:
+                    self.counts["lockout_recoveries"] += 1
+        self.gammas.append(gamma)
+        event["gamma"] = gamma
+        if accepted:
+            self._consecutive_refusals = 0
+            self.counts["accepted"] += 1
+            self._apply(k, Z, R, gamma, accepted=True)
+        else:
+            self._consecutive_refusals += 1
+            self.counts["rejected"] += 1
+            if self.can_use_refused and self.config.robust.refused_to_smoother and self.config.robust.kernel != "none":
+                self.counts["refused_added_robust"] += 1
+                self._apply(k, Z, R, gamma, accepted=False)
+        event["outcome"] = "accepted" if accepted else "rejected"
+        self.events.append(event)
+        self._update_s.append(time.perf_counter() - t0)
+        return accepted
+
+    def _record_causal(self, force_cov: bool = False) -> None:
+        n = self.times.n - 1
+        t = self.times[n]
+        rec = self.config.covariance_record_s
+        want_cov = force_cov or t - self._last_cov_record_t >= rec - TIME_TOL
+        T, P = self._current(with_cov=want_cov)
+        if self.causal_poses.n == n + 1:
+            self.causal_poses[n] = T
+        else:
+            self.causal_poses.append(T)
+        if want_cov:
+            if self.causal_cov_index and self.causal_cov_index[-1] == n:
+                self.causal_covs[-1] = P
+            else:
+                self.causal_cov_index.append(n)
+                self.causal_covs.append(P)
+                self._last_cov_record_t = t
+
+    def _segment(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """Composed increment and covariance from odometry index a to b (a <= b)."""
+        D = np.eye(4)
+        C = np.zeros((6, 6))
+        for i in range(a + 1, b + 1):
+            inc = self.increments[i]
+            C = se3.propagate_cov(C, inc, self.inc_covs[i])
+            D = D @ inc
+        return se3.orthonormalize(D), C
+
+    # ------------------------------------------------------------------ hooks
+    def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _on_odometry(self, n: int) -> None:
+        raise NotImplementedError
+
+    def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Current estimate and marginal covariance at odometry index k (k >= oldest)."""
+        raise NotImplementedError
+
+    def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
+        raise NotImplementedError
+
+    def _inflate(self, k: int, factor: float) -> bool:
+        """Widen the covariance at index k by ``factor``; False if impossible there."""
+        raise NotImplementedError
+
+    def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        raise NotImplementedError
+
+    def _oldest_index(self) -> int:
+        raise NotImplementedError
+
+    def _smoothed_poses(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def _extra_stats(self) -> dict:
+        return {}

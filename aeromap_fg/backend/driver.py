@@ -1,0 +1,86 @@
+"""Offline driver: replay odometry and pose measurements in arrival order through an estimator."""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from aeromap_fg.backend.base import TIME_TOL, Estimator
+from aeromap_fg.backend.consistency import nees_summary
+from aeromap_fg.errors import InputError
+from aeromap_fg.io.trajectory import Trajectory
+from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
+
+
+@dataclass
+class FuseResult:
+    """Causal and smoothed trajectories at the odometry times, and the run's statistics."""
+
+    causal: Trajectory
+    smoothed: Trajectory
+    stats: dict = field(default_factory=dict)
+
+
+def event_order(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep]) -> list[tuple[float, int, int]]:
+    """Events (time, kind, index) sorted by arrival; kind 0 = odometry (first at ties), 1 = pose.
+
+    A pose is processed at ``max(arrival, capture)``; the estimator itself holds one
+    captured after the newest odometry until the odometry reaches it.
+    """
+    events = [(float(s.t_to), 0, i) for i, s in enumerate(odometry_steps)]
+    events += [(float(max(m.arrival, m.t_capture)), 1, i) for i, m in enumerate(measurements) if m.status == "ok"]
+    events.sort()
+    return events
+
+
+def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep], estimator: Estimator,
+         initial: Estimate, gt: Trajectory | None = None, progress: bool = False, track_memory: bool = False) -> FuseResult:
+    """Run ``estimator`` over the inputs; ``gt`` (optional) adds NEES / ANEES to the stats."""
+    if not odometry_steps:
+        raise InputError("no odometry steps to fuse")
+    if abs(odometry_steps[0].t_from - initial.t) > TIME_TOL * max(1.0, abs(initial.t)):
+        raise InputError(f"initial estimate at t={initial.t} but the odometry starts at t={odometry_steps[0].t_from}")
+    if track_memory:
+        tracemalloc.start()
+    t0 = time.perf_counter()
+    estimator.initialize(initial)
+    events = event_order(measurements, odometry_steps)
+    for _, kind, i in tqdm(events, disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0):
+        if kind == 0:
+            estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
+        else:
+            m = measurements[i]
+            estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
+    estimator.finish()
+    causal = estimator.trajectory("causal")
+    smoothed = estimator.trajectory("smoothed")
+    wall = time.perf_counter() - t0
+    stats = estimator.stats()
+    stats["wall_s"] = wall
+    if track_memory:
+        stats["peak_python_mb"] = tracemalloc.get_traced_memory()[1] / 2**20
+        tracemalloc.stop()
+    if gt is not None:
+        stats["nees"] = consistency_stats(estimator, causal, smoothed, gt)
+    return FuseResult(causal, smoothed, stats)
+
+
+def consistency_stats(estimator: Estimator, causal: Trajectory, smoothed: Trajectory, gt: Trajectory) -> dict:
+    """NEES of the causal output (and the smoothed one where covariances exist)."""
+    out = {}
+    t, P = estimator.causal_covariances()
+    idx = np.searchsorted(causal.timestamps, t)
+    out["causal"] = nees_summary(t, causal.poses[idx], P, gt)
+    sm = estimator.smoothed_covariances()
+    if sm is not None:
+        ts, Ps = sm
+        idx = np.searchsorted(smoothed.timestamps, ts)
+        out["smoothed"] = nees_summary(ts, smoothed.poses[idx], Ps, gt)
+    else:
+        out["smoothed"] = None
+    return out

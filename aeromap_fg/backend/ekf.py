@@ -1,0 +1,113 @@
+"""``ekf``: the paper's delayed-state error-state EKF on SE(3).
+
+State: nominal body pose ``T`` with a right-multiplicative error ``T_true = T Exp(d)``,
+``d ~ N(0, P)`` in GTSAM's tangent order.  Propagation with the odometry increment
+``U`` (covariance ``Q``): ``T <- T U``, ``P <- F P F^T + Q`` with ``F = Ad(U^-1)``, the
+Jacobian of the composition.  Update with an absolute pose ``Z`` (covariance ``R``):
+residual ``e = Log(Z^-1 T)``, ``H = dLog`` (the inverse right Jacobian, ~I), innovation
+covariance ``S = H P H^T + R``, gate ``gamma = e^T S^-1 e < chi2``, gain
+``K = P H^T S^-1``, ``T <- T Exp(-K e)``, Joseph form
+``P <- (I - K H) P (I - K H)^T + K R K^T``.
+
+Delayed states: the filter keeps the states, increments and applied measurements of
+the last ``ekf.buffer_s`` seconds.  A measurement captured at odometry index ``k`` and
+arriving at ``j > k`` updates the state at ``k``; the states ``k+1 .. j`` are then
+re-propagated with the buffered increments, re-applying the measurements already used
+there (their gate decisions are kept: causal decisions are final).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromap_fg.backend import se3
+from aeromap_fg.backend.base import Estimator, register_estimator
+
+
+@register_estimator("ekf")
+class DelayedStateEKF(Estimator):
+    """Delayed-state SE(3) EKF; ``smoothed`` output is the causal one."""
+
+    def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:
+        self._first = 0  # odometry index of the oldest buffered state
+        self._T: list[np.ndarray] = [T0]
+        self._P: list[np.ndarray] = [P0]
+        self._applied: dict[int, list[tuple[np.ndarray, np.ndarray, float]]] = {}
+        self._inflated: dict[int, float] = {}
+        self._repropagated_steps = 0
+
+    def _on_odometry(self, n: int) -> None:
+        inc, Q = self.increments[n], self.inc_covs[n]
+        self._T.append(self._T[-1] @ inc)
+        self._P.append(se3.propagate_cov(self._P[-1], inc, Q))
+        t_oldest = self.times[n] - self.config.ekf.buffer_s
+        # trim in blocks so that the amortised cost stays O(1) per step
+        if self.times[self._first] >= t_oldest:
+            return
+        drop = min(int(np.searchsorted(self.times.view[self._first:], t_oldest)), len(self._T) - 1)
+        if drop > 64 or (drop and drop * 4 > len(self._T)):
+            del self._T[:drop]
+            del self._P[:drop]
+            for book in (self._applied, self._inflated):
+                for i in [i for i in book if i < self._first + drop]:
+                    del book[i]
+            self._first += drop
+
+    def _oldest_index(self) -> int:
+        t_oldest = self.times[self.times.n - 1] - self.config.ekf.buffer_s
+        i = self._first + int(np.searchsorted(self.times.view[self._first:], t_oldest))
+        return min(i, self.times.n - 1)
+
+    def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        i = k - self._first
+        return self._T[i], self._P[i]
+
+    def _update(self, i: int, Z: np.ndarray, R: np.ndarray) -> None:
+        T, P = self._T[i], self._P[i]
+        e, H = se3.logmap_with_jacobian(se3.inv(Z) @ T)
+        S = H @ P @ H.T + R
+        K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 (S, P symmetric)
+        self._T[i] = se3.orthonormalize(T @ se3.expmap(-K @ e))
+        A = np.eye(6) - K @ H
+        P_new = A @ P @ A.T + K @ R @ K.T
+        self._P[i] = 0.5 * (P_new + P_new.T)
+
+    def _repropagate(self, k: int) -> None:
+        n = self.times.n - 1
+        for idx in range(k + 1, n + 1):
+            i = idx - self._first
+            inc = self.increments[idx]
+            self._T[i] = self._T[i - 1] @ inc
+            self._P[i] = se3.propagate_cov(self._P[i - 1], inc, self.inc_covs[idx])
+            if idx in self._inflated:
+                self._P[i] = self._P[i] * self._inflated[idx]
+            for Z, R, _ in self._applied.get(idx, ()):
+                self._update(i, Z, R)
+        self._repropagated_steps += n - k
+
+    def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
+        w = self._robust_weight(gamma)
+        R_eff = R / w
+        self._update(k - self._first, Z, R_eff)
+        self._applied.setdefault(k, []).append((Z, R_eff, gamma))
+        self._repropagate(k)
+
+    def _inflate(self, k: int, factor: float) -> bool:
+        i = k - self._first
+        self._P[i] = self._P[i] * factor
+        # remembered, so that a re-propagation from an older late measurement keeps it
+        self._inflated[k] = self._inflated.get(k, 1.0) * factor
+        self._repropagate(k)
+        return True
+
+    def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        return self._T[-1], (self._P[-1].copy() if with_cov else None)
+
+    def _smoothed_poses(self) -> np.ndarray:
+        return self.causal_poses.view.copy()
+
+    def smoothed_covariances(self):
+        return self.causal_covariances()
+
+    def _extra_stats(self) -> dict:
+        return {"repropagated_steps": int(self._repropagated_steps), "buffer_s": self.config.ekf.buffer_s}

@@ -1,0 +1,421 @@
+"""``fixed-lag`` and ``isam2``: factor-graph smoothers on GTSAM with built-in factors only.
+
+Graph: one ``Pose3`` variable per *key*; ``PriorFactorPose3`` for the initial pose and
+for every PnP measurement, ``BetweenFactorPose3`` for the odometry between consecutive
+keys.  Keys: 30 Hz odometry over a 134-minute flight would be 240k variables, so the
+smoothers keep a key every ``keyframe_interval_s`` seconds plus one at each
+measurement's (associated) capture time, and pre-integrate the odometry between keys
+(composed increment, covariance propagated with the composition Jacobian: the same
+arithmetic the EKF does step by step, so the information is the same).  A late
+measurement captured between two existing keys ``a < k < b`` *splits* the segment:
+the ``a-b`` factor is removed (``factorsToRemove`` / ``removeFactorIndices``) and
+replaced by ``a-k`` and ``k-b``.  Outputs stay at the odometry rate: the causal pose at
+step ``n`` is the newest key's estimate composed with the increments since; the
+smoothed pose between two keys is the forward composition from the first with the
+closure error at the second spread along the segment in proportion to the
+accumulated odometry variance.  ``keyframe_interval_s: 0`` makes every step a key (the
+tests show both give the same answer).
+
+Gate lock-out inflation in a graph: the covariance of the odometry segment that ends
+at the measurement's key is widened by ``(factor - 1) * P_k`` (``P_k`` its marginal),
+the graph analogue of the EKF's ``P_k <- factor * P_k``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+
+import gtsam
+import numpy as np
+
+from aeromap_fg.backend import se3
+from aeromap_fg.backend.base import Estimator, register_estimator
+
+
+def X(i: int) -> int:
+    return gtsam.symbol("x", i)
+
+
+_EPS_COV = 1e-12 * np.eye(6)
+
+
+def _gaussian(cov: np.ndarray):
+    return gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov, dtype=float) + _EPS_COV)
+
+
+class GraphSmoother(Estimator):
+    """Key bookkeeping shared by the two GTSAM smoothers (see module docstring)."""
+
+    can_use_refused = True
+
+    # -- solver hooks -------------------------------------------------------
+    def _solver_update(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values,
+                       stamps: dict[int, float], remove: list[int]) -> list[int]:
+        raise NotImplementedError
+
+    def _estimate(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _marginal(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _alive(self, k: int) -> bool:
+        return True
+
+    def _factor_index(self, a: int, b: int) -> int:
+        return self._seg[a][1]
+
+    # -- bookkeeping ----------------------------------------------------------
+    def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:
+        self._keys: list[int] = [0]
+        self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
+        self._seg_extra: dict[int, np.ndarray] = {}  # key b -> lock-out covariance added to (a, b)
+        self._pend_T = np.eye(4)
+        self._pend_Q = np.zeros((6, 6))
+        self._L_T = T0
+        self._L_P: np.ndarray | None = P0
+        self._n_updates = 0
+        self._n_splits = 0
+        g = gtsam.NonlinearFactorGraph()
+        g.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T0), _gaussian(P0)))
+        v = gtsam.Values()
+        v.insert(X(0), gtsam.Pose3(T0))
+        self._update(g, v, {0: self.times[0]}, [])
+
+    def _update(self, g, v, stamps_idx: dict[int, float], remove: list[int]) -> list[int]:
+        stamps = {X(i): t for i, t in stamps_idx.items()}
+        idx = self._solver_update(g, v, stamps, remove)
+        self._n_updates += 1
+        L = self._keys[-1]
+        self._L_T = self._estimate(L)
+        self._L_P = None  # marginal computed lazily
+        return idx
+
+    def _between(self, a: int, b: int, D: np.ndarray, Q: np.ndarray):
+        extra = self._seg_extra.get(b)
+        if extra is not None:
+            Q = Q + extra
+        return gtsam.BetweenFactorPose3(X(a), X(b), gtsam.Pose3(D), _gaussian(Q))
+
+    def _on_odometry(self, n: int) -> None:
+        inc = self.increments[n]
+        self._pend_Q = se3.propagate_cov(self._pend_Q, inc, self.inc_covs[n])
+        self._pend_T = self._pend_T @ inc
+        if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
+            self._extend(n)
+
+    def _extend(self, k: int) -> None:
+        """New newest key at odometry index k >= newest key."""
+        L = self._keys[-1]
+        if k == L:
+            return
+        n = self.times.n - 1
+        if k == n:
+            D, Q = se3.orthonormalize(self._pend_T), self._pend_Q
+        else:
+            D, Q = self._segment(L, k)
+        g = gtsam.NonlinearFactorGraph()
+        g.add(self._between(L, k, D, Q))
+        v = gtsam.Values()
+        v.insert(X(k), gtsam.Pose3(self._L_T @ D))
+        self._keys.append(k)
+        idx = self._update(g, v, {k: self.times[k]}, [])
+        self._seg[L] = (k, idx[0])
+        if k == n:
+            self._pend_T, self._pend_Q = np.eye(4), np.zeros((6, 6))
+        else:
+            self._pend_T, self._pend_Q = self._segment(k, n)
+
+    def _split(self, k: int) -> None:
+        """Insert key k between existing keys a < k < b (a late measurement)."""
+        j = bisect.bisect_left(self._keys, k)
+        a, b = self._keys[j - 1], self._keys[j]
+        D_ak, Q_ak = self._segment(a, k)
+        D_kb, Q_kb = self._segment(k, b)
+        remove = [self._factor_index(a, b)]
+        g = gtsam.NonlinearFactorGraph()
+        g.add(self._between(a, k, D_ak, Q_ak))
+        g.add(self._between(k, b, D_kb, Q_kb))  # keeps any lock-out widening of the segment into b
+        v = gtsam.Values()
+        v.insert(X(k), gtsam.Pose3(self._estimate(a) @ D_ak))
+        self._keys.insert(j, k)
+        idx = self._update(g, v, {k: self.times[k]}, remove)
+        self._seg[a] = (k, idx[0])
+        self._seg[k] = (b, idx[1])
+        self._n_splits += 1
+
+    def _ensure_key(self, k: int) -> None:
+        if k > self._keys[-1]:
+            self._extend(k)
+        elif self._keys[bisect.bisect_left(self._keys, k)] != k:
+            self._split(k)
+
+    def _oldest_index(self) -> int:
+        return 0
+
+    def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        self._ensure_key(k)
+        return self._estimate(k), self._marginal(k)
+
+    def _prior_noise(self, R: np.ndarray):
+        rc = self.config.robust
+        base = _gaussian(R)
+        if rc.kernel == "huber":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(rc.k), base)
+        if rc.kernel == "cauchy":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(rc.k), base)
+        return base
+
+    def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
+        g = gtsam.NonlinearFactorGraph()
+        g.add(gtsam.PriorFactorPose3(X(k), gtsam.Pose3(Z), self._prior_noise(R)))
+        self._update(g, gtsam.Values(), {}, [])
+        for _ in range(self._extra_updates()):
+            self._update(gtsam.NonlinearFactorGraph(), gtsam.Values(), {}, [])
+
+    def _extra_updates(self) -> int:
+        return 0
+
+    def _inflate(self, k: int, factor: float) -> bool:
+        j = self._keys.index(k)
+        if j == 0 or not self._alive(self._keys[j - 1]):
+            return False
+        a = self._keys[j - 1]
+        P_k = self._marginal(k)
+        self._seg_extra[k] = self._seg_extra.get(k, 0.0) + (factor - 1.0) * P_k
+        D, Q = self._segment(a, k)
+        g = gtsam.NonlinearFactorGraph()
+        g.add(self._between(a, k, D, Q))
+        idx = self._update(g, gtsam.Values(), {}, [self._factor_index(a, k)])
+        self._seg[a] = (k, idx[0])
+        return True
+
+    def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        T = self._L_T @ self._pend_T
+        if not with_cov:
+            return T, None
+        if self._L_P is None:
+            self._L_P = self._marginal(self._keys[-1])
+        return T, se3.propagate_cov(self._L_P, self._pend_T, self._pend_Q)
+
+    # -- smoothed output ------------------------------------------------------
+    def _key_estimates(self) -> dict[int, np.ndarray]:
+        raise NotImplementedError
+
+    def _smoothed_poses(self) -> np.ndarray:
+        est = self._key_estimates()
+        keys = sorted(est)
+        n = self.times.n
+        out = np.empty((n, 4, 4))
+        for a, b in zip(keys[:-1], keys[1:]):
+            out[a:b + 1] = self._bridge(a, b, est[a], est[b])
+        last = keys[-1]
+        out[last] = est[last]
+        for i in range(last + 1, n):  # after the newest key: dead reckoning, as causal
+            out[i] = out[i - 1] @ self.increments[i]
+        out[:keys[0]] = est[keys[0]]
+        return out
+
+    def _bridge(self, a: int, b: int, T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+        """Poses a..b between two smoothed keys: the conditional mean of the odometry chain.
+
+        With ``d_i`` the error of the forward composition ``F_i = T_a U_a+1 .. U_i`` and
+        the closure error ``e = Log(F_b^-1 T_b)``: ``E[d_i | d_b = e] = C_ai Ad(D_ib^-1)^T
+        C_ab^-1 e`` (``C_ai`` the pre-integrated covariance a -> i, ``D_ib`` the increment
+        i -> b), i.e. what the smoother itself would give a key at i without measurements.
+        """
+        m = b - a
+        F = np.empty((m + 1, 4, 4))
+        C = np.empty((m + 1, 6, 6))
+        F[0], C[0] = T_a, 0.0
+        for j in range(1, m + 1):
+            inc = self.increments[a + j]
+            F[j] = F[j - 1] @ inc
+            C[j] = se3.propagate_cov(C[j - 1], inc, self.inc_covs[a + j])
+        err = se3.logmap(se3.inv(F[m]) @ T_b)
+        try:
+            w = np.linalg.solve(C[m] + _EPS_COV, err)
+        except np.linalg.LinAlgError:
+            w = np.zeros(6)
+        out = np.empty_like(F)
+        out[0], out[m] = T_a, T_b
+        D_ib = np.eye(4)
+        for j in range(m - 1, 0, -1):
+            D_ib = self.increments[a + j + 1] @ D_ib
+            out[j] = F[j] @ se3.expmap(C[j] @ (se3.adjoint_inv(D_ib).T @ w))
+        return out
+
+    def _extra_stats(self) -> dict:
+        return {"keys": len(self._keys), "solver_updates": self._n_updates, "segment_splits": self._n_splits,
+                "keyframe_interval_s": self.config.keyframe_interval_s}
+
+
+@register_estimator("fixed-lag")
+class FixedLagSmoother(GraphSmoother):
+    """``gtsam.IncrementalFixedLagSmoother`` (or Batch); lag in seconds.
+
+    ``causal``: the newest pose at each step.  ``smoothed`` (lagged): each key's
+    estimate at the moment it left the window (t - lag), then the window at the end.
+    Measurements on keys already marginalised are counted (``dropped_late``) and dropped.
+    """
+
+    def _on_initialize(self, T0, P0):
+        c = self.config.fixed_lag
+        if c.method == "incremental":
+            params = gtsam.ISAM2Params()
+            params.setRelinearizeThreshold(c.relinearize_threshold)
+            params.relinearizeSkip = c.relinearize_skip
+            self._smoother = gtsam.IncrementalFixedLagSmoother(c.lag_s, params)
+        else:
+            self._smoother = gtsam.BatchFixedLagSmoother(c.lag_s)
+        self._window: deque[int] = deque()  # alive keys in time order
+        self._latest_stamp = -math.inf
+        self._lagged: dict[int, np.ndarray] = {}
+        super()._on_initialize(T0, P0)
+
+    def _solver_update(self, graph, values, stamps, remove):
+        lag = self.config.fixed_lag.lag_s
+        new_latest = max([self._latest_stamp, *stamps.values()])
+        # snapshot the keys this update marginalises: their lagged (final) estimate
+        while self._window and self.times[self._window[0]] < new_latest - lag:
+            k = self._window.popleft()
+            self._lagged[k] = self._estimate(k)
+        if not self.config.fixed_lag.method == "incremental":
+            before = self._smoother.getFactors().size()
+        self._smoother.update(graph, values, stamps, remove)
+        self._latest_stamp = new_latest
+        for key in stamps:
+            i = gtsam.symbolIndex(key)
+            pos = bisect.bisect_left(list(self._window), i) if self._window and i < self._window[-1] else len(self._window)
+            self._window.insert(pos, i)
+        if self.config.fixed_lag.method == "incremental":
+            return list(self._smoother.getISAM2Result().getNewFactorsIndices())
+        return self._batch_indices(graph, before)
+
+    def _batch_indices(self, graph, before: int) -> list[int]:
+        """BatchFixedLagSmoother reuses free slots: find our new factors by their keys."""
+        factors = self._smoother.getFactors()
+        out = []
+        for j in range(graph.size()):
+            keys = list(graph.at(j).keys())
+            if len(keys) != 2:
+                out.append(-1)
+                continue
+            found = -1
+            for i in range(factors.size() - 1, -1, -1):
+                if factors.exists(i) and list(factors.at(i).keys()) == keys:
+                    found = i
+                    break
+            out.append(found)
+        return out
+
+    def _alive(self, k: int) -> bool:
+        return bool(self._window) and k >= self._window[0]
+
+    def _factor_index(self, a: int, b: int) -> int:
+        if self.config.fixed_lag.method == "incremental":
+            return self._seg[a][1]
+        factors, keys = self._smoother.getFactors(), [X(a), X(b)]
+        for i in range(factors.size() - 1, -1, -1):
+            if factors.exists(i) and list(factors.at(i).keys()) == keys:
+                return i
+        raise RuntimeError(f"between factor {a}-{b} not found in the batch smoother")
+
+    def _oldest_index(self) -> int:
+        # a measurement needs its key, or the key before it, inside the window
+        return self._window[0] if self._window else 0
+
+    def _estimate(self, k: int) -> np.ndarray:
+        return self._smoother.calculateEstimatePose3(X(k)).matrix()
+
+    def _marginal(self, k: int) -> np.ndarray:
+        if self.config.fixed_lag.method == "incremental":
+            return np.asarray(self._smoother.marginalCovariance(X(k)))
+        factors = self._smoother.getFactors()
+        g = gtsam.NonlinearFactorGraph()
+        for i in range(factors.size()):
+            if factors.exists(i):
+                g.push_back(factors.at(i))
+        return np.asarray(gtsam.Marginals(g, self._smoother.calculateEstimate()).marginalCovariance(X(k)))
+
+    def _key_estimates(self) -> dict[int, np.ndarray]:
+        est = dict(self._lagged)
+        for k in self._window:
+            est[k] = self._estimate(k)
+        return est
+
+    def _extra_stats(self) -> dict:
+        out = super()._extra_stats()
+        out.update({"lag_s": self.config.fixed_lag.lag_s, "method": self.config.fixed_lag.method,
+                    "window_keys": len(self._window)})
+        return out
+
+
+@register_estimator("isam2")
+class Isam2Smoother(GraphSmoother):
+    """``gtsam.ISAM2`` over the whole flight: causal (when newest) and final smoothed poses."""
+
+    def _on_initialize(self, T0, P0):
+        c = self.config.isam2
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(c.relinearize_threshold)
+        params.relinearizeSkip = c.relinearize_skip
+        params.setFactorization(c.factorization)
+        self._isam = gtsam.ISAM2(params)
+        super()._on_initialize(T0, P0)
+
+    def _solver_update(self, graph, values, stamps, remove):
+        result = self._isam.update(graph, values, remove)
+        return list(result.getNewFactorsIndices())
+
+    def _extra_updates(self) -> int:
+        return self.config.isam2.extra_updates
+
+    def finish(self) -> None:
+        """Iterate iSAM2 (forced relinearisation) until the graph error settles: the final
+        estimate is then the batch optimum of the whole flight's graph."""
+        c = self.config.isam2
+        values = self._isam.calculateEstimate()
+        graph = None
+        prev = None
+        for _ in range(c.final_iterations):
+            self._isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [], None, None, None, True)
+            if graph is None:
+                graph, _ = self.factor_graph()
+            err = graph.error(self._isam.calculateEstimate())
+            if prev is not None and abs(prev - err) <= 1e-9 * max(1.0, err):
+                break
+            prev = err
+        del values
+        self._L_T = self._estimate(self._keys[-1])
+        self._L_P = None
+
+    def _estimate(self, k: int) -> np.ndarray:
+        return self._isam.calculateEstimatePose3(X(k)).matrix()
+
+    def _marginal(self, k: int) -> np.ndarray:
+        return np.asarray(self._isam.marginalCovariance(X(k)))
+
+    def _key_estimates(self) -> dict[int, np.ndarray]:
+        values = self._isam.calculateEstimate()
+        return {k: values.atPose3(X(k)).matrix() for k in self._keys}
+
+    def factor_graph(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
+        """The graph iSAM2 holds (removed factors left out) and its linearisation point."""
+        factors = self._isam.getFactorsUnsafe()
+        g = gtsam.NonlinearFactorGraph()
+        for i in range(factors.size()):
+            if factors.exists(i):
+                g.push_back(factors.at(i))
+        return g, self._isam.getLinearizationPoint()
+
+    def key_indices(self) -> list[int]:
+        return list(self._keys)
+
+    def smoothed_covariances(self):
+        m = self.config.isam2.smoothed_nees_samples
+        keys = self._keys
+        pick = sorted({keys[int(i)] for i in np.linspace(0, len(keys) - 1, min(m, len(keys)))})
+        return self.times.view[pick].copy(), np.asarray([self._marginal(k) for k in pick]).reshape(-1, 6, 6)
