@@ -184,105 +184,105 @@ def build_site(
         with open_raster(geoid_raster, "geoid raster"):
             pass
 
-    steps = tqdm(total=4, desc="site build", unit="layer", disable=not progress, leave=False)
-    with open_raster(satellite, "satellite image") as sat_src, open_raster(dem, "DEM") as dem_src:
-        bands, band_kind = _satellite_bands(sat_src)
-        lat0, lon0 = origin if origin is not None else extent_centre_wgs84(sat_src)
-        frame = SiteFrame(float(lat0), float(lon0), 0.0)
-        gsd_m = float(gsd) if gsd is not None else native_gsd_m(sat_src, frame)
+    # disable=None: tqdm draws only on a terminal, so a piped stderr carries just the error line
+    with tqdm(total=4, desc="site build", unit="layer", disable=None if progress else True, leave=False) as steps:
+        with open_raster(satellite, "satellite image") as sat_src, open_raster(dem, "DEM") as dem_src:
+            bands, band_kind = _satellite_bands(sat_src)
+            lat0, lon0 = origin if origin is not None else extent_centre_wgs84(sat_src)
+            frame = SiteFrame(float(lat0), float(lon0), 0.0)
+            gsd_m = float(gsd) if gsd is not None else native_gsd_m(sat_src, frame)
 
-        # The site is where satellite and DEM both exist.
-        sat_poly = raster_footprint(sat_src, frame)
-        dem_poly = raster_footprint(dem_src, frame)
-        common = sat_poly.intersection(dem_poly)
-        if common.is_empty or common.area < (2.0 * gsd_m) ** 2:
-            raise InputError(
-                f"satellite {satellite.name} and DEM {dem.name} do not overlap "
-                f"(check that both are of the same place and their CRS are right)"
-            )
-        e0, n0, e1, n1 = common.bounds
-        # snap inwards so no grid pixel sticks out of the common extent
-        e_min = np.ceil(e0 / gsd_m - 1e-6) * gsd_m
-        n_max = np.floor(n1 / gsd_m + 1e-6) * gsd_m
-        width = int(np.floor((e1 - e_min) / gsd_m + 1e-6))
-        height = int(np.floor((n_max - n0) / gsd_m + 1e-6))
-        if width < 2 or height < 2:
-            raise InputError(f"satellite and DEM overlap on less than 2 x 2 pixels of {gsd_m:g} m")
-        grid = MapGrid(width, height, gsd_m, float(e_min), float(n_max))
-        log.info("site grid %d x %d px at %.3f m, origin %.7f, %.7f", width, height, gsd_m, lat0, lon0)
+            # The site is where satellite and DEM both exist.
+            sat_poly = raster_footprint(sat_src, frame)
+            dem_poly = raster_footprint(dem_src, frame)
+            common = sat_poly.intersection(dem_poly)
+            if common.is_empty or common.area < (2.0 * gsd_m) ** 2:
+                raise InputError(
+                    f"satellite {satellite.name} and DEM {dem.name} do not overlap "
+                    f"(check that both are of the same place and their CRS are right)"
+                )
+            e0, n0, e1, n1 = common.bounds
+            # snap inwards so no grid pixel sticks out of the common extent
+            e_min = np.ceil(e0 / gsd_m - 1e-6) * gsd_m
+            n_max = np.floor(n1 / gsd_m + 1e-6) * gsd_m
+            width = int(np.floor((e1 - e_min) / gsd_m + 1e-6))
+            height = int(np.floor((n_max - n0) / gsd_m + 1e-6))
+            if width < 2 or height < 2:
+                raise InputError(f"satellite and DEM overlap on less than 2 x 2 pixels of {gsd_m:g} m")
+            grid = MapGrid(width, height, gsd_m, float(e_min), float(n_max))
+            log.debug("site grid %d x %d px at %.3f m, origin %.7f, %.7f", width, height, gsd_m, lat0, lon0)
 
-        # satellite
-        steps.set_postfix_str("satellite")
-        sat_f = _reproject(sat_src, bands, grid, frame, sat_src.nodata)
-        if band_kind == "rgb+alpha":
-            alpha = _reproject(sat_src, [4], grid, frame, None)[0]
-            sat_f[:, ~(alpha > 0)] = np.nan
-        sat8, stretch = _to_uint8(sat_f, sat_src.dtypes[0])
-        if sat8.shape[2] == 1:
-            sat8 = np.repeat(sat8, 3, axis=2)
-        sat_prov = _layer_provenance(satellite, sat_src, bands_used=band_kind, resampling="bilinear", **stretch)
+            # satellite
+            steps.set_postfix_str("satellite")
+            sat_f = _reproject(sat_src, bands, grid, frame, sat_src.nodata)
+            if band_kind == "rgb+alpha":
+                alpha = _reproject(sat_src, [4], grid, frame, None)[0]
+                sat_f[:, ~(alpha > 0)] = np.nan
+            sat8, stretch = _to_uint8(sat_f, sat_src.dtypes[0])
+            if sat8.shape[2] == 1:
+                sat8 = np.repeat(sat8, 3, axis=2)
+            sat_prov = _layer_provenance(satellite, sat_src, bands_used=band_kind, resampling="bilinear", **stretch)
+            steps.update()
+
+            # DEM
+            steps.set_postfix_str("DEM")
+            dem_all = dem_src.read(1, masked=True)
+            nodata_src = dem_all.mask | ~np.isfinite(dem_all.data)
+            if dem_src.nodata is not None and np.isfinite(dem_src.nodata):
+                nodata_src |= dem_all.data == dem_src.nodata
+            if nodata_src.all():
+                raise InputError(f"DEM {dem} is all nodata")
+            dem_f = _reproject(dem_src, [1], grid, frame, dem_src.nodata)[0]
+            if not np.isfinite(dem_f).any():
+                raise InputError(f"DEM {dem} has no valid height inside the satellite extent")
+            dem_prov = _layer_provenance(dem, dem_src, resampling="bilinear", vertical=vertical.to_dict())
+        if vertical.input == "orthometric":
+            e, n = grid.pixel_centres_enu()
+            lat, lon, _ = frame.enu_to_wgs84(e, n)
+            dem_f = vertical.to_ellipsoidal(dem_f, lat, lon).astype(np.float32)
         steps.update()
 
-        # DEM
-        steps.set_postfix_str("DEM")
-        dem_all = dem_src.read(1, masked=True)
-        nodata_src = dem_all.mask | ~np.isfinite(dem_all.data)
-        if dem_src.nodata is not None and np.isfinite(dem_src.nodata):
-            nodata_src |= dem_all.data == dem_src.nodata
-        if nodata_src.all():
-            raise InputError(f"DEM {dem} is all nodata")
-        dem_f = _reproject(dem_src, [1], grid, frame, dem_src.nodata)[0]
-        if not np.isfinite(dem_f).any():
-            raise InputError(f"DEM {dem} has no valid height inside the satellite extent")
-        dem_prov = _layer_provenance(dem, dem_src, resampling="bilinear", vertical=vertical.to_dict())
-    if vertical.input == "orthometric":
-        e, n = grid.pixel_centres_enu()
-        lat, lon, _ = frame.enu_to_wgs84(e, n)
-        dem_f = vertical.to_ellipsoidal(dem_f, lat, lon).astype(np.float32)
-    steps.update()
+        # the origin's height: DEM at the origin when it is on the map, else the DEM median
+        h0 = float(np.nanmedian(dem_f))
+        u0, v0 = grid.enu_to_pixel(0.0, 0.0)
+        i0, j0 = int(np.floor(v0 + 0.5)), int(np.floor(u0 + 0.5))
+        if 0 <= i0 < grid.height and 0 <= j0 < grid.width and np.isfinite(dem_f[i0, j0]):
+            h0 = float(dem_f[i0, j0])
+        frame = SiteFrame(frame.origin_lat, frame.origin_lon, h0)
 
-    # the origin's height: DEM at the origin when it is on the map, else the DEM median
-    h0 = float(np.nanmedian(dem_f))
-    u0, v0 = grid.enu_to_pixel(0.0, 0.0)
-    i0, j0 = int(np.floor(v0 + 0.5)), int(np.floor(u0 + 0.5))
-    if 0 <= i0 < grid.height and 0 <= j0 < grid.width and np.isfinite(dem_f[i0, j0]):
-        h0 = float(dem_f[i0, j0])
-    frame = SiteFrame(frame.origin_lat, frame.origin_lon, h0)
+        # buildings
+        steps.set_postfix_str("buildings")
+        footprints = None
+        if buildings is not None:
+            fp = load_footprints(buildings, frame, grid)
+            mask = rasterize_footprints(fp.geometries, grid, building_margin)
+            footprints = fp.geometries
+            bld_prov = {
+                "source": str(Path(buildings).resolve()),
+                "sha256": sha256_file(buildings),
+                "format": footprint_kind(buildings),
+                "crs": fp.source_crs,
+                "counts": fp.counts,
+                "margin_m": float(building_margin),
+                "rasterisation": "pixel centre inside footprint (grown by margin_m)",
+            }
+        else:
+            mask = np.zeros(grid.shape, dtype=bool)
+            bld_prov = {"source": None}
+        steps.update()
 
-    # buildings
-    steps.set_postfix_str("buildings")
-    footprints = None
-    if buildings is not None:
-        fp = load_footprints(buildings, frame, grid)
-        mask = rasterize_footprints(fp.geometries, grid, building_margin)
-        footprints = fp.geometries
-        bld_prov = {
-            "source": str(Path(buildings).resolve()),
-            "sha256": sha256_file(buildings),
-            "format": footprint_kind(buildings),
-            "crs": fp.source_crs,
-            "counts": fp.counts,
-            "margin_m": float(building_margin),
-            "rasterisation": "pixel centre inside footprint (grown by margin_m)",
-        }
-    else:
-        mask = np.zeros(grid.shape, dtype=bool)
-        bld_prov = {"source": None}
-    steps.update()
-
-    steps.set_postfix_str("writing")
-    path = write_site(
-        out,
-        name=name or out.name,
-        frame=frame,
-        grid=grid,
-        satellite=sat8,
-        dem=dem_f,
-        buildings=mask,
-        provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov},
-        vertical=vertical,
-        footprints=footprints,
-    )
-    steps.update()
-    steps.close()
+        steps.set_postfix_str("writing")
+        path = write_site(
+            out,
+            name=name or out.name,
+            frame=frame,
+            grid=grid,
+            satellite=sat8,
+            dem=dem_f,
+            buildings=mask,
+            provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov},
+            vertical=vertical,
+            footprints=footprints,
+        )
+        steps.update()
     return path
