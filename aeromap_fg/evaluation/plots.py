@@ -183,7 +183,8 @@ def plot_trajectories(
     ax.set_aspect("equal")
     ax.set_xlabel("E (m)" if plane == "xy" else f"{plane[0]} (m)")
     ax.set_ylabel("N (m)" if plane == "xy" else f"{plane[1]} (m)")
-    ax.grid(image is None, alpha=0.3)
+    if image is None:
+        ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best", framealpha=0.85)
     ax.set_title(title or ("trajectories (site ENU)" if plane == "xy" else f"trajectories ({plane} plane)"), fontsize=10)
     return save_figure(fig, out_stem)
@@ -253,6 +254,9 @@ def plot_error_vs_distance(
     ax.set_xlabel("distance flown (m)")
     ax.set_ylabel("3D error (m)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    if n_up:  # the update rows live below zero: no negative error ticks
+        top = ax.get_ylim()[1]
+        ax.set_yticks([t for t in ax.get_yticks() if 0 <= t <= top])
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.set_title(title or "3D error vs distance flown", fontsize=10)
     return save_figure(fig, out_stem)
