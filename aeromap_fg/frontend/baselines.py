@@ -49,18 +49,22 @@ def _finish(T_centred: np.ndarray, centre: np.ndarray, X: np.ndarray, px: np.nda
 
 
 def homography_pose(
-    pixels: np.ndarray, ground_en: np.ndarray, ground_height: float, K: np.ndarray, dist=None,
+    pixels: np.ndarray, map_uv: np.ndarray, map_px_to_enu: np.ndarray, ground_height: float, K: np.ndarray, dist=None,
     threshold_px: float = 4.0, min_inliers: int = 8, min_sigma_px: float = 0.5,
 ) -> PnPResult | None:
-    """Planar baseline: pose from image pixels and their map ground points (E, N) on z = h0."""
-    px = undistort_pixels(pixels, np.asarray(K, float), dist)
-    en = np.asarray(ground_en, np.float64).reshape(-1, 2)
-    if len(en) < max(min_inliers, 4):
+    """Planar baseline: pose from image pixels matched to map pixels, ground flat at ``ground_height``.
+
+    The MAGSAC homography is fitted image -> map pixels (``threshold_px`` in map pixels;
+    OpenCV's USAC fails on metric, zero-centred plane coordinates) and composed with the
+    map's pixel -> (E, N) affine ``map_px_to_enu``.
+    """
+    K = np.asarray(K, float)
+    px = undistort_pixels(pixels, K, dist)
+    uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
+    if len(uv) < max(min_inliers, 4):
         return None
-    centre_en = np.median(en, axis=0)
-    plane = en - centre_en
     try:
-        H, mask = cv2.findHomography(plane.reshape(-1, 1, 2), px.reshape(-1, 1, 2), cv2.USAC_MAGSAC, threshold_px, maxIters=2000, confidence=0.999)
+        H, mask = cv2.findHomography(px.reshape(-1, 1, 2), uv.reshape(-1, 1, 2), cv2.USAC_MAGSAC, threshold_px, maxIters=2000, confidence=0.999)
     except cv2.error:
         return None
     if H is None or mask is None:
@@ -68,13 +72,18 @@ def homography_pose(
     inliers = mask.reshape(-1).astype(bool)
     if inliers.sum() < min_inliers:
         return None
-    T = pose_from_plane_homography(H, np.asarray(K, float))
+    en = project_points(np.asarray(map_px_to_enu, float), uv)
+    centre_en = np.median(en[inliers], axis=0)
+    to_plane = np.array([[1.0, 0, -centre_en[0]], [0, 1.0, -centre_en[1]], [0, 0, 1.0]]) @ np.asarray(map_px_to_enu, float)
+    H_image_from_plane = np.linalg.inv(to_plane @ H)
+    T = pose_from_plane_homography(H_image_from_plane / H_image_from_plane[2, 2], K)
     if T is None:
         return None
+    plane = en - centre_en
     X = np.c_[plane, np.zeros(len(plane))]
-    T = refine_pose(T, X[inliers], px[inliers], np.asarray(K, float))
+    T = refine_pose(T, X[inliers], px[inliers], K)
     centre = np.array([centre_en[0], centre_en[1], float(ground_height)])
-    return _finish(T, centre, X[inliers], px[inliers], inliers, np.asarray(K, float), min_sigma_px, "homography")
+    return _finish(T, centre, X[inliers], px[inliers], inliers, K, min_sigma_px, "homography")
 
 
 def footprint_pnp_pose(

@@ -16,6 +16,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -102,7 +103,8 @@ def _adapter_prior(AdapterPrior, **values):
 class Localizer:
     """``localize(image, t_capture, gimbal_rpy_deg, prior_T_world_body) -> PoseMeasurement``."""
 
-    def __init__(self, site, camera, config: LocalizerConfig | dict | None = None, matcher: Matcher | None = None):
+    def __init__(self, site, camera, config: LocalizerConfig | dict | None = None, matcher: Matcher | None = None, adapter=None):
+        """``matcher`` / ``adapter``: ready objects overriding the configured names (tests, sweeps)."""
         self.site = site
         self.camera = camera
         self.config = config if isinstance(config, LocalizerConfig) else LocalizerConfig.from_mapping(config)
@@ -110,12 +112,17 @@ class Localizer:
         self.K = np.asarray(camera.K, np.float64)
         self.dist = None if getattr(camera, "dist", None) is None else np.asarray(camera.dist, np.float64)
         self.matcher = matcher if matcher is not None else make_matcher(cfg.matcher, **cfg.matcher_config)
-        self.adapter = None
+        self.adapter = adapter
         self._AdapterPrior = None
-        if cfg.adapter != "none":
-            from aeromap_fg.frontend.adapters import AdapterPrior, make_adapter
-
-            self.adapter = make_adapter(cfg.adapter, **cfg.adapter_config)
+        if adapter is not None or cfg.adapter != "none":
+            try:
+                from aeromap_fg.frontend.adapters import AdapterPrior, make_adapter
+            except ImportError as exc:
+                if adapter is None:
+                    raise ConfigError(f"frontend.adapter {cfg.adapter!r}: the adapters package is unavailable ({exc})") from None
+                AdapterPrior, make_adapter = SimpleNamespace, None
+            if adapter is None:
+                self.adapter = make_adapter(cfg.adapter, **cfg.adapter_config)
             self._AdapterPrior = AdapterPrior
         self.building_mask = BuildingMask(site.buildings, cfg.osm_dilate_px) if cfg.osm_mask else None
         self._dem_median = float(np.nanmedian(site.dem)) if np.isfinite(site.dem).any() else 0.0
@@ -201,19 +208,21 @@ class Localizer:
 
         tp = time.perf_counter()
         map_uv = tile.tile_px_to_map_px(matches.kpts_tile)
+        # baselines fit their homography in map pixels: one tile pixel is this many map pixels
+        thr_map = cfg.pnp_threshold_px * tile.gsd_m / self.site.grid.gsd_m
         if cfg.baseline == "homography":
-            en = np.stack(self.site.grid.pixel_to_enu(map_uv[:, 0], map_uv[:, 1]), axis=1)
             heights = self.site.lift_pixels(map_uv[:, 0], map_uv[:, 1])[:, 2]
-            h0 = float(np.nanmedian(heights))  # flat ground at the DEM median under the matches if np.isfinite(heights).any() else self._dem_median
+            h0 = float(np.nanmedian(heights)) if np.isfinite(heights).any() else self._dem_median  # flat ground at the DEM median
             extras["n_masked"] = len(matches)
-            result = homography_pose(matches.kpts_uav, en, h0, self.K, self.dist, cfg.pnp_threshold_px, cfg.min_inliers, cfg.min_sigma_px)
+            result = homography_pose(
+                matches.kpts_uav, map_uv, self.site.grid.pixel_to_enu_matrix, h0, self.K, self.dist, thr_map,
+                cfg.min_inliers, cfg.min_sigma_px,
+            )
         elif cfg.baseline == "footprint-pnp":
             extras["n_masked"] = len(matches)
-            # homography threshold in map pixels: the tile's pixels are gsd/map_gsd map pixels
-            thr = cfg.pnp_threshold_px * tile.gsd_m / self.site.grid.gsd_m
             result = footprint_pnp_pose(
                 matches.kpts_uav, map_uv, (int(self.camera.width), int(self.camera.height)), self.site.lift_pixels,
-                self.K, self.dist, thr, cfg.min_inliers, cfg.min_sigma_px,
+                self.K, self.dist, thr_map, cfg.min_inliers, cfg.min_sigma_px,
             )
         else:
             lifted = lift_matches(self.site, map_uv, self.building_mask)

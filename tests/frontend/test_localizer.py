@@ -1,0 +1,144 @@
+"""The localizer end to end on the self-made world: accuracy, covariance, failures, baselines, adapter path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aeromap_fg.errors import ConfigError
+from aeromap_fg.frontend.covariance import pose_error_xi
+from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer, LocalizerConfig, heading_of
+from aeromap_fg.io.measurements import check_covariance
+from tests.frontend.synthetic import body_pose, render
+
+
+def make_frames(world, camera, n=4, seed=0):
+    site, dsm = world
+    rng = np.random.default_rng(seed)
+    frames = []
+    for _ in range(n):
+        psi = rng.uniform(0, 2 * np.pi)
+        e, n_ = rng.uniform(-700, 700), rng.uniform(-500, 500)
+        T = body_pose(e, n_, 430 + rng.uniform(400, 600), psi, rng.normal(0, 0.03), rng.normal(0, 0.03))
+        gimbal = (rng.normal(0, 2), rng.normal(0, 2), 0.0)
+        prior = T.copy()
+        prior[:2, 3] += rng.normal(0, 15, 2)
+        frames.append((T, gimbal, prior, render(site, dsm, camera, T @ camera.T_body_camera(gimbal))))
+    return frames
+
+
+@pytest.fixture(scope="module")
+def relief_frames(relief_world, camera):
+    return make_frames(relief_world, camera)
+
+
+@pytest.fixture(scope="module")
+def building_frames(building_world, camera):
+    return make_frames(building_world, camera, seed=1)
+
+
+def run(world, camera, frames, **config):
+    loc = Localizer(world[0], camera, {"matcher": "sift", **config})
+    out = [loc.localize(img, float(k), g, prior) for k, (T, g, prior, img) in enumerate(frames)]
+    errors = [np.linalg.norm(m.T_world_body[:3, 3] - f[0][:3, 3]) if m.status == "ok" else np.inf for m, f in zip(out, frames)]
+    return out, np.array(errors)
+
+
+def test_dense_dem_pnp_recovers_the_body_pose(relief_world, camera, relief_frames):
+    out, errors = run(relief_world, camera, relief_frames)
+    assert [m.status for m in out] == ["ok"] * len(out)
+    assert np.all(errors < 2.0), errors
+    for m, (T, *_rest) in zip(out, relief_frames):
+        assert np.degrees(np.linalg.norm(pose_error_xi(m.T_world_body, T)[:3])) < 0.5
+        check_covariance(m.cov_xi, "measurement")
+        assert set(EXTRA_COLUMNS) <= set(m.extras)
+        assert m.extras["n_raw"] >= m.extras["n_masked"] >= m.extras["n_inliers"] >= 12
+        assert m.extras["ms_total"] >= m.extras["ms_matching"]
+        assert abs(m.extras["lat"] - 47.0) < 0.1 and abs(m.extras["lon"] + 99.0) < 0.1
+        # covariance scale is plausible: the 3-sigma translation ellipsoid holds the error
+        xi = pose_error_xi(m.T_world_body, T)
+        assert xi[3:] @ np.linalg.solve(m.cov_xi[3:, 3:], xi[3:]) < 50.0
+
+
+def test_osm_mask_removes_building_matches(building_world, camera, building_frames):
+    site = building_world[0]
+    out, errors = run(building_world, camera, building_frames, osm_mask=True, osm_dilate_px=0)
+    out_nomask, _ = run(building_world, camera, building_frames, osm_mask=False)
+    assert np.all(errors < 3.0), errors
+    dropped = [m.extras["n_raw"] - m.extras["n_masked"] for m in out]
+    assert sum(dropped) > 0
+    assert all(m.extras["n_raw"] == m.extras["n_masked"] for m in out_nomask)
+    assert site.buildings.mean() > 0.02
+
+
+def test_baselines_rank_as_in_the_paper_on_relief(relief_world, camera, relief_frames):
+    _, dense = run(relief_world, camera, relief_frames)
+    _, homography = run(relief_world, camera, relief_frames, baseline="homography")
+    _, footprint = run(relief_world, camera, relief_frames, baseline="footprint-pnp")
+    assert np.all(np.isfinite(homography)) and np.all(np.isfinite(footprint))
+    # flat-ground homography ignores 30 m of relief; four lifted corners use it coarsely
+    assert np.mean(dense) < np.mean(footprint) < np.mean(homography)
+    assert np.mean(homography) < 80.0
+
+
+def test_failures_keep_the_timestamp_and_give_a_reason(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    loc = Localizer(site, camera, {"matcher": "sift"})
+    T, g, prior, img = relief_frames[0]
+    far = prior.copy()
+    far[0, 3] += 1e5
+    low = prior.copy()
+    low[2, 3] = 100.0
+    blank = np.full_like(img, 90)
+    cases = {"prior_outside_map": (img, far), "prior_below_ground": (img, low), "too_few_matches": (blank, prior)}
+    for reason, (image, p) in cases.items():
+        m = loc.localize(image, 12.5, g, p)
+        assert m.status == reason and m.t_capture == 12.5
+        assert np.all(np.isnan(m.T_world_body))
+    wrong_place = prior.copy()
+    wrong_place[:2, 3] += [600.0, 400.0]  # the tile then shows other ground
+    assert loc.localize(img, 1.0, g, wrong_place).status != "ok"
+
+
+class OracleAdapter:
+    """Returns the true rectification under the adapter contract (tile(c, size0, yaw, scale) = UAV ground)."""
+
+    def __init__(self, truth_heading, width_m):
+        self.truth_heading, self.width_m, self.calls = truth_heading, width_m, []
+
+    def estimate(self, uav_rgb, tile_rgb, prior):
+        self.calls.append(prior)
+        from types import SimpleNamespace
+
+        return SimpleNamespace(scale=self.width_m / prior.tile_size_m, yaw_rad=self.truth_heading, confidence=0.9)
+
+
+def test_adapter_rectification_replaces_the_prior_heading(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    bad_heading = prior.copy()
+    R = bad_heading[:3, :3]
+    c, s = math.cos(2.0), math.sin(2.0)
+    bad_heading[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]) @ R  # prior heading 115 deg off
+    agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
+    oracle = OracleAdapter(heading_of(T[:3, :3]), agl / camera.K[0, 0] * camera.width)
+    loc = Localizer(site, camera, {"matcher": "sift", "adapter": "oracle"}, adapter=oracle)
+    m = loc.localize(img, 0.0, g, bad_heading)
+    assert m.status == "ok" and len(oracle.calls) == 1
+    assert abs(m.extras["adapter_yaw_deg"] - math.degrees(heading_of(T[:3, :3]))) < 1e-6
+    assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+
+
+def test_config_is_validated():
+    with pytest.raises(ConfigError):
+        LocalizerConfig.from_mapping({"baseline": "nope"})
+    with pytest.raises(ConfigError):
+        LocalizerConfig.from_mapping({"no_such_key": 1})
+    with pytest.raises(ConfigError):
+        LocalizerConfig.from_mapping({"pnp_solver": "x"})
+
+
+def test_heading_convention():
+    assert abs(heading_of(body_pose(0, 0, 0, 0.3)[:3, :3]) % (2 * np.pi) - 0.3) < 1e-9
