@@ -90,21 +90,19 @@ def _layer_provenance(path: Path, src, **extra) -> dict:
 
 
 def _reproject(src, bands: list[int], grid: MapGrid, frame: SiteFrame, src_nodata: float | None) -> np.ndarray:
-    """Bilinear reprojection of bands onto the site grid as float32 with NaN where there is no data."""
+    """Bilinear reprojection of bands onto the site grid as float32 with NaN where there is no data.
+
+    GDAL reads the source band by band and window by window (no full-resolution copy in
+    memory) and honours its nodata value and mask band.
+    """
     import rasterio
     from rasterio.warp import Resampling, reproject
 
-    data = src.read(bands, masked=True).astype(np.float32)
-    if src_nodata is not None and np.isfinite(src_nodata):
-        data.mask |= data.data == np.float32(src_nodata)
-    source = data.filled(np.nan)
     dest = np.full((len(bands), grid.height, grid.width), np.nan, dtype=np.float32)
     reproject(
-        source=source,
+        source=rasterio.band(src, bands),
         destination=dest,
-        src_transform=src.transform,
-        src_crs=src.crs,
-        src_nodata=np.nan,
+        src_nodata=src_nodata,
         dst_transform=grid.transform,
         dst_crs=rasterio.crs.CRS.from_wkt(frame.crs.to_wkt()),
         dst_nodata=np.nan,

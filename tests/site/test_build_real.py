@@ -181,3 +181,52 @@ def test_naip_reprojection_keeps_the_image_in_place(naip):
         tile = site.tile(center, k * 5.0, k, yaw_rad=yaw)
         errors.append(_phase_shifts(tile.image[:, :, 0].astype(np.float32), crop, [(k // 2, k // 2)], half=k // 2)[0])
     assert max(errors) < 0.5, errors
+
+
+def test_geoid_raster_geographic_uint16_satellite_and_explicit_origin(alexandria, tmp_path):
+    """Orthometric DEM + geoid raster, a uint16 satellite in EPSG:4326, a given origin and GSD."""
+    import rasterio
+    from affine import Affine
+    from rasterio.warp import Resampling, calculate_default_transform, reproject
+
+    site_ell, _, _ = alexandria
+    hill = write_hillshade(shared_path("alexandria_va", "dsm.tif"), tmp_path / "hs.tif")
+    with rasterio.open(hill) as src:
+        t, w, h = calculate_default_transform(src.crs, "EPSG:4326", src.width, src.height, *src.bounds)
+        geo = np.zeros((h, w), np.uint16)
+        reproject(rasterio.band(src, 1), geo, dst_transform=t, dst_crs="EPSG:4326", resampling=Resampling.nearest)
+    geo = geo * 200 + 1000  # a 16-bit image
+    sat16 = tmp_path / "sat16_wgs84.tif"
+    with rasterio.open(sat16, "w", driver="GTiff", width=w, height=h, count=1, dtype="uint16", crs="EPSG:4326",
+                       transform=t) as dst:  # fmt: skip
+        dst.write(geo, 1)
+    # geoid undulation N = -33 + 10 * (lon + 77.05) m on a 0.01 deg grid (a plane: bilinear is exact)
+    lons = -77.1 + 0.01 * (np.arange(12) + 0.5)
+    n_grid = np.repeat((-33.0 + 10.0 * (lons + 77.05))[None, :], 10, axis=0).astype(np.float32)
+    geoid = tmp_path / "geoid.tif"
+    with rasterio.open(geoid, "w", driver="GTiff", width=12, height=10, count=1, dtype="float32", crs="EPSG:4326",
+                       transform=Affine(0.01, 0, -77.1, 0, -0.01, 38.86)) as dst:  # fmt: skip
+        dst.write(n_grid, 1)
+    origin = (site_ell.frame.origin_lat, site_ell.frame.origin_lon)
+    site = load_site(build_site(sat16, shared_path("alexandria_va", "dtm.tif"), tmp_path / "s", gsd=2.0, origin=origin,
+                                dem_vertical="orthometric", geoid_raster=geoid, progress=False))  # fmt: skip
+    assert site.frame.origin_lat == origin[0] and site.grid.gsd_m == 2.0
+    assert site.provenance["satellite"]["stretch"] is not None and site.satellite.max() == 255
+    assert site.vertical.geoid_raster == str(geoid.resolve())
+    # same origin and GSD, so the grids coincide where both DEMs exist: h = H + N(lon)
+    e, n = site.grid.pixel_centres_enu()
+    lat, lon, _ = site.frame.enu_to_wgs84(e, n)
+    expected = site_ell.height(e, n) + (-33.0 + 10.0 * (lon + 77.05))
+    ok = np.isfinite(site.dem) & np.isfinite(expected)
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(site.dem[ok], expected[ok], atol=2e-3)
+    # the geographic, 16-bit image still lands in place: both grids share one pixel lattice
+    # (same origin and GSD), so compare a common window with the UTM hillshade site
+    dj = round((site.grid.e_min - site_ell.grid.e_min) / 2.0)
+    di = round((site_ell.grid.n_max - site.grid.n_max) / 2.0)
+    ci, cj = site.grid.height // 2, site.grid.width // 2
+    a = site.satellite[:, :, 0].astype(float)
+    b = site_ell.satellite[di : di + site.grid.height, dj : dj + site.grid.width, 0].astype(float)
+    assert a.shape == b.shape
+    shift = _phase_shifts(a, b, [(ci, cj)], half=64)[0]
+    assert shift < 0.6, shift  # nearest-neighbour resampling to EPSG:4326 and back costs a few tenths

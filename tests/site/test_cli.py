@@ -106,6 +106,10 @@ def test_bad_inputs(inputs, capsys, tmp_path):
     bad_json = tmp_path / "bad.geojson"
     bad_json.write_text("{ not json")
     _fails(capsys, base + ["--satellite", str(sat), "--dem", str(dtm), "--buildings", str(bad_json)], "not valid JSON")
+    for name, content in (("bad.osm.pbf", b"garbage\x00\x01"), ("bad.osm", b"<osm><node id=")):
+        (tmp_path / name).write_bytes(content)
+        _fails(capsys, base + ["--satellite", str(sat), "--dem", str(dtm), "--buildings", str(tmp_path / name)],
+               "cannot read OSM file")  # fmt: skip
     # raster without a CRS
     with rasterio.open(dtm) as src:
         z, t = src.read(1), src.transform
