@@ -1,0 +1,200 @@
+"""Training loop, validation and ONNX export of the learned scale-yaw adapter (needs torch).
+
+Reproducible given the config and seed (single-threaded by default; the learning-rate
+schedule advances with max(step fraction, wall-time fraction) so a time cap still ends
+the cosine schedule, which is the only non-deterministic path and is logged).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import platform
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from aeromap_fg.training.data import build_sources, fixed_pairs
+from aeromap_fg.training.metrics import scale_yaw_errors
+from aeromap_fg.training.pairs import Pair, sample_batch, spec_from
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainConfig:
+    """Everything that defines a training run (saved next to the exported model)."""
+
+    seed: int = 0
+    steps: int = 4000
+    batch_size: int = 32
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    warmup_steps: int = 150
+    beta: float = 1.0
+    conf_weight: float = 0.1
+    hidden: int = 256
+    dropout: float = 0.1
+    threads: int = 1
+    max_minutes: float = 45.0
+    val_every: int = 250
+    n_val: int = 256
+    imagery: list[str] = field(default_factory=lambda: ["../shared/data/naip_nd"])
+    val_east_frac: float = 0.3
+    procedural_worlds: int = 6
+    procedural_weight: float = 0.35
+    procedural_size: int = 1024
+    pairs: dict = field(default_factory=dict)
+    out: str = "aeromap_fg/models/scale_yaw_mnv3s.onnx"
+    checkpoint: str = "/tmp/aeromap_fg_adapter_ckpt.pt"
+
+
+def to_tensor(images: np.ndarray):
+    """(N, H, W, 3) uint8 -> (N, 3, H, W) float32 in [0, 1]."""
+    import torch
+
+    return torch.from_numpy(np.ascontiguousarray(images.transpose(0, 3, 1, 2))).float().div_(255.0)
+
+
+def _stack(pairs: list[Pair]) -> dict[str, np.ndarray]:
+    return {
+        "uav": np.stack([p.uav for p in pairs]), "tile": np.stack([p.tile for p in pairs]),
+        "scale": np.array([p.scale for p in pairs], np.float32), "yaw": np.array([p.yaw_rad for p in pairs], np.float32),
+    }
+
+
+def evaluate(model, pairs: list[Pair], batch: int = 64) -> dict[str, float]:
+    import torch
+
+    model.eval()
+    data = _stack(pairs)
+    ls, cs = [], []
+    with torch.no_grad():
+        for i in range(0, len(pairs), batch):
+            l, c, _ = model(to_tensor(data["uav"][i : i + batch]), to_tensor(data["tile"][i : i + batch]))
+            ls.append(l.numpy())
+            cs.append(c.numpy())
+    l, c = np.concatenate(ls), np.concatenate(cs)
+    model.train()
+    return scale_yaw_errors(np.exp(l), np.arctan2(c[:, 1], c[:, 0]), data["scale"], data["yaw"])
+
+
+def export_onnx(model, path: str | Path, px: int, check_batch: dict[str, np.ndarray] | None = None) -> float:
+    """Export (opset 17, dynamic batch) and return max |onnxruntime - torch| on ``check_batch``."""
+    import onnxruntime as ort
+    import torch
+
+    model.eval()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    dummy = (torch.rand(2, 3, px, px), torch.rand(2, 3, px, px))
+    # the TorchScript exporter (dynamo=False): the dynamo one needs onnxscript, not in [train]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            model, dummy, str(path), opset_version=17, dynamo=False,
+            input_names=["uav", "tile"], output_names=["log_scale", "yaw_cs", "confidence"],
+            dynamic_axes={"uav": {0: "n"}, "tile": {0: "n"}, "log_scale": {0: "n"}, "yaw_cs": {0: "n"}, "confidence": {0: "n"}},
+        )
+    if check_batch is None:
+        return 0.0
+    u, t = to_tensor(check_batch["uav"]), to_tensor(check_batch["tile"])
+    with torch.no_grad():
+        ref = [x.numpy() for x in model(u, t)]
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {"uav": u.numpy(), "tile": t.numpy()})
+    return float(max(np.abs(a - b).max() for a, b in zip(ref, got)))
+
+
+def train(cfg: TrainConfig, progress: bool = True) -> dict:
+    """Train, keep the best validation checkpoint, export ONNX + its YAML card; returns the card."""
+    import torch
+    from tqdm import tqdm
+
+    from aeromap_fg.training.model import ScaleYawNet, scale_yaw_loss
+
+    torch.set_num_threads(cfg.threads)
+    cv2.setNumThreads(1)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    spec = spec_from(cfg.pairs)
+    val_spec = dataclasses.replace(spec, photometric=False)
+    t_start = time.time()
+    src = build_sources(cfg.imagery, cfg.val_east_frac, cfg.procedural_worlds, cfg.procedural_weight, cfg.seed, procedural_size=cfg.procedural_size)
+    val_sets = {}
+    if src.val_real:
+        val_sets["real_cross_date"] = fixed_pairs(src.val_real, val_spec, cfg.n_val, seed=cfg.seed + 1)
+    if src.val_procedural:
+        val_sets["procedural"] = fixed_pairs(src.val_procedural, val_spec, cfg.n_val // 2, seed=cfg.seed + 2)
+    log.info("data ready in %.1f s: %d training orthophotos, validation %s", time.time() - t_start, len(src.train), {k: len(v) for k, v in val_sets.items()})
+
+    model = ScaleYawNet(cfg.hidden, cfg.dropout)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    key = next(iter(val_sets))
+    best, best_step, history = None, -1, []
+    t0 = time.time()
+    budget_s = cfg.max_minutes * 60
+    bar = tqdm(range(cfg.steps), disable=not progress, mininterval=20, desc="train-adapter")
+    running = {}
+    step = 0
+    time_capped = False
+    for step in bar:
+        frac = max(step / cfg.steps, (time.time() - t0) / budget_s)
+        if frac >= 1.0:
+            time_capped = True
+            break
+        lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) * 0.5 * (1 + math.cos(math.pi * frac))
+        for g in opt.param_groups:
+            g["lr"] = lr
+        b = sample_batch(rng, src.train, src.weights, spec, cfg.batch_size)
+        ls, cs, conf = model(to_tensor(b["uav"]), to_tensor(b["tile"]))
+        loss, parts = scale_yaw_loss(ls, cs, conf, torch.from_numpy(b["scale"]), torch.from_numpy(b["yaw"]), cfg.beta, cfg.conf_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        for k, v in {"loss": float(loss.detach()), **parts}.items():
+            running[k] = 0.98 * running.get(k, v) + 0.02 * v
+        if (step + 1) % cfg.val_every == 0 or step + 1 == cfg.steps:
+            metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
+            score = metrics[key]["median_abs_log_scale"] + math.radians(metrics[key]["median_yaw_deg"])
+            history.append({"step": step + 1, "minutes": (time.time() - t0) / 60, "lr": lr, "train": dict(running), "val": metrics})
+            log.info("step %d (%.1f min) loss %.3f | val %s", step + 1, (time.time() - t0) / 60, running["loss"],
+                     {k: (round(m["median_abs_log_scale"], 3), round(m["median_yaw_deg"], 1), round(m["yaw_within_10deg_pct"], 1)) for k, m in metrics.items()})
+            if best is None or score < best:
+                best, best_step = score, step + 1
+                torch.save(model.state_dict(), cfg.checkpoint)
+    steps_done = step if time_capped else cfg.steps
+    minutes = (time.time() - t0) / 60
+    if best is None or (history and history[-1]["step"] != steps_done):
+        metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
+        score = metrics[key]["median_abs_log_scale"] + math.radians(metrics[key]["median_yaw_deg"])
+        history.append({"step": steps_done, "minutes": minutes, "train": dict(running), "val": metrics})
+        if best is None or score < best:
+            best, best_step = score, steps_done
+            torch.save(model.state_dict(), cfg.checkpoint)
+    model.load_state_dict(torch.load(cfg.checkpoint))
+    final = {k: evaluate(model, v) for k, v in val_sets.items()}
+    check = _stack(val_sets[key][:8])
+    onnx_diff = export_onnx(model, cfg.out, spec.px, check)
+    card = {
+        "model": "ScaleYawNet: Siamese MobileNetV3-Small (torchvision, from scratch), GAP, fusion [g_t, g_sat, |g_t-g_sat|, g_t*g_sat], MLP",
+        "onnx": Path(cfg.out).name, "input_px": spec.px, "opset": 17,
+        "inputs": "uav, tile: float32 (N, 3, px, px) RGB in [0, 1]; tile north-up",
+        "outputs": "log_scale (N,), yaw_cs (N, 2) unit (cos, sin) of yaw clockwise from north, confidence (N,)",
+        "seed": cfg.seed, "config": dataclasses.asdict(cfg), "pair_spec": dataclasses.asdict(spec),
+        "data": {"imagery": [str(p) for p in cfg.imagery], "split": f"eastern {cfg.val_east_frac:.0%} of each real area held out; train part in 8 dihedral variants",
+                 "procedural_worlds_train": cfg.procedural_worlds, "procedural_val_world_seed": "10000 + 100*seed"},
+        "training": {"steps": steps_done, "best_step": best_step, "minutes": round(minutes, 1), "time_capped": time_capped,
+                     "threads": cfg.threads, "torch": torch.__version__, "machine": platform.processor() or platform.machine()},
+        "validation": final, "onnx_max_abs_diff_vs_torch": onnx_diff, "history": history,
+    }
+    Path(cfg.out).with_suffix(".yaml").write_text(yaml.safe_dump(json.loads(json.dumps(card)), sort_keys=False))
+    log.info("exported %s (onnx vs torch max diff %.2e); validation %s", cfg.out, onnx_diff, final)
+    return card
