@@ -148,6 +148,35 @@ def _to_uint8(img: np.ndarray, dtype: str) -> tuple[np.ndarray, dict]:
     return np.ascontiguousarray(np.moveaxis(out, 0, 2)), info
 
 
+def geoid_separation_on_grid(vertical: VerticalDatum, grid: MapGrid, frame: SiteFrame, spacing_m: float = 50.0):
+    """Geoid separation N at every pixel centre (a scalar for a constant N).
+
+    A geoid raster is sampled every ``spacing_m`` and interpolated bilinearly in between:
+    geoid models vary over kilometres, so this is exact to well under a millimetre and keeps
+    large sites from transforming every pixel.
+    """
+    from scipy.interpolate import RegularGridInterpolator
+
+    if vertical.geoid_raster is None:
+        return float(vertical.separation(0.0, 0.0))
+    step = max(1, int(round(spacing_m / grid.gsd_m)))
+    rows = np.unique(np.r_[np.arange(0, grid.height, step), grid.height - 1]).astype(float)
+    cols = np.unique(np.r_[np.arange(0, grid.width, step), grid.width - 1]).astype(float)
+    cc, rr = np.meshgrid(cols, rows)
+    lat, lon, _ = frame.enu_to_wgs84(*grid.pixel_to_enu(cc, rr))
+    coarse = vertical.separation(lat, lon)
+    if len(rows) == 1 or len(cols) == 1:
+        return np.broadcast_to(coarse.mean(), grid.shape)
+    interp = RegularGridInterpolator((rows, cols), coarse, method="linear")
+    out = np.empty(grid.shape, dtype=np.float64)
+    all_cols = np.arange(grid.width, dtype=float)
+    for r0 in range(0, grid.height, 1024):  # row blocks bound the memory of the query points
+        r = np.arange(r0, min(r0 + 1024, grid.height), dtype=float)
+        qr, qc = np.meshgrid(r, all_cols, indexing="ij")
+        out[r0 : r0 + len(r)] = interp(np.stack([qr.ravel(), qc.ravel()], axis=1)).reshape(qr.shape)
+    return out
+
+
 def build_site(
     satellite: str | Path,
     dem: str | Path,
@@ -235,9 +264,7 @@ def build_site(
                 raise InputError(f"DEM {dem} has no valid height inside the satellite extent")
             dem_prov = _layer_provenance(dem, dem_src, resampling="bilinear", vertical=vertical.to_dict())
         if vertical.input == "orthometric":
-            e, n = grid.pixel_centres_enu()
-            lat, lon, _ = frame.enu_to_wgs84(e, n)
-            dem_f = vertical.to_ellipsoidal(dem_f, lat, lon).astype(np.float32)
+            dem_f = (dem_f + geoid_separation_on_grid(vertical, grid, frame)).astype(np.float32)
         steps.update()
 
         # the origin's height: DEM at the origin when it is on the map, else the DEM median
