@@ -8,7 +8,6 @@ at the origin), so QGIS/GDAL open them as they are.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -363,7 +362,3 @@ def load_site(path: str | Path) -> Site:
         buildings=bld[0] > 0,
         metadata=meta,
     )
-
-
-def info_json(site: Site) -> str:
-    return json.dumps(site.info(), indent=2)

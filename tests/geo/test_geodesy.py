@@ -107,7 +107,7 @@ def test_site_crs_and_origin_validation():
 
 def test_vertical_datum(tmp_path):
     import rasterio
-    from affine import Affine
+    from rasterio.transform import Affine
 
     assert np.all(VerticalDatum().to_ellipsoidal([10.0, 20.0], 0.0, 0.0) == [10.0, 20.0])
     const = VerticalDatum("orthometric", geoid_separation_m=-33.2)

@@ -32,7 +32,7 @@ def write_flat_dem(out_path: Path, bounds_lonlat: tuple[float, float, float, flo
                    step_deg: float = 0.002, crs: str = "EPSG:4326") -> Path:  # fmt: skip
     """A constant-height DEM in geographic coordinates covering the given lon/lat box."""
     import rasterio
-    from affine import Affine
+    from rasterio.transform import Affine
 
     lon0, lat0, lon1, lat1 = bounds_lonlat
     w = int(np.ceil((lon1 - lon0) / step_deg))

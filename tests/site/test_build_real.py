@@ -186,7 +186,7 @@ def test_naip_reprojection_keeps_the_image_in_place(naip):
 def test_geoid_raster_geographic_uint16_satellite_and_explicit_origin(alexandria, tmp_path):
     """Orthometric DEM + geoid raster, a uint16 satellite in EPSG:4326, a given origin and GSD."""
     import rasterio
-    from affine import Affine
+    from rasterio.transform import Affine
     from rasterio.warp import Resampling, calculate_default_transform, reproject
 
     site_ell, _, _ = alexandria
