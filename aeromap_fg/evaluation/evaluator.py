@@ -71,8 +71,12 @@ def evaluate_detailed(
     if any(not x > 0 for x in lengths):
         raise InputError(f"segment lengths must be positive, got {lengths}")
     covariances = covariances or {}
+    if not np.all(np.isfinite(gt.poses)):
+        raise InputError("ground truth has non-finite poses")
     results = {}
     for name, est in estimates.items():
+        if not np.all(np.isfinite(est.poses)):
+            raise InputError(f"{name}: non-finite poses")
         assoc = associate(gt, est, max_diff=max_diff, name=name)
         gt_poses = gt.poses[assoc.gt_ids]
         est_poses = est.poses[assoc.est_ids]

@@ -196,6 +196,7 @@ def plot_altitude(
     *,
     gt: tuple[np.ndarray, np.ndarray] | None = None,
     xlabel: str = "time (s)",
+    ylabel: str = "altitude U (m)",
     title: str | None = None,
     colors: dict[str, Any] | None = None,
 ) -> list[Path]:
@@ -208,7 +209,7 @@ def plot_altitude(
     for name, (x, z) in series.items():
         ax.plot(x, z, color=colors[name], linewidth=1.1, label=name)
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("altitude U (m)")
+    ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or "altitude profile", fontsize=10)

@@ -122,7 +122,8 @@ def write_report(
     t0 = first.timestamps[0]
     written += P.plot_altitude({n: (r.timestamps - t0, sign * r.est_positions[:, up]) for n, r in results.items()},
                                out / "altitude", gt=(first.timestamps - t0, sign * first.gt_positions[:, up]),
-                               colors=colors, title=title)
+                               colors=colors, title=title,
+                               ylabel="altitude U (m)" if plane == "xy" else "height, -y (m)")
     written += P.plot_error_vs_distance({n: (r.timestamps, r.distance, r.errors) for n, r in results.items()},
                                         out / "error_vs_distance", updates=updates,
                                         success_m=settings.get("success_m"), colors=colors, title=title)
