@@ -152,9 +152,8 @@ class Localizer:
         e, n = float(prior_T[0, 3]), float(prior_T[1, 3])
         tile0 = self.site.tile((e, n), size0, cfg.adapter_tile_px)
         prior = _adapter_prior(
-            self._AdapterPrior, yaw_rad=heading_of(prior_T[:3, :3]), heading_rad=heading_of(prior_T[:3, :3]),
-            scale=width_m / size0, altitude_m=agl_m, agl_m=agl_m, tile_size_m=size0, K=self.K,
-            image_size=(cam_w, cam_h), footprint_m=width_m,
+            self._AdapterPrior, tile_size_m=size0, footprint_m=width_m, altitude_agl_m=agl_m, fx_px=float(self.K[0, 0]),
+            image_width_px=float(cam_w), heading_rad=heading_of(prior_T[:3, :3]),
         )
         result = self.adapter.estimate(image, tile0.image, prior)
         if not (np.isfinite(result.scale) and result.scale > 0 and np.isfinite(result.yaw_rad)) or result.confidence < cfg.min_adapter_confidence:

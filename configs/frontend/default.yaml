@@ -1,0 +1,18 @@
+# Front end (aeromap_fg.frontend.localizer.LocalizerConfig); every key optional.
+matcher: auto              # auto | sift | aliked-lightglue | xfeat-lighterglue | roma | entry-point name
+matcher_config: {}
+adapter: none              # none (prior heading) | fourier-mellin | learned
+adapter_config: {}
+use_prior_heading: true
+osm_mask: true             # drop matches on OSM buildings before DEM lifting
+osm_dilate_px: 1
+footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x prior_radius_m
+prior_radius_m: 25.0
+min_tile_px: 256
+max_tile_px: 1024
+baseline: none             # none (dense DEM-PnP) | homography | footprint-pnp
+pnp_solver: pycolmap       # chosen by measurement, see eval/single_frame.py --compare-solvers
+pnp_threshold_px: 4.0
+min_matches: 12
+min_inliers: 12
+min_sigma_px: 0.5
