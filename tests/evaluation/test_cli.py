@@ -91,8 +91,10 @@ def test_runs_tree_aggregates_flights(tmp_path):
         # a filter: smoothed output identical to the causal one -> shown once
         _run_dir(root, name, "ekf", str(gdir / "gt.tum"), ekf, ekf,
                  updates={"accepted": gt.timestamps[::20].tolist(), "rejected": [{"t": float(gt.timestamps[5])}]})
-        _run_dir(root, name, "isam2", f"../../../data/{name}/gt.tum", perturbed(gt, 2.0, walk=True, seed=20 + k),
-                 perturbed(gt, 0.5, walk=True, seed=30 + k))
+        rd = _run_dir(root, name, "isam2", f"../../../data/{name}/gt.tum", perturbed(gt, 2.0, walk=True, seed=20 + k),
+                      perturbed(gt, 0.5, walk=True, seed=30 + k))
+        write_covariances(rd / "smoothed_cov.csv", gt.timestamps,
+                          np.repeat(np.diag([1e-6, 1e-6, 1e-6, 100.0, 100.0, 100.0])[None], len(gt), axis=0))
     # a run without ground truth is skipped
     nogt = root / "nogt"
     nogt.mkdir()
@@ -111,6 +113,8 @@ def test_runs_tree_aggregates_flights(tmp_path):
     assert pooled["rpe"]["100"]["n"] == sum(p["rpe"]["100"]["n"] for p in per)
     assert m["methods"]["isam2/smoothed"]["ape"]["mean"] < m["methods"]["isam2/causal"]["ape"]["mean"]
     assert "| isam2/smoothed |" in (out / "table.md").read_text()
+    assert pooled["nees"]["n"] == pooled["n_matched"] and pooled["nees"]["position_mean"] > 0
+    assert m["methods"]["isam2/causal"]["nees"] is None
     rows = json.loads((out / "per_flight.json").read_text())
     assert len(rows) == 6 and {r["flight"] for r in rows} == {"flightA", "flightB"}
     assert (out / "rpe_vs_length.png").stat().st_size > 15_000 and (out / "rpe_vs_length.pdf").is_file()
