@@ -1,0 +1,16 @@
+# Same gate; smoothers also keep gate-refused measurements under a Cauchy kernel, so
+# that in hindsight they can use a good measurement the causal gate refused.
+gate:
+  chi2: 12.59
+  lockout_after: 5
+  lockout_inflate: 10.0
+robust:
+  kernel: cauchy
+  k: 2.5
+  refused_to_smoother: true
+measurement:
+  floor_pos_m: 0.5
+  floor_rot_deg: 0.2
+fixed_lag:
+  lag_s: 10.0
+keyframe_interval_s: 1.0
