@@ -8,6 +8,7 @@ Two modes:
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from aeromap_fg.errors import InputError
 
@@ -26,6 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gt-times", help="KITTI times.txt for the ground truth and estimates (optional)")
     p.add_argument("--cov", nargs="+", metavar="NAME=PATH", default=[],
                    help="per-pose covariance CSV (t,cov_00..cov_55) of an estimate, for NEES")
+    p.add_argument("--updates", nargs="+", metavar="NAME=STATS_JSON", default=[],
+                   help="stats.json of an estimate with 'accepted'/'rejected' map-update times, marked in error_vs_distance")
     p.add_argument("--align", default="none", help="none (default; both in the map frame), se3 or sim3 (Umeyama)")
     p.add_argument("--lengths", default="100,200,500,1000,1500,2000", help="RPE segment lengths, metres (comma list)")
     p.add_argument("--success-m", type=float, default=50.0, help="success threshold on the 3D error, metres")
@@ -79,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     from aeromap_fg.evaluation.evaluator import ALIGNMENTS, evaluate_detailed
     from aeromap_fg.evaluation.loading import FORMATS, associate, load_trajectory, read_covariances
     from aeromap_fg.evaluation.report import write_report
-    from aeromap_fg.evaluation.runs import evaluate_runs
+    from aeromap_fg.evaluation.runs import evaluate_runs, read_updates
 
     if args.align not in ALIGNMENTS:
         raise InputError(f"unknown --align {args.align!r} (choose from {', '.join(ALIGNMENTS)})")
@@ -92,8 +95,8 @@ def run(args: argparse.Namespace) -> int:
     site = _load_site(args.site)
 
     if args.runs:
-        if args.est or args.cov:
-            raise InputError("--est/--cov go with --gt, not with --runs")
+        if args.est or args.cov or args.updates:
+            raise InputError("--est/--cov/--updates go with --gt, not with --runs")
         metrics = evaluate_runs(args.runs, args.out, align=args.align, lengths=lengths, success_m=args.success_m,
                                 site=site, plots=not args.no_plots, **options)
         _print_summary(metrics["methods"], lengths, f"{len(metrics['flights'])} flight(s)")
@@ -105,9 +108,19 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--gt needs at least one --est NAME=PATH")
     est_paths = parse_named(args.est, "--est")
     cov_paths = parse_named(args.cov, "--cov")
-    unknown = set(cov_paths) - set(est_paths)
-    if unknown:
-        raise InputError(f"--cov names no --est: {', '.join(sorted(unknown))}")
+    upd_paths = parse_named(args.updates, "--updates")
+    for flag, named in (("--cov", cov_paths), ("--updates", upd_paths)):
+        unknown = set(named) - set(est_paths)
+        if unknown:
+            raise InputError(f"{flag} names no --est: {', '.join(sorted(unknown))}")
+    updates = {}
+    for name, path in upd_paths.items():
+        if not Path(path).is_file():
+            raise InputError(f"--updates {name}: file not found: {path}")
+        found = read_updates(Path(path))
+        if found is None:
+            raise InputError(f"{path}: no 'accepted'/'rejected' update lists")
+        updates[name] = found
     gt = load_trajectory(args.gt, args.format, role="gt", times=args.gt_times)
     estimates = {n: load_trajectory(p, args.format, role="estimate", times=args.gt_times) for n, p in est_paths.items()}
     covariances = {}
@@ -125,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
                 "lengths_m": lengths, "success_m": args.success_m, **options}
     plane = args.plane if args.plane != "auto" else ("xz" if args.format == "kitti" else "xy")
     write_report(args.out, results, lengths=lengths, settings=settings, site=site, plots=not args.no_plots,
-                 plane=plane)
+                 plane=plane, updates=updates)
     _print_summary({n: r.summary for n, r in results.items()}, lengths, str(args.gt))
     print(f"wrote {args.out}/metrics.json, table.md" + ("" if args.no_plots else " and figures"))
     return 0

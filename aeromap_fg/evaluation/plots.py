@@ -86,7 +86,7 @@ def plot_rpe_vs_length(
         if len(trajectories) > 1:
             for traj in trajectories:
                 Ls = [L for L in lengths if L in traj and len(traj[L])]
-                ax.plot(Ls, [np.median(traj[L]) * scale[L] for L in Ls], color=c, alpha=0.25, linewidth=0.7)
+                ax.plot(Ls, [np.median(traj[L]) * scale[L] for L in Ls], color=c, alpha=0.35, linewidth=0.7)
         ax.plot(lengths, q[:, 2], color=c, linewidth=2.0, marker="o", markersize=3.5,
                 label=f"{name} (n={len(trajectories)})" if len(trajectories) > 1 else name)
         drawn += 1

@@ -30,8 +30,11 @@ def files(tmp_path_factory):
 def test_gt_est_round_trip(tmp_path, files, capsys):
     d, gt = files
     out = tmp_path / "ev"
+    (tmp_path / "stats.json").write_text(json.dumps({"updates": {"accepted": gt.timestamps[::30].tolist(),
+                                                                 "rejected": gt.timestamps[7::90].tolist()}}))
     rc = main(["evaluate", "--gt", str(d / "gt.tum"), "--est", f"walk={d / 'a.tum'}", f"noisy={d / 'b.tum'}",
-               "--lengths", "100,500,20000", "--success-m", "5", "--out", str(out)])
+               "--lengths", "100,500,20000", "--success-m", "5", "--updates", f"walk={tmp_path / 'stats.json'}",
+               "--out", str(out)])
     assert rc == 0
     m = json.loads((out / "metrics.json").read_text())
     assert set(m["methods"]) == {"walk", "noisy"}
@@ -135,6 +138,7 @@ def _err(capsys):
     (["--est", "a=A", "--align", "affine"], "unknown --align"),
     (["--est", "a=A", "--lengths", "100,x"], "--lengths"),
     (["--est", "a=A", "--lengths", "-5"], "--lengths"),
+    (["--est", "a=A", "--updates", "b=A"], "--updates names no --est"),
     ([], "at least one --est"),
 ])
 def test_bad_input_is_one_line(tmp_path, files, capsys, args, message):
