@@ -1,0 +1,335 @@
+"""Flight directories (camera frames + calibration + optional ground truth) and the camera model.
+
+A flight directory (see ``docs/formats.md``, "Flight directory")::
+
+    flight.yaml         name, site (relative path), provenance, ...
+    camera.yaml         intrinsics, distortion, T_body_gimbal, T_gimbal_camera
+    frames/frames.csv   timestamp,file,gimbal_roll_deg,gimbal_pitch_deg,gimbal_yaw_deg[,depth_file]
+    vo/frames.csv       optional denser stream, same columns
+    gt.tum              optional T_world_body in the site ENU frame
+    gnss.csv            optional timestamp,lat,lon,h (WGS84, ellipsoidal)
+
+A user's real flight has no depth, no ``vo/``, perhaps no ``gt.tum`` or ``gnss.csv``:
+only ``camera.yaml`` and ``frames/frames.csv`` (with its images) are required.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy.spatial.transform import Rotation
+
+from aeromap_fg.errors import InputError
+from aeromap_fg.io.trajectory import Trajectory, read_tum
+
+#: The nadir mount: camera z down, image top towards body forward, image right to body right.
+R_GIMBAL_CAMERA_NADIR = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+FRAME_COLUMNS = ["timestamp", "file", "gimbal_roll_deg", "gimbal_pitch_deg", "gimbal_yaw_deg"]
+DEPTH_SCALE_M = 0.01  # depth PNGs: uint16 z-depth in centimetres, 0 = no surface
+
+
+def gimbal_rotation(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
+    """G = Rz(yaw) Ry(pitch) Rx(roll) (degrees)."""
+    return Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
+
+
+def gimbal_angles(G: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`gimbal_rotation`: (roll, pitch, yaw) in degrees."""
+    yaw, pitch, roll = Rotation.from_matrix(G).as_euler("ZYX", degrees=True)
+    return np.array([roll, pitch, yaw])
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Pinhole camera with OpenCV distortion (k1 k2 p1 p2 k3) on a gimbal."""
+
+    width: int
+    height: int
+    K: np.ndarray
+    dist: np.ndarray = field(default_factory=lambda: np.zeros(5))
+    T_body_gimbal: np.ndarray = field(default_factory=lambda: np.eye(4))
+    T_gimbal_camera: np.ndarray = field(
+        default_factory=lambda: np.block([[R_GIMBAL_CAMERA_NADIR, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]])
+    )
+
+    @property
+    def fx(self) -> float:
+        return float(self.K[0, 0])
+
+    @property
+    def fy(self) -> float:
+        return float(self.K[1, 1])
+
+    @property
+    def cx(self) -> float:
+        return float(self.K[0, 2])
+
+    @property
+    def cy(self) -> float:
+        return float(self.K[1, 2])
+
+    @property
+    def has_distortion(self) -> bool:
+        return bool(np.any(np.asarray(self.dist) != 0))
+
+    def T_body_camera(self, gimbal_rpy_deg) -> np.ndarray:
+        """T_body_camera = T_body_gimbal @ G(roll, pitch, yaw) @ T_gimbal_camera."""
+        G = np.eye(4)
+        G[:3, :3] = gimbal_rotation(*np.asarray(gimbal_rpy_deg, dtype=float))
+        return self.T_body_gimbal @ G @ self.T_gimbal_camera
+
+    def project(self, points_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels (N, 2) of camera-frame points (N, 3), with distortion; and a mask z > 0."""
+        import cv2
+
+        p = np.asarray(points_camera, dtype=np.float64).reshape(-1, 3)
+        front = p[:, 2] > 1e-9
+        uv = np.full((len(p), 2), np.nan)
+        if front.any():
+            pts, _ = cv2.projectPoints(p[front], np.zeros(3), np.zeros(3), self.K, np.asarray(self.dist, dtype=float))
+            uv[front] = pts.reshape(-1, 2)
+        return uv, front
+
+    def undistorted_grid(self) -> np.ndarray:
+        """Normalised image coordinates (h, w, 2) of all pixel centres (distortion removed)."""
+        import cv2
+
+        uu, vv = np.meshgrid(np.arange(self.width, dtype=np.float64), np.arange(self.height, dtype=np.float64))
+        pts = np.stack([uu, vv], -1).reshape(-1, 1, 2)
+        if self.has_distortion:
+            xy = cv2.undistortPointsIter(
+                pts, self.K, np.asarray(self.dist, dtype=float), None, None,
+                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
+            )
+        else:
+            xy = (pts - [self.cx, self.cy]) / [self.fx, self.fy]
+        return xy.reshape(self.height, self.width, 2)
+
+    # ------------------------------------------------------------------ camera.yaml
+    def to_dict(self) -> dict:
+        d = np.asarray(self.dist, dtype=float).ravel()
+        d = np.concatenate([d, np.zeros(max(0, 5 - d.size))])
+        return {
+            "width": int(self.width), "height": int(self.height),
+            "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+            "distortion": {"k1": float(d[0]), "k2": float(d[1]), "p1": float(d[2]), "p2": float(d[3]), "k3": float(d[4])},
+            "T_body_gimbal": np.asarray(self.T_body_gimbal, dtype=float).tolist(),
+            "T_gimbal_camera": np.asarray(self.T_gimbal_camera, dtype=float).tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "camera.yaml") -> "Camera":
+        if not isinstance(d, dict):
+            raise InputError(f"{where}: expected a mapping")
+        try:
+            width, height = int(d["width"]), int(d["height"])
+            fx, fy, cx, cy = (float(d[k]) for k in ("fx", "fy", "cx", "cy"))
+        except KeyError as exc:
+            raise InputError(f"{where}: missing key {exc.args[0]!r} (need width, height, fx, fy, cx, cy)") from None
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: bad intrinsics: {exc}") from None
+        if width <= 0 or height <= 0 or not (fx > 0 and fy > 0) or not np.isfinite([cx, cy]).all():
+            raise InputError(f"{where}: need positive width, height, fx, fy and finite cx, cy")
+        dd = d.get("distortion") or {}
+        if isinstance(dd, dict):
+            dist = np.array([float(dd.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3")])
+        else:
+            dist = np.array([float(v) for v in dd] + [0.0] * max(0, 5 - len(dd)))[:5]
+
+        def mat(key):
+            if key not in d:
+                return None
+            m = np.asarray(d[key], dtype=float)
+            if m.shape != (4, 4) or not np.isfinite(m).all():
+                raise InputError(f"{where}: {key} must be a 4x4 matrix")
+            R = m[:3, :3]
+            if not np.allclose(R @ R.T, np.eye(3), atol=1e-5) or np.linalg.det(R) < 0:
+                raise InputError(f"{where}: {key} rotation is not orthonormal")
+            return m
+
+        kw = {}
+        for key in ("T_body_gimbal", "T_gimbal_camera"):
+            m = mat(key)
+            if m is not None:
+                kw[key] = m
+        K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        return cls(width=width, height=height, K=K, dist=dist, **kw)
+
+
+@dataclass(frozen=True)
+class FrameInfo:
+    """One camera frame: capture time (s), image path, gimbal (roll, pitch, yaw) deg, optional depth."""
+
+    t: float
+    image_path: Path
+    gimbal_rpy_deg: np.ndarray
+    depth_path: Path | None = None
+
+
+@dataclass(frozen=True)
+class GnssTrack:
+    """GNSS fixes: times (s), WGS84 latitude/longitude (deg), ellipsoidal height (m)."""
+
+    t: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    h: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass
+class Flight:
+    path: Path
+    name: str
+    camera: Camera
+    frames: list[FrameInfo]
+    vo_frames: list[FrameInfo]
+    gt: Trajectory | None
+    gnss: GnssTrack | None
+    site_path: Path | None
+    metadata: dict
+
+    def read_image(self, frame: FrameInfo) -> np.ndarray:
+        """RGB uint8 (H, W, 3)."""
+        import cv2
+
+        img = cv2.imread(str(frame.image_path), cv2.IMREAD_COLOR)
+        if img is None:
+            raise InputError(f"cannot read image {frame.image_path}")
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+    def read_depth(self, frame: FrameInfo) -> np.ndarray | None:
+        """Camera z-depth in metres (float32, NaN where no surface), or None without a depth file."""
+        import cv2
+
+        if frame.depth_path is None:
+            return None
+        raw = cv2.imread(str(frame.depth_path), cv2.IMREAD_UNCHANGED)
+        if raw is None or raw.dtype != np.uint16:
+            raise InputError(f"cannot read 16-bit depth image {frame.depth_path}")
+        depth = raw.astype(np.float32) * DEPTH_SCALE_M
+        depth[raw == 0] = np.nan
+        return depth
+
+
+def read_frames_csv(path: Path, check_files: bool = True) -> list[FrameInfo]:
+    """Frames of one stream; file names are relative to the CSV's folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"frames file not found: {path}")
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        cols = reader.fieldnames or []
+        missing = [c for c in FRAME_COLUMNS if c not in cols]
+        if missing:
+            raise InputError(f"{path}: missing columns {missing} (need {', '.join(FRAME_COLUMNS)})")
+        frames: list[FrameInfo] = []
+        for lineno, row in enumerate(reader, start=2):
+            try:
+                t = float(row["timestamp"])
+                rpy = np.array([float(row[c]) for c in FRAME_COLUMNS[2:]])
+            except (TypeError, ValueError):
+                raise InputError(f"{path}:{lineno}: non-numeric timestamp or gimbal angle") from None
+            if not (np.isfinite(t) and np.isfinite(rpy).all()):
+                raise InputError(f"{path}:{lineno}: non-finite timestamp or gimbal angle")
+            if frames and t <= frames[-1].t:
+                raise InputError(f"{path}:{lineno}: timestamps not strictly increasing ({t} after {frames[-1].t})")
+            name = (row.get("file") or "").strip()
+            if not name:
+                raise InputError(f"{path}:{lineno}: empty file name")
+            image = path.parent / name
+            if check_files and not image.is_file():
+                raise InputError(f"{path}:{lineno}: image file not found: {image}")
+            depth = (row.get("depth_file") or "").strip()
+            depth_path = path.parent / depth if depth else None
+            if depth_path is not None and check_files and not depth_path.is_file():
+                raise InputError(f"{path}:{lineno}: depth file not found: {depth_path}")
+            frames.append(FrameInfo(t, image, rpy, depth_path))
+    if not frames:
+        raise InputError(f"{path}: no frames")
+    return frames
+
+
+def write_frames_csv(path: Path, rows: list[tuple[float, str, np.ndarray, str | None]]) -> Path:
+    """Write (t, file, gimbal_rpy_deg, depth_file|None) rows; depth column only when any frame has one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with_depth = any(r[3] for r in rows)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(FRAME_COLUMNS + (["depth_file"] if with_depth else []))
+        for t, name, rpy, depth in rows:
+            rec = [f"{t:.6f}", name] + [f"{a:.6f}" for a in rpy]
+            if with_depth:
+                rec.append(depth or "")
+            w.writerow(rec)
+    return path
+
+
+def read_gnss_csv(path: Path) -> GnssTrack:
+    path = Path(path)
+    try:
+        data = np.genfromtxt(path, delimiter=",", names=True, dtype=float)
+    except ValueError as exc:
+        raise InputError(f"{path}: unreadable GNSS CSV: {exc}") from None
+    names = data.dtype.names or ()
+    need = ("timestamp", "lat", "lon", "h")
+    if any(n not in names for n in need):
+        raise InputError(f"{path}: GNSS CSV needs columns {', '.join(need)}, found {', '.join(names)}")
+    data = np.atleast_1d(data)
+    arr = np.stack([data[n] for n in need], 1)
+    if not np.isfinite(arr).all():
+        raise InputError(f"{path}: non-finite GNSS values")
+    bad = np.nonzero(np.diff(arr[:, 0]) <= 0)[0]
+    if bad.size:
+        raise InputError(f"{path}: GNSS timestamps not strictly increasing at row {bad[0] + 2}")
+    return GnssTrack(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+
+def write_gnss_csv(path: Path, t, lat, lon, h) -> Path:
+    path = Path(path)
+    data = np.column_stack([t, lat, lon, h])
+    np.savetxt(path, data, delimiter=",", header="timestamp,lat,lon,h", comments="", fmt=["%.6f", "%.9f", "%.9f", "%.4f"])
+    return path
+
+
+def load_flight(path: str | Path) -> Flight:
+    """Read a flight directory; only camera.yaml and frames/frames.csv are required."""
+    path = Path(path)
+    if not path.is_dir():
+        raise InputError(f"flight directory not found: {path}")
+    meta: dict = {}
+    meta_file = path / "flight.yaml"
+    if meta_file.is_file():
+        try:
+            meta = yaml.safe_load(meta_file.read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise InputError(f"{meta_file}: invalid YAML: {exc}") from None
+        if not isinstance(meta, dict):
+            raise InputError(f"{meta_file}: top level must be a mapping")
+    cam_file = path / "camera.yaml"
+    if not cam_file.is_file():
+        raise InputError(f"{path}: missing camera.yaml (camera intrinsics and mount are required)")
+    try:
+        cam_data = yaml.safe_load(cam_file.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"{cam_file}: invalid YAML: {exc}") from None
+    camera = Camera.from_dict(cam_data, str(cam_file))
+    frames = read_frames_csv(path / "frames" / "frames.csv")
+    vo_file = path / "vo" / "frames.csv"
+    vo_frames = read_frames_csv(vo_file) if vo_file.is_file() else []
+    gt = read_tum(path / "gt.tum") if (path / "gt.tum").is_file() else None
+    gnss = read_gnss_csv(path / "gnss.csv") if (path / "gnss.csv").is_file() else None
+    site = meta.get("site")
+    site_path = (path / site).resolve() if site else None
+    return Flight(
+        path=path, name=str(meta.get("name", path.name)), camera=camera, frames=frames, vo_frames=vo_frames,
+        gt=gt, gnss=gnss, site_path=site_path, metadata=meta,
+    )

@@ -1,0 +1,334 @@
+"""Exact ray casting against a piecewise-constant DSM heightfield, vectorised in numpy.
+
+The surface is the DSM as a field of vertical prisms: cell (row i, column j) is a column
+whose flat top lies at ``dsm[i, j]``; the walls between cells are vertical (building
+facades). A ray hits either the top of a cell or the wall it enters through.
+
+Speed comes from two conservative bounds, no approximation:
+
+1. *Beam bounds per pixel block*: for a B x B block of rays, the horizontal region the
+   block can cross between two heights is a box; the max (min) of the DSM over that box,
+   read from a max (min) pyramid, bounds the height of the first hit from above (below).
+   A few rounds shrink the box and give every ray a start height close to the surface.
+2. *Quadtree traversal of a max pyramid* (the "maximum mipmap" of quadtree displacement
+   mapping): a ray skips a whole level-L cell when it stays above that cell's maximum,
+   climbs a level after each cell it leaves and descends where it may hit something.
+
+The DSM is in grid units: X = (E - e_min) / gsd (cell j spans X in [j, j+1)),
+Y = (n_max - N) / gsd, Z = U in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Result codes of a ray: what it hit.
+MISS, TOP, FACADE_X, FACADE_Y = 0, 1, 2, 3
+
+
+def _pool(a: np.ndarray, op) -> np.ndarray:
+    """2x2 reduction with odd edges padded by the neutral element of ``op``."""
+    h, w = a.shape
+    fill = -np.inf if op is np.maximum else np.inf
+    if h % 2 or w % 2:
+        p = np.full((h + h % 2, w + w % 2), fill, dtype=a.dtype)
+        p[:h, :w] = a
+        a = p
+    return op(op(a[0::2, 0::2], a[1::2, 0::2]), op(a[0::2, 1::2], a[1::2, 1::2]))
+
+
+@dataclass
+class TraceResult:
+    """Per ray: range ``t`` (m along the unit direction; NaN on a miss) and the hit ``kind``."""
+
+    t: np.ndarray
+    kind: np.ndarray
+    iterations: int
+
+
+class HeightfieldTracer:
+    """Casts rays against a DSM given on a north-up grid (see the module docstring)."""
+
+    def __init__(self, dsm: np.ndarray, gsd_m: float, e_min: float, n_max: float) -> None:
+        dsm = np.asarray(dsm, dtype=np.float64)
+        if dsm.ndim != 2 or not np.all(np.isfinite(dsm)):
+            raise ValueError("the DSM must be a finite 2D array")
+        self.height, self.width = dsm.shape
+        self.gsd, self.e_min, self.n_max = float(gsd_m), float(e_min), float(n_max)
+        self.dsm = dsm
+        max_levels, min_levels = [dsm], [dsm]
+        while max(max_levels[-1].shape) > 1:
+            max_levels.append(_pool(max_levels[-1], np.maximum))
+            min_levels.append(_pool(min_levels[-1], np.minimum))
+        self.max_levels, self.min_levels = max_levels, min_levels
+        self.n_levels = len(max_levels)
+        # Atlas of the max pyramid with one common row stride (the level-0 width): level 0
+        # on top, the coarser levels side by side below it, so a cell of any level is at
+        # ``offset[L] + row * stride + col`` (one small table look-up per ray and step).
+        w0, h0 = self.width, self.height
+        h1 = max_levels[1].shape[0] if self.n_levels > 1 else 0
+        stride = max(w0, sum(m.shape[1] for m in max_levels[1:])) + 1
+        atlas = np.full((h0 + h1, stride), -np.inf, dtype=np.float32)
+        atlas[:h0, :w0] = dsm
+        offsets = [0]
+        col = 0
+        for lv in range(1, self.n_levels):
+            lh, lw = max_levels[lv].shape
+            atlas[h0 : h0 + lh, col : col + lw] = max_levels[lv]
+            offsets.append(h0 * stride + col)
+            col += lw
+        self._stride = stride
+        self._offsets = np.array(offsets, dtype=np.int64)
+        self._flat_max = atlas.ravel()
+        self.z_max = float(max_levels[-1][0, 0])
+        self.z_min = float(min_levels[-1][0, 0])
+
+    # ------------------------------------------------------------------ region queries
+    def _box_query(self, x0, x1, y0, y1, use_max: bool) -> np.ndarray:
+        """Conservative max (or min) of the DSM over boxes [x0,x1] x [y0,y1] (grid units).
+
+        Picks per box the pyramid level whose cells are at least as large as the box, so
+        the box touches at most 2 x 2 cells; boxes are clipped to the grid.
+        """
+        x0 = np.clip(x0, 0, self.width - 1e-6)
+        x1 = np.clip(x1, 0, self.width - 1e-6)
+        y0 = np.clip(y0, 0, self.height - 1e-6)
+        y1 = np.clip(y1, 0, self.height - 1e-6)
+        size = np.maximum(x1 - x0, y1 - y0)
+        level = np.clip(np.ceil(np.log2(np.maximum(size, 1.0))).astype(np.int64), 0, self.n_levels - 1)
+        levels = self.max_levels if use_max else self.min_levels
+        out = np.empty(x0.shape)
+        for lv in np.unique(level):
+            sel = level == lv
+            grid = levels[lv]
+            cx0 = x0[sel].astype(np.int64) >> lv
+            cx1 = x1[sel].astype(np.int64) >> lv
+            cy0 = y0[sel].astype(np.int64) >> lv
+            cy1 = y1[sel].astype(np.int64) >> lv
+            a, b = grid[cy0, cx0], grid[cy0, cx1]
+            c, d = grid[cy1, cx0], grid[cy1, cx1]
+            op = np.maximum if use_max else np.minimum
+            out[sel] = op(op(a, b), op(c, d))
+        return out
+
+    def _beam_bounds(self, origin_xyz, rx, ry, rounds: int = 4) -> tuple[np.ndarray, np.ndarray]:
+        """Height interval [z_lo, z_hi] that contains the first hit of every ray of each block.
+
+        ``rx``, ``ry`` (n_blocks, 2): min/max over the block of dX/dZ and dY/dZ (dZ < 0).
+        """
+        ox, oy, oz = origin_xyz
+        n = rx.shape[0]
+        z_hi = np.full(n, min(self.z_max, oz))
+        z_lo = np.full(n, self.z_min)
+        for _ in range(rounds):
+            # X(Z) = ox + (Z - oz) * r with Z - oz <= 0: extremes at the ends of both ranges
+            dz_hi, dz_lo = z_hi - oz, z_lo - oz
+            cand_x = np.stack([dz_hi * rx[:, 0], dz_hi * rx[:, 1], dz_lo * rx[:, 0], dz_lo * rx[:, 1]])
+            cand_y = np.stack([dz_hi * ry[:, 0], dz_hi * ry[:, 1], dz_lo * ry[:, 0], dz_lo * ry[:, 1]])
+            x0, x1 = ox + cand_x.min(0), ox + cand_x.max(0)
+            y0, y1 = oy + cand_y.min(0), oy + cand_y.max(0)
+            z_hi = np.minimum(z_hi, self._box_query(x0, x1, y0, y1, use_max=True))
+            z_lo = np.maximum(z_lo, self._box_query(x0, x1, y0, y1, use_max=False))
+            z_lo = np.minimum(z_lo, z_hi)
+        return z_lo, z_hi
+
+    # ------------------------------------------------------------------------- tracing
+    def trace(self, origin_enu, directions_enu: np.ndarray, max_iterations: int = 400) -> TraceResult:
+        """First hit of rays from ``origin_enu`` along unit ``directions_enu``.
+
+        ``directions_enu`` is (n_blocks, n_rays_per_block, 3) for rays grouped in beams
+        (neighbouring pixels, see :class:`BlockedRays`) or (n, 3) for independent rays.
+        Upward rays and rays leaving the grid miss (t = NaN, kind = MISS). The result has
+        the leading shape of ``directions_enu``.
+        """
+        d = np.asarray(directions_enu, dtype=np.float32)
+        blocks = d if d.ndim == 3 else d.reshape(-1, 1, 3)
+        g = np.float32(self.gsd)
+        ox = (float(origin_enu[0]) - self.e_min) / self.gsd
+        oy = (self.n_max - float(origin_enu[1])) / self.gsd
+        oz = float(origin_enu[2])
+        f32 = np.float32
+        bdx = blocks[..., 0] / g
+        bdy = blocks[..., 1] / -g
+        bdz = blocks[..., 2]
+        bdx[np.abs(bdx) < 1e-7] = 0.0
+        bdy[np.abs(bdy) < 1e-7] = 0.0
+        down = bdz < -1e-7
+        safe_dz = np.where(down, bdz, f32(-1.0))
+        rxs, rys = bdx / safe_dz, bdy / safe_dz
+        big = f32(1e12)
+        rx = np.stack([np.where(down, rxs, big).min(1), np.where(down, rxs, -big).max(1)], 1).astype(np.float64)
+        ry = np.stack([np.where(down, rys, big).min(1), np.where(down, rys, -big).max(1)], 1).astype(np.float64)
+        any_down = down.any(1)
+        rx[~any_down] = 0.0
+        ry[~any_down] = 0.0
+        z_lo, z_hi = self._beam_bounds((ox, oy, oz), rx, ry)
+
+        per_block = blocks.shape[1]
+        n_total = bdx.size
+        t_out = np.full(n_total, np.nan, dtype=np.float32)
+        kind_out = np.zeros(n_total, dtype=np.int8)
+        active = np.flatnonzero(down.ravel())
+        if active.size == 0:
+            return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), 0)
+        dx, dy, dz = bdx.ravel()[active], bdy.ravel()[active], bdz.ravel()[active]
+        block_of = active // per_block
+        zr_hi, zr_lo = z_hi[block_of].astype(f32), z_lo[block_of].astype(f32)
+        lz = f32(oz)
+        inv_dz = f32(1.0) / dz
+        t = np.maximum((zr_hi - lz) * inv_dz, f32(0.0))
+        adx, ady = np.abs(dx), np.abs(dy)
+        # start level: cells about as large as the horizontal travel down to z_lo
+        travel = (zr_hi - zr_lo) * np.maximum(adx, ady) * -inv_dz
+        top_level = int(min(self.n_levels - 1, 10))
+        level = np.clip(np.ceil(np.log2(travel + f32(1.0))), 0, top_level).astype(np.int32)
+
+        # Work in float32 in a local frame whose origin is aligned to the coarsest cell used,
+        # so positions stay small (float32 resolution ~ 1e-4 cell) and shifts stay exact.
+        cell = 1 << top_level
+        s_end = (zr_lo - lz) * inv_dz
+        x_min = min(ox, float((ox + s_end * dx).min()))
+        y_min = min(oy, float((oy + s_end * dy).min()))
+        bx0 = int(np.floor(max(0.0, x_min) / cell)) * cell
+        by0 = int(np.floor(max(0.0, y_min) / cell)) * cell
+        lx, ly = f32(ox - bx0), f32(oy - by0)
+        flat, stride = self._flat_max, self._stride
+        # level-L cell (cy, cx) in local coordinates is the global cell (cy + by0>>L, cx + bx0>>L)
+        lv = np.arange(top_level + 1)
+        base_lin = self._offsets[: top_level + 1] + (by0 >> lv) * stride + (bx0 >> lv)
+        base_lin = base_lin.astype(np.int32 if flat.size < 2**31 - 1 else np.int64)
+        w_loc, h_loc = self.width - bx0, self.height - by0
+
+        with np.errstate(divide="ignore"):
+            inv_dx = np.where(dx != 0, f32(1.0) / np.where(dx != 0, dx, f32(1.0)), f32(np.inf)).astype(f32)
+            inv_dy = np.where(dy != 0, f32(1.0) / np.where(dy != 0, dy, f32(1.0)), f32(np.inf)).astype(f32)
+        # the nudge past a cell wall: enough to move >= 1e-3 cell along the slower axis
+        eps = np.clip(f32(1e-3) / np.maximum(np.minimum(adx, ady), f32(1e-12)), 1e-3, 0.05).astype(f32)
+        step_x = (inv_dx >= 0).astype(np.int32)
+        step_y = (inv_dy >= 0).astype(np.int32)
+        last_axis = np.zeros(active.size, dtype=np.int8)
+        idx = active.astype(np.int64)
+        alive = np.ones(active.size, dtype=bool)
+        n_alive = active.size
+
+        # Work buffers, allocated once: fresh large arrays every step would page-fault.
+        n_max = active.size
+        fb = {k: np.empty(n_max, dtype=f32) for k in ("x", "y", "tx", "ty", "te", "tm")}
+        ib = {k: np.empty(n_max, dtype=np.int32) for k in ("xi", "yi", "cx", "cy", "tmp")}
+        lb = np.empty(n_max, dtype=base_lin.dtype)
+        bb = {k: np.empty(n_max, dtype=bool) for k in ("above", "top", "fine", "exit", "tmp")}
+
+        iterations = 0
+        while n_alive and iterations < max_iterations:
+            iterations += 1
+            n = idx.size
+            x, y, tx, ty, t_exit, t_m = (fb[k][:n] for k in ("x", "y", "tx", "ty", "te", "tm"))
+            xi, yi, cx, cy, itmp = (ib[k][:n] for k in ("xi", "yi", "cx", "cy", "tmp"))
+            lin = lb[:n]
+            above, top_in, fine, exit_, btmp = (bb[k][:n] for k in ("above", "top", "fine", "exit", "tmp"))
+            np.multiply(t, dx, out=x)
+            x += lx
+            np.multiply(t, dy, out=y)
+            y += ly
+            np.copyto(xi, x, casting="unsafe")
+            np.copyto(yi, y, casting="unsafe")
+            # leaving the grid is rare: build the mask only when some ray did
+            outside = None
+            if xi.min() < 0 or yi.min() < 0 or xi.max() >= w_loc or yi.max() >= h_loc or x.min() < 0 or y.min() < 0:
+                outside = (x < 0) | (y < 0) | (xi >= w_loc) | (yi >= h_loc)
+                xi[outside] = 0
+                yi[outside] = 0
+            np.right_shift(xi, level, out=cx)
+            np.right_shift(yi, level, out=cy)
+            np.take(base_lin, level, out=lin)
+            lin += cx
+            np.multiply(cy, stride, out=itmp)
+            lin += itmp
+            np.take(flat, lin, out=t_m)
+            t_m -= lz
+            t_m *= inv_dz
+            cx += step_x
+            cx <<= level
+            np.copyto(tx, cx, casting="unsafe")
+            tx -= lx
+            tx *= inv_dx
+            cy += step_y
+            cy <<= level
+            np.copyto(ty, cy, casting="unsafe")
+            ty -= ly
+            ty *= inv_dy
+            np.minimum(tx, ty, out=t_exit)
+            np.greater(t_m, t, out=above)  # the ray is still above this cell's maximum
+            np.less(t_m, t_exit, out=top_in)
+            top_in &= above  # ... and reaches the maximum inside the cell
+            np.equal(level, 0, out=fine)
+            fine &= alive
+            if outside is not None:
+                fine |= outside & alive
+            if fine.any():
+                # finished: at level 0 below the top (wall) or reaching it (top), or outside
+                np.logical_not(above, out=btmp)
+                btmp |= top_in
+                btmp &= fine
+                if outside is not None:
+                    btmp |= outside & alive
+                sel = np.flatnonzero(btmp)
+                if sel.size:
+                    hit = sel if outside is None else sel[~outside[sel]]
+                    tm_s, t_s = t_m[hit], t[hit]
+                    wall = ~above[hit] & (tm_s < t_s - f32(1e-4))
+                    t_out[idx[hit]] = np.where(wall, t_s, np.maximum(tm_s, t_s))
+                    kind_out[idx[hit]] = np.where(wall, np.where(last_axis[hit] == 0, FACADE_X, FACADE_Y), TOP)
+                    alive[sel] = False
+                    n_alive -= sel.size
+            np.logical_not(top_in, out=exit_)
+            exit_ &= above
+            np.copyto(t, t_m, where=top_in)
+            t_exit += eps
+            np.copyto(t, t_exit, where=exit_)
+            np.less(ty, tx, out=btmp)
+            np.copyto(last_axis, btmp, where=exit_, casting="unsafe")
+            level += exit_
+            level += exit_
+            level -= 1
+            np.clip(level, 0, top_level, out=level)
+            if n_alive < 0.7 * n:
+                keep = np.flatnonzero(alive)
+                idx, t, level, last_axis, alive = idx[keep], t[keep], level[keep], last_axis[keep], alive[keep]
+                dx, dy, inv_dx, inv_dy, inv_dz, eps = dx[keep], dy[keep], inv_dx[keep], inv_dy[keep], inv_dz[keep], eps[keep]
+                step_x, step_y = step_x[keep], step_y[keep]
+        self.last_iterations = iterations
+        return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), iterations)
+
+
+class BlockedRays:
+    """The pixel rays of a camera in the camera frame, grouped in ``block`` x ``block`` beams.
+
+    ``undistorted_xy`` (h, w, 2) are normalised image coordinates of the pixel centres.
+    ``directions`` is (n_blocks, block*block, 3) float32 (unit); :meth:`to_image` puts a
+    per-ray result back into image layout.
+    """
+
+    def __init__(self, undistorted_xy: np.ndarray, block: int = 8) -> None:
+        h, w = undistorted_xy.shape[:2]
+        self.shape, self.block = (h, w), block
+        hb, wb = -(-h // block), -(-w // block)
+        self._hb, self._wb = hb, wb
+        d = np.concatenate([undistorted_xy, np.ones((h, w, 1))], axis=-1)
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        pad = np.pad(d, ((0, hb * block - h), (0, wb * block - w), (0, 0)), mode="edge")
+        self.directions = (
+            pad.reshape(hb, block, wb, block, 3).transpose(0, 2, 1, 3, 4).reshape(hb * wb, block * block, 3).astype(np.float32)
+        )
+
+    def rotated(self, R_world_camera: np.ndarray) -> np.ndarray:
+        """The ray directions in the world frame."""
+        return self.directions @ np.asarray(R_world_camera, dtype=np.float32).T
+
+    def to_image(self, values: np.ndarray) -> np.ndarray:
+        b, hb, wb = self.block, self._hb, self._wb
+        a = np.asarray(values).reshape(hb, wb, b, b, *np.shape(values)[2:])
+        a = a.swapaxes(1, 2).reshape(hb * b, wb * b, *np.shape(values)[2:])
+        return a[: self.shape[0], : self.shape[1]]

@@ -1,0 +1,132 @@
+"""UAV frame renderer: one ray per pixel against the DSM, coloured from the frames' appearance.
+
+Roof tops and ground take the top-down texture at the hit point; building walls hit by
+oblique rays get a wall colour (from the roof's palette, lit by the frame's sun, with
+window rows); then the camera's own degradations: optics blur, vignetting, sensor noise
+(JPEG compression happens when the frame is written).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from aeromap_fg.flight import Camera
+from aeromap_fg.sim.appearance import sun_vector
+from aeromap_fg.sim.raycast import FACADE_X, FACADE_Y, BlockedRays, HeightfieldTracer
+
+_WALL_LUT = np.array([(0.78, 0.70, 0.60), (0.70, 0.62, 0.55), (0.72, 0.72, 0.70), (0.55, 0.55, 0.56), (0.80, 0.75, 0.65),
+                      (0.85, 0.84, 0.80), (0.65, 0.66, 0.64), (0.88, 0.88, 0.86)], dtype=np.float32)
+
+
+@dataclass
+class RenderedFrame:
+    rgb: np.ndarray  # (h, w, 3) uint8
+    depth_m: np.ndarray  # (h, w) float32 camera z-depth, NaN where no surface
+    range_m: np.ndarray  # (h, w) float32 distance along the ray
+    kind: np.ndarray  # (h, w) int8 hit kind (raycast.MISS/TOP/FACADE_X/FACADE_Y)
+
+
+class FrameRenderer:
+    """Renders frames of one camera over one site (DSM + frame texture + building ids)."""
+
+    def __init__(
+        self,
+        camera: Camera,
+        dsm: np.ndarray,
+        texture_rgb: np.ndarray,
+        grid: tuple[float, float, float],
+        dem: np.ndarray | None = None,
+        building_id: np.ndarray | None = None,
+        roof_colour: np.ndarray | None = None,
+        sun_azimuth_deg: float = 235.0,
+        sun_elevation_deg: float = 32.0,
+        blur_sigma_px: float = 0.6,
+        noise_sigma: float = 2.0,
+        vignetting: float = 0.25,
+        block: int = 8,
+    ) -> None:
+        gsd, e_min, n_max = grid
+        self.camera = camera
+        self.gsd, self.e_min, self.n_max = gsd, e_min, n_max
+        self.tracer = HeightfieldTracer(dsm, gsd, e_min, n_max)
+        self.texture = np.ascontiguousarray(texture_rgb)
+        self.dem = dem
+        self.building_id = building_id
+        self.roof_colour = roof_colour
+        self.sun = sun_vector(sun_azimuth_deg, sun_elevation_deg)
+        self.blur_sigma_px, self.noise_sigma = blur_sigma_px, noise_sigma
+        xy = camera.undistorted_grid()
+        self.rays = BlockedRays(xy, block)
+        # unit ray z in the camera frame: converts range to z-depth
+        self.ray_z = (1.0 / np.sqrt(1.0 + (xy**2).sum(-1))).astype(np.float32)
+        h, w = camera.height, camera.width
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((xx - camera.cx) / (0.5 * w)) ** 2 + ((yy - camera.cy) / (0.5 * h)) ** 2
+        self.vignette = (1.0 - vignetting * np.clip(r2 / 2.0, 0, 1)).astype(np.float32)
+
+    def trace(self, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Range (h, w), hit kind (h, w) and world directions (h, w, 3) for a camera pose."""
+        R = T_world_camera[:3, :3]
+        o = T_world_camera[:3, 3]
+        dirs = self.rays.rotated(R)
+        res = self.tracer.trace(o, dirs)
+        return self.rays.to_image(res.t), self.rays.to_image(res.kind), self.rays.to_image(dirs)
+
+    def render(self, T_world_camera: np.ndarray, rng: np.random.Generator | None = None) -> RenderedFrame:
+        rng = rng or np.random.default_rng(0)
+        rng_t, kind, dirs = self.trace(T_world_camera)
+        o = T_world_camera[:3, 3].astype(np.float32)
+        hit = np.isfinite(rng_t)
+        t = np.where(hit, rng_t, 0.0).astype(np.float32)
+        P = o + dirs * t[..., None]
+        # texture coordinates; walls sample a little inside the cell they belong to
+        wall = (kind == FACADE_X) | (kind == FACADE_Y)
+        inward = np.where(wall, 0.35 * self.gsd, 0.0).astype(np.float32)
+        dh = dirs[..., :2] / np.maximum(np.linalg.norm(dirs[..., :2], axis=-1, keepdims=True), 1e-6)
+        pe = P[..., 0] + inward * dh[..., 0]
+        pn = P[..., 1] + inward * dh[..., 1]
+        u = ((pe - self.e_min) / self.gsd - 0.5).astype(np.float32)
+        v = ((self.n_max - pn) / self.gsd - 0.5).astype(np.float32)
+        img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32) / 255.0
+        if wall.any() and self.building_id is not None:
+            self._shade_walls(img, wall, kind, dirs, P, u, v)
+        img[~hit] = 0.0
+        img *= self.vignette[..., None]
+        if self.blur_sigma_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px)
+        img = img * 255.0
+        if self.noise_sigma > 0:
+            # signal-dependent (shot) plus read noise
+            img += rng.standard_normal(img.shape, dtype=np.float32) * np.sqrt(self.noise_sigma**2 + 0.02 * np.maximum(img, 0))
+        rgb = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        depth = np.where(hit, rng_t * self.ray_z, np.nan).astype(np.float32)
+        return RenderedFrame(rgb=rgb, depth_m=depth, range_m=np.where(hit, rng_t, np.nan).astype(np.float32), kind=kind)
+
+    def _shade_walls(self, img, wall, kind, dirs, P, u, v) -> None:
+        ui = np.clip(np.rint(u[wall]).astype(np.int64), 0, self.building_id.shape[1] - 1)
+        vi = np.clip(np.rint(v[wall]).astype(np.int64), 0, self.building_id.shape[0] - 1)
+        bid = self.building_id[vi, ui]
+        is_b = bid >= 0
+        if not is_b.any():
+            return
+        d = dirs[wall][is_b]
+        k = kind[wall][is_b]
+        # outward wall normal opposes the ray across the wall's axis
+        normal = np.zeros((len(d), 3), dtype=np.float32)
+        xs = k == FACADE_X
+        normal[xs, 0] = -np.sign(d[xs, 0])
+        normal[~xs, 1] = -np.sign(d[~xs, 1])
+        lit = 0.45 + 0.55 * np.clip(normal @ self.sun.astype(np.float32), 0, 1)
+        colour_idx = self.roof_colour[bid[is_b]] if self.roof_colour is not None else np.zeros(is_b.sum(), int)
+        base = _WALL_LUT[colour_idx % len(_WALL_LUT)]
+        p = P[wall][is_b]
+        ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else p[:, 2] - 10.0
+        z_rel = p[:, 2] - ground
+        along = np.where(xs, p[:, 1], p[:, 0])
+        window = (np.mod(z_rel, 3.0) > 1.0) & (np.mod(z_rel, 3.0) < 2.2) & (np.mod(along, 2.6) > 0.6) & (np.mod(along, 2.6) < 1.9)
+        shade = lit * np.where(window, 0.45, 1.0)
+        rows, cols = np.nonzero(wall)
+        img[rows[is_b], cols[is_b]] = base * shade[:, None]
