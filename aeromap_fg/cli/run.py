@@ -1,0 +1,45 @@
+"""``aeromap-fg run``: the online loop on one flight (the estimator's prediction centres each tile)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("run", help="online localization: estimator-predicted tiles, delayed measurements, one estimator")
+    p.add_argument("--flight", required=True, help="flight directory")
+    p.add_argument("--site", help="site directory (default: the one named in flight.yaml)")
+    p.add_argument("--estimator", default="ekf", help="ekf, fixed-lag, isam2 or a plug-in name")
+    p.add_argument("--lag", type=float, help="fixed-lag window in seconds")
+    p.add_argument("--backend", default="paper", help="backend preset (configs/backend/) or YAML")
+    p.add_argument("--frontend", default="default", help="front-end preset (configs/frontend/) or YAML")
+    p.add_argument("--matcher", help="override the matcher")
+    p.add_argument("--adapter", help="override the scale-yaw adapter")
+    p.add_argument("--odometry", default="ref-odom", choices=["ref-odom", "orb-vo"], help="odometry source")
+    p.add_argument("--odometry-seed", type=int, default=0)
+    p.add_argument("--latency", default="measured", help="'measured' (front-end wall time) or seconds capture -> arrival")
+    p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame")
+    p.add_argument("--out", required=True, help="run directory to write")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from aeromap_fg.errors import InputError
+    from aeromap_fg.pipeline.online import OnlineConfig, run_flight_online
+
+    if args.latency == "measured":
+        latency = None
+    else:
+        try:
+            latency = float(args.latency)
+        except ValueError:
+            raise InputError(f"--latency must be 'measured' or seconds, not {args.latency!r}") from None
+        if latency < 0:
+            raise InputError("--latency must be >= 0")
+    front = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter)) if v}
+    out = run_flight_online(args.site, args.flight, args.out, estimator=args.estimator, backend=args.backend,
+                            backend_overrides={"fixed_lag": {"lag_s": args.lag}} if args.lag is not None else None,
+                            frontend=args.frontend, frontend_overrides=front, odometry=args.odometry,
+                            odometry_seed=args.odometry_seed, config=OnlineConfig(latency_s=latency, every=args.every))
+    print(f"online run written to {out}")
+    return 0

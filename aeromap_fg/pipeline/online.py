@@ -1,0 +1,167 @@
+"""The online loop (the paper's): the estimator's prediction centres the next map tile.
+
+Odometry drives the estimator forward in time.  At each map-update frame the current
+causal estimate is the prior the front end localizes against; the resulting measurement
+reaches the estimator only after its processing latency (the measured wall time of the
+front end, or a configured constant), by which time more odometry has been applied, so
+the estimator has to treat it as a delayed measurement.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from aeromap_fg.errors import InputError
+from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
+
+log = logging.getLogger(__name__)
+
+#: ``localize(frame, prior_T_world_body) -> PoseMeasurement`` (capture time from the frame).
+LocalizeFn = Callable[[object, np.ndarray], PoseMeasurement]
+
+
+@dataclass(frozen=True)
+class OnlineConfig:
+    """Latency model of the online loop."""
+
+    #: seconds from capture to arrival; ``None`` = the measured wall time of the front end
+    latency_s: float | None = None
+    #: added to the measured latency (e.g. transport, scheduling)
+    extra_latency_s: float = 0.0
+    #: localize every N-th map-update frame
+    every: int = 1
+
+
+@dataclass
+class OnlineResult:
+    measurements: list[PoseMeasurement] = field(default_factory=list)
+    priors: list[Estimate] = field(default_factory=list)
+    latencies_s: list[float] = field(default_factory=list)
+
+
+def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], frames: Iterable, frame_time: Callable[[object], float],
+               localize: LocalizeFn, config: OnlineConfig = OnlineConfig(), progress: bool = True) -> OnlineResult:
+    """Drive ``estimator`` with ``steps`` and frames localized against its own predictions.
+
+    ``frames`` are processed in capture order; a frame is localized once the estimator has
+    been propagated to (the odometry time at or just after) its capture time.
+    """
+    if config.every < 1:
+        raise InputError("every must be >= 1")
+    frames = sorted(list(frames)[:: config.every], key=frame_time)
+    steps = sorted(steps, key=lambda s: s.t_to)
+    estimator.initialize(initial)
+    result = OnlineResult()
+    pending: list[tuple[float, int, PoseMeasurement]] = []
+    counter = itertools.count()
+    frame_iter = iter(frames)
+    next_frame = next(frame_iter, None)
+    t_now = initial.t
+
+    def deliver(until: float) -> None:
+        while pending and pending[0][0] <= until + 1e-9:
+            _, _, measurement = heapq.heappop(pending)
+            estimator.add_pose(measurement)
+
+    def localize_due(t_state: float) -> None:
+        nonlocal next_frame
+        while next_frame is not None and frame_time(next_frame) <= t_state + 1e-6:
+            prior = estimator.current()
+            start = time.perf_counter()
+            measurement = localize(next_frame, prior.T_world_body)
+            wall = time.perf_counter() - start
+            latency = (wall if config.latency_s is None else config.latency_s) + config.extra_latency_s
+            arrival = measurement.t_capture + latency
+            measurement = PoseMeasurement(measurement.t_capture, measurement.T_world_body, measurement.cov_xi, arrival,
+                                          measurement.status, measurement.extras)
+            result.measurements.append(measurement)
+            result.priors.append(prior)
+            result.latencies_s.append(latency)
+            if measurement.status == "ok":
+                heapq.heappush(pending, (arrival, next(counter), measurement))
+            bar.update(1)
+            next_frame = next(frame_iter, None)
+
+    with tqdm(total=len(frames), desc="online localization", unit="frame", disable=not progress) as bar:
+        localize_due(t_now)
+        for step in steps:
+            deliver(step.t_from)
+            estimator.add_odometry(step)
+            t_now = step.t_to
+            localize_due(t_now)
+        deliver(np.inf)
+    return result
+
+
+def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf", label: str | None = None,
+                      backend: str = "paper", backend_overrides: dict | None = None, frontend: str = "default",
+                      frontend_overrides: dict | None = None, odometry: str = "ref-odom", odometry_seed: int = 0,
+                      odometry_rate: float | None = None, config: OnlineConfig = OnlineConfig(), evaluate: bool = True,
+                      progress: bool = True):
+    """The paper's loop on a flight directory, written as a run directory (+ metrics if gt exists)."""
+    from pathlib import Path
+
+    from aeromap_fg.backend import make_estimator
+    from aeromap_fg.backend.config import load_backend_config
+    from aeromap_fg.backend.driver import FuseResult
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer
+    from aeromap_fg.io.measurements import write_measurements
+    from aeromap_fg.pipeline.rundir import write_run_dir
+    from aeromap_fg.pipeline.steps import frontend_config, initial_estimate, odometry_steps, update_record
+    from aeromap_fg.site import load_site
+
+    out = Path(out_dir)
+    flight = load_flight(flight_path)
+    site_path = site_path or flight.site_path
+    if site_path is None:
+        raise InputError(f"{flight_path}: flight.yaml names no site; pass --site")
+    site = load_site(site_path)
+    if flight.gt is None and odometry == "ref-odom":
+        raise InputError(f"{flight_path}: ref-odom needs the flight's reference trajectory (gt.tum)")
+    if flight.gt is None:
+        raise InputError(f"{flight_path}: the initial pose is taken from gt.tum, which this flight lacks")
+    steps = odometry_steps(odometry, flight.gt, flight=flight_path,
+                           **({"seed": odometry_seed, "rate": odometry_rate} if odometry == "ref-odom" else {}))
+    backend_config = load_backend_config(backend, backend_overrides)
+    est = make_estimator(estimator, backend_config)
+    localizer = Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides))
+
+    def localize(frame, prior_T):
+        return localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior_T)
+
+    start = time.perf_counter()
+    online = run_online(est, initial_estimate(flight.gt, steps), steps, flight.frames, lambda f: f.t, localize, config,
+                        progress=progress)
+    est.finish()
+    stats = est.stats()
+    stats["wall_s"] = time.perf_counter() - start
+    stats["latency_s"] = {"mean": float(np.mean(online.latencies_s)) if online.latencies_s else None,
+                          "max": float(np.max(online.latencies_s)) if online.latencies_s else None}
+    stats["updates"] = update_record(est)
+    result = FuseResult(est.trajectory("causal"), est.trajectory("smoothed"), stats)
+    out.mkdir(parents=True, exist_ok=True)
+    measurements = write_measurements(out / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS)
+    label = label or estimator
+    gt_path = Path(flight_path) / "gt.tum"
+    write_run_dir(out, label=label, result=result, estimator=est, gt=gt_path, flight=flight.name, site=site_path,
+                  measurements=measurements,
+                  config={"mode": "online", "estimator": estimator, "backend": backend_config, "frontend": frontend,
+                          "frontend_overrides": frontend_overrides or {}, "odometry": odometry,
+                          "odometry_seed": odometry_seed, "online": config},
+                  inputs={"gt": gt_path, "flight_frames": Path(flight_path) / "frames" / "frames.csv",
+                          "camera": Path(flight_path) / "camera.yaml", "site": site_path})
+    if evaluate:
+        from aeromap_fg.evaluation.evaluator import evaluate as evaluate_trajectories
+
+        metrics = evaluate_trajectories(flight.gt, {f"{label}/causal": result.causal, f"{label}/smoothed": result.smoothed})
+        (out / "metrics.json").write_text(__import__("json").dumps(metrics, indent=2, default=float))
+    return out

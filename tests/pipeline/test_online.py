@@ -1,0 +1,71 @@
+"""The online loop: priors come from the estimator, measurements arrive after their latency."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aeromap_fg.backend import make_estimator
+from aeromap_fg.lie import exp_se3, make_T
+from aeromap_fg.odometry import ref_odometry
+from aeromap_fg.io.trajectory import Trajectory
+from aeromap_fg.pipeline.online import OnlineConfig, run_online
+from aeromap_fg.types import Estimate, PoseMeasurement
+
+
+def _circle(n: int = 600, rate: float = 10.0) -> Trajectory:
+    t = np.arange(n) / rate
+    ang = t * 0.05
+    poses = []
+    for a in ang:
+        R = np.array([[np.cos(a + np.pi / 2), -np.sin(a + np.pi / 2), 0], [np.sin(a + np.pi / 2), np.cos(a + np.pi / 2), 0], [0, 0, 1]])
+        poses.append(make_T(R, [200 * np.cos(a), 200 * np.sin(a), 150.0]))
+    return Trajectory(t, np.stack(poses))
+
+
+def test_online_loop_uses_predictions_and_latency():
+    gt = _circle()
+    steps = ref_odometry(gt, seed=3)
+    frames = list(gt.timestamps[::10])  # 1 Hz map updates
+    rng = np.random.default_rng(0)
+    priors_seen = []
+    cov = np.diag([1e-4] * 3 + [4.0] * 3)
+
+    def localize(t, prior_T):
+        priors_seen.append((t, prior_T.copy()))
+        i = int(np.argmin(np.abs(gt.timestamps - t)))
+        T = gt.poses[i] @ exp_se3(rng.normal(size=6) * np.sqrt(np.diag(cov)))
+        return PoseMeasurement(float(t), T, cov)
+
+    est = make_estimator("ekf")
+    result = run_online(est, Estimate(0.0, gt.poses[0]), steps, frames, lambda f: f, localize,
+                        OnlineConfig(latency_s=0.35), progress=False)
+    assert len(result.measurements) == len(frames)
+    assert all(abs(m.t_arrival - m.t_capture - 0.35) < 1e-9 for m in result.measurements)
+    # each prior is the estimator's estimate at (the odometry time at) the frame time
+    assert all(abs(p.t - m.t_capture) < 1e-6 for p, m in zip(result.priors, result.measurements))
+    stats = est.stats()
+    assert stats["accepted"] >= 0.8 * len(frames)
+    causal = est.trajectory("causal")
+    err = np.linalg.norm(causal.positions - gt.positions, axis=1)
+    assert err.max() < 10.0
+    # odometry alone drifts much further on the same steps
+    alone = make_estimator("ekf")
+    run_online(alone, Estimate(0.0, gt.poses[0]), steps, [], lambda f: f, localize, progress=False)
+    drift = np.linalg.norm(alone.trajectory("causal").positions - gt.positions, axis=1)
+    assert drift.max() > 2 * err.max()
+
+
+def test_measured_latency_is_the_front_end_wall_time():
+    import time
+
+    gt = _circle(n=100)
+    steps = ref_odometry(gt, seed=1)
+
+    def slow_localize(t, prior_T):
+        time.sleep(0.02)
+        return PoseMeasurement(float(t), prior_T, np.eye(6))
+
+    result = run_online(make_estimator("ekf"), Estimate(0.0, gt.poses[0]), steps, [1.0, 2.0], lambda f: f, slow_localize,
+                        OnlineConfig(latency_s=None, extra_latency_s=0.1), progress=False)
+    lat = np.array(result.latencies_s)
+    assert np.all(lat >= 0.12) and np.all(lat < 1.0)
