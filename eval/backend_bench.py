@@ -1,0 +1,143 @@
+"""Back-end benchmark: a UAV-Terra3D-scale replay through ekf, fixed-lag and isam2.
+
+134 minutes of survey flight (~55 km), odometry at 30 Hz (ref-odom, the paper's noise),
+pose measurements at 1 Hz (3 m / 1 deg, 5% gross outliers) arriving 0.2-1.0 s late.
+Each estimator runs in its own process (peak memory is that process's high-water
+mark).  Reports per-update mean / p95 / max (pose updates and odometry steps), total
+time, peak memory, the cost of the last tenth of the flight against the first tenth,
+and the error and consistency (ANEES) of the outputs.
+
+    python eval/backend_bench.py            # full replay (target: all three < 5 min)
+    python eval/backend_bench.py --quick    # 10 minutes of flight
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _rss_mb(field: str) -> float:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(field):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _inputs(args):
+    from aeromap_fg.backend.simulate import simulate_measurements, survey_flight
+    from aeromap_fg.odometry import ref_odometry
+
+    gt = survey_flight(duration_s=args.minutes * 60.0, rate_hz=args.rate, seed=args.seed)
+    steps = ref_odometry(gt, seed=args.seed + 1)
+    meas = simulate_measurements(gt, rate_hz=1.0, sigma_pos_m=3.0, sigma_rot_deg=1.0, delay_s=(0.2, 1.0),
+                                 outlier_fraction=args.outliers, seed=args.seed + 2, start_s=0.37)
+    return gt, steps, meas
+
+
+def _tenths(samples: np.ndarray) -> dict:
+    n = len(samples)
+    if n < 20:
+        return {"first_ms": None, "last_ms": None, "ratio": None}
+    k = n // 10
+    first, last = samples[:k].mean() * 1e3, samples[-k:].mean() * 1e3
+    return {"first_ms": float(first), "last_ms": float(last), "ratio": float(last / first)}
+
+
+def _worker(name: str, args, queue) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from aeromap_fg.backend import fuse, make_estimator
+    from aeromap_fg.types import Estimate
+
+    gt, steps, meas = _inputs(args)
+    rss0 = _rss_mb("VmRSS")
+    cfg = {"fixed_lag": {"lag_s": args.lag}}
+    est = make_estimator(name, cfg)
+    t0 = time.perf_counter()
+    res = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]), gt=gt, progress=args.progress)
+    wall = time.perf_counter() - t0
+    upd, odo = est.update_times()
+    ec = np.linalg.norm(res.causal.positions - gt.positions, axis=1)
+    es = np.linalg.norm(res.smoothed.positions - gt.positions, axis=1)
+    s = res.stats
+    queue.put({
+        "estimator": name, "total_s": wall, "n_odometry": len(steps), "n_measurements": len(meas),
+        "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
+        "lockout_inflations": s["lockout_inflations"], "keys": s.get("keys"),
+        "update_ms": s["update_ms"], "odometry_ms": s["odometry_ms"],
+        "update_tenths": _tenths(upd), "odometry_tenths": _tenths(odo),
+        "peak_rss_mb": _rss_mb("VmHWM"), "rss_before_mb": rss0,
+        "causal_err_m": {"mean": float(ec.mean()), "p95": float(np.percentile(ec, 95)), "max": float(ec.max())},
+        "smoothed_err_m": {"mean": float(es.mean()), "p95": float(np.percentile(es, 95)), "max": float(es.max())},
+        "anees_causal": (s["nees"]["causal"] or {}).get("anees"),
+        "anees_smoothed": (s["nees"]["smoothed"] or {}).get("anees"),
+    })
+
+
+def _fmt(x, f="{:.3f}"):
+    return "-" if x is None else f.format(x)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="10 minutes of flight instead of 134")
+    ap.add_argument("--minutes", type=float, default=None)
+    ap.add_argument("--rate", type=float, default=30.0, help="odometry rate (Hz)")
+    ap.add_argument("--lag", type=float, default=5.0, help="fixed-lag window (s)")
+    ap.add_argument("--outliers", type=float, default=0.05)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--estimators", nargs="+", default=["ekf", "fixed-lag", "isam2"])
+    ap.add_argument("--out", default="results/backend_bench.json")
+    ap.add_argument("--progress", action="store_true")
+    args = ap.parse_args()
+    if args.minutes is None:
+        args.minutes = 10.0 if args.quick else 134.0
+    ctx = mp.get_context("spawn")
+    rows = []
+    t_all = time.perf_counter()
+    for name in args.estimators:
+        q = ctx.Queue()
+        p = ctx.Process(target=_worker, args=(name, args, q))
+        p.start()
+        rows.append(q.get())
+        p.join()
+    total = time.perf_counter() - t_all
+    from aeromap_fg.backend.simulate import survey_flight
+
+    gt = survey_flight(duration_s=args.minutes * 60.0, rate_hz=1.0, seed=args.seed)
+    length_km = float(np.linalg.norm(np.diff(gt.positions, axis=0), axis=1).sum() / 1e3)
+    print(f"\nBack-end replay: {args.minutes:.0f} min, {length_km:.1f} km, odometry {args.rate:.0f} Hz "
+          f"({rows[0]['n_odometry']} steps), {rows[0]['n_measurements']} measurements at 1 Hz, delay 0.2-1.0 s, "
+          f"{args.outliers:.0%} outliers; fixed-lag lag {args.lag:g} s\n")
+    hdr = ("| estimator | total s | pose upd mean / p95 / max ms | odom step mean / p95 / max ms | last/first tenth "
+           "(upd, odom) | peak RSS MB | causal err mean / p95 m | smoothed err mean m | ANEES causal / smoothed | acc / rej |")
+    print(hdr)
+    print("|" + "---|" * 10)
+    for r in rows:
+        u, o = r["update_ms"], r["odometry_ms"]
+        print(f"| {r['estimator']} | {r['total_s']:.1f} | {u['mean']:.3f} / {u['p95']:.3f} / {u['max']:.1f} | "
+              f"{o['mean']:.4f} / {o['p95']:.4f} / {o['max']:.2f} | {_fmt(r['update_tenths']['ratio'], '{:.2f}')}, "
+              f"{_fmt(r['odometry_tenths']['ratio'], '{:.2f}')} | {r['peak_rss_mb']:.0f} | "
+              f"{r['causal_err_m']['mean']:.2f} / {r['causal_err_m']['p95']:.2f} | {r['smoothed_err_m']['mean']:.2f} | "
+              f"{_fmt(r['anees_causal'], '{:.2f}')} / {_fmt(r['anees_smoothed'], '{:.2f}')} | {r['accepted']} / {r['rejected']} |")
+    busy = sum(r["total_s"] for r in rows)
+    print(f"\nall estimators: {busy:.1f} s of replay ({total:.1f} s wall incl. input generation per process); "
+          f"target < 300 s: {'met' if busy < 300 else 'NOT met'}")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"config": vars(args), "length_km": length_km, "replay_s_total": busy, "wall_s": total,
+                               "machine": {"platform": platform.platform(), "cpus": os.cpu_count()}, "rows": rows},
+                              indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
