@@ -114,7 +114,8 @@ def localize_flight(site, flight, config, *, prior_sigma_m: float = 20.0, headin
 
 def localize_to_csv(site_path: str | Path, flight_path: str | Path, out_csv: str | Path, *, frontend: str | Path = "default",
                     overrides: dict | None = None, prior_sigma_m: float = 20.0, heading_sigma_deg: float = 5.0,
-                    seed: int = 0, every: int = 1, latency: str | float = "measured", progress: bool = True) -> Path:
+                    seed: int = 0, every: int = 1, latency: str | float = "measured", limit: int | None = None,
+                    progress: bool = True) -> Path:
     """Localize a flight's frames against its site (offline priors) into a measurements CSV."""
     from aeromap_fg.flight import load_flight
     from aeromap_fg.frontend.localizer import EXTRA_COLUMNS
@@ -124,7 +125,7 @@ def localize_to_csv(site_path: str | Path, flight_path: str | Path, out_csv: str
     flight = load_flight(flight_path)
     config = frontend_config(frontend, overrides)
     measurements = localize_flight(site, flight, config, prior_sigma_m=prior_sigma_m, heading_sigma_deg=heading_sigma_deg,
-                                   seed=seed, every=every, progress=progress)
+                                   seed=seed, every=every, limit=limit, progress=progress)
     return write_measurements(out_csv, with_latency(measurements, latency), extra_columns=EXTRA_COLUMNS)
 
 

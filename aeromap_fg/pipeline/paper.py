@@ -1,0 +1,237 @@
+"""The paper's tables on a simulated UAV-Terra3D-like world, as a cached sweep of jobs.
+
+Stage 1 (per flight): the front end with each single-frame method (ours = OSM-masked
+dense DEM-PnP; dense DEM-PnP without the mask; planar homography; footprint PnP) and the
+retrieval baseline, each writing a measurements CSV.  Stage 2 (per flight x estimator x
+configuration): fusion of those measurements with the same odometry into run
+directories.  Every job is cached by the hash of its inputs and parameters
+(``aeromap_fg.pipeline.sweep``), so re-runs skip finished work and an interrupted
+sweep resumes; ``scheduler`` sends the jobs to a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from aeromap_fg.pipeline.sweep import Job, run_sweep
+
+log = logging.getLogger(__name__)
+
+#: single-frame methods of the paper's table: label -> front-end overrides
+SINGLE_FRAME_METHODS = {
+    "homography (2D map)": {"baseline": "homography"},
+    "footprint DEM-PnP": {"baseline": "footprint-pnp"},
+    "dense DEM-PnP, no OSM mask": {"osm_mask": False},
+    "ours (OSM mask)": {},
+}
+OURS = "ours (OSM mask)"
+
+
+@dataclass
+class PaperConfig:
+    sim: str = "terra3d"
+    seed: int = 0
+    frontend: str = "default"
+    frontend_overrides: dict = field(default_factory=dict)
+    prior_sigma_m: float = 20.0
+    heading_sigma_deg: float = 5.0
+    every: int = 1                 # map-update frames used by the trajectory rows
+    single_frame_every: int = 5    # frames used by the single-frame rows
+    latency: float | str = "measured"
+    odometry_seed: int = 0
+    backend: str = "paper"
+    lags_s: tuple = (1.0, 5.0, 20.0)
+    vo: bool = True                # ORB-VO dead-reckoning row (needs the flights' vo/ stream)
+    max_flights: int | None = None
+    max_frames: int | None = None  # cap per flight (quick runs)
+
+
+# ---------------------------------------------------------------- job functions (run in workers)
+def localize_job(params: dict, out_dir: Path) -> dict:
+    """Front end over one flight -> ``measurements.csv`` plus single-frame error statistics."""
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.io.measurements import read_measurements
+    from aeromap_fg.pipeline.steps import localize_to_csv
+
+    csv = localize_to_csv(params["site"], params["flight"], out_dir / "measurements.csv", frontend=params["frontend"],
+                          overrides=params["overrides"], prior_sigma_m=params["prior_sigma_m"],
+                          heading_sigma_deg=params["heading_sigma_deg"], seed=params["seed"], every=params["every"],
+                          latency=params["latency"], limit=params.get("limit"), progress=False)
+    flight = load_flight(params["flight"])
+    return single_frame_stats(read_measurements(csv, include_failed=True), flight.gt)
+
+
+def retrieval_job(params: dict, out_dir: Path) -> dict:
+    """Retrieval baseline over one flight -> ``measurements.csv`` (position-only poses)."""
+    from aeromap_fg.baselines.retrieval import RetrievalLocalizer
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
+    from aeromap_fg.io.measurements import write_measurements
+    from aeromap_fg.pipeline.steps import with_latency
+    from aeromap_fg.site import load_site
+
+    site, flight = load_site(params["site"]), load_flight(params["flight"])
+    localizer = RetrievalLocalizer(site, flight.camera)
+    rng = np.random.default_rng(params["seed"])
+    out = []
+    for frame in flight.frames[:: params["every"]][: params.get("limit")]:
+        prior = noisy_prior(interpolate_pose(flight.gt.timestamps, flight.gt.poses, frame.t), rng,
+                            params["prior_sigma_m"], params["heading_sigma_deg"])
+        out.append(localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior))
+    write_measurements(out_dir / "measurements.csv", with_latency(out, 0.1))
+    return single_frame_stats(out, flight.gt)
+
+
+def fuse_job(params: dict, out_dir: Path) -> dict:
+    """One estimator on one flight's measurements (or none: dead reckoning) -> a run directory."""
+    from aeromap_fg.io.trajectory import read_tum
+    from aeromap_fg.pipeline.steps import fuse_run, odometry_steps
+
+    gt = read_tum(params["gt"])
+    odo = params["odometry"]
+    steps = odometry_steps(odo, gt, flight=params["flight"], **({"seed": params["odometry_seed"]} if odo == "ref-odom" else {}))
+    fuse_run(params["label"], params["estimator"], params["backend"], params.get("measurements"), steps, params["gt"],
+             out_dir / "run", flight=params["flight_name"], site=params["site"], overrides=params.get("overrides"),
+             config_extra={"odometry": odo, "odometry_seed": params["odometry_seed"]})
+    stats = json.loads((out_dir / "run" / "stats.json").read_text())
+    return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"), "wall_s": stats.get("wall_s")}
+
+
+def single_frame_stats(measurements, gt, success_m: float = 50.0) -> dict:
+    """Success within ``success_m`` over all frames (failures count as failures), errors over successes."""
+    from aeromap_fg.frontend.priors import interpolate_pose
+
+    errors = []
+    for m in measurements:
+        if m.status != "ok":
+            errors.append(np.inf)
+            continue
+        T = interpolate_pose(gt.timestamps, gt.poses, m.t_capture)
+        errors.append(float(np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3])))
+    e = np.asarray(errors)
+    ok = e < success_m
+    return {"n_frames": int(e.size), "n_success": int(ok.sum()), "errors": [x if np.isfinite(x) else None for x in e.tolist()]}
+
+
+# ---------------------------------------------------------------- orchestration
+def _flights(world: dict, max_flights: int | None) -> list[tuple[str, Path, Path]]:
+    from aeromap_fg.flight import load_flight
+
+    out = []
+    for name, path in sorted(world["flights"].items())[:max_flights]:
+        out.append((name, Path(path), Path(load_flight(path).site_path)))
+    return out
+
+
+def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | None = None, workers: int | None = None,
+                     progress: bool = True) -> dict:
+    """Simulate (cached), localize, fuse and evaluate; write ``results/`` tables and figures."""
+    from aeromap_fg.pipeline.steps import simulate_world
+
+    out = Path(out_dir)
+    world = simulate_world(config.sim, out / "world", seed=config.seed, progress=progress)
+    flights = _flights(world, config.max_flights)
+    cache = out / "cache"
+    common = {"frontend": config.frontend, "prior_sigma_m": config.prior_sigma_m, "heading_sigma_deg": config.heading_sigma_deg,
+              "seed": config.seed, "latency": config.latency, "limit": config.max_frames}
+
+    stage1: list[Job] = []
+    for name, flight, site in flights:
+        for label, overrides in SINGLE_FRAME_METHODS.items():
+            every = config.every if label == OURS else config.single_frame_every
+            params = {**common, "site": str(site), "flight": str(flight), "every": every,
+                      "overrides": {**config.frontend_overrides, **overrides}}
+            stage1.append(Job("aeromap_fg.pipeline.paper:localize_job", params, inputs=("site", "flight"), label=f"{name}/{label}"))
+        stage1.append(Job("aeromap_fg.pipeline.paper:retrieval_job",
+                          {**common, "site": str(site), "flight": str(flight), "every": config.every},
+                          inputs=("site", "flight"), label=f"{name}/retrieval"))
+    s1 = run_sweep(stage1, cache, scheduler=scheduler, workers=workers, progress=progress)
+    _raise_failures(s1)
+    by_label = {r.job.label: r for r in s1.results}
+
+    stage2: list[Job] = []
+    for name, flight, site in flights:
+        base = {"gt": str(flight / "gt.tum"), "flight": str(flight), "flight_name": name, "site": str(site),
+                "backend": config.backend, "odometry_seed": config.odometry_seed}
+        ours = str(by_label[f"{name}/{OURS}"].out_dir / "measurements.csv")
+        retrieval = str(by_label[f"{name}/retrieval"].out_dir / "measurements.csv")
+        specs = [("Ref-Odom", "ekf", None, "ref-odom", None)]
+        if config.vo:
+            specs.append(("ORB-VO", "ekf", None, "orb-vo", None))
+        specs += [("retrieval + EKF", "ekf", retrieval, "ref-odom", None), ("ours + EKF", "ekf", ours, "ref-odom", None)]
+        specs += [(f"ours + fixed-lag {lag:g} s", "fixed-lag", ours, "ref-odom", {"fixed_lag": {"lag_s": float(lag)}})
+                  for lag in config.lags_s]
+        specs.append(("ours + iSAM2", "isam2", ours, "ref-odom", None))
+        for label, estimator, meas, odo, overrides in specs:
+            params = {**base, "label": label, "estimator": estimator, "measurements": meas, "odometry": odo,
+                      "overrides": overrides}
+            inputs = ("gt", "measurements") + (("flight",) if odo == "orb-vo" else ())
+            stage2.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=inputs, label=f"{name}/{label}"))
+    s2 = run_sweep(stage2, cache, scheduler=scheduler, workers=workers, progress=progress)
+    _raise_failures(s2)
+    return write_paper_tables(out, config, flights, s1, s2)
+
+
+def _raise_failures(summary) -> None:
+    from aeromap_fg.errors import AeromapError
+
+    if summary.failures:
+        first = summary.failures[0]
+        raise AeromapError(f"{len(summary.failures)} job(s) failed; first: {first.job.label}: {first.error.splitlines()[0]}")
+
+
+def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
+    """Collect the run directories, evaluate them together, and write the single-frame table."""
+    from aeromap_fg.evaluation.runs import evaluate_runs
+    from aeromap_fg.evaluation.tables import write_tables
+
+    runs = out / "runs"
+    if runs.exists():
+        shutil.rmtree(runs)
+    for r in s2.results:
+        name, label = r.job.label.split("/", 1)
+        shutil.copytree(r.out_dir / "run", runs / name / _slug(label))
+    trajectory = evaluate_runs(runs, out / "trajectory", lengths=[100, 200, 500, 1000, 1500, 2000], success_m=50.0)
+    # single-frame rows: pooled over every frame of every flight
+    rows = []
+    single = {}
+    for label in [*SINGLE_FRAME_METHODS, "retrieval"]:
+        errors = []
+        for r in s1.results:
+            if r.job.label.split("/", 1)[1] == label:
+                errors += [np.inf if e is None else e for e in r.result["value"]["errors"]]
+        e = np.asarray(errors, float)
+        ok = e < 50.0
+        stats = {"frames": int(e.size), "success_pct": 100.0 * float(ok.mean()) if e.size else None,
+                 "mean_m": float(e[ok].mean()) if ok.any() else None, "p95_m": float(np.percentile(e[ok], 95)) if ok.any() else None}
+        single[label] = stats
+        rows.append({"method": label, "frames": stats["frames"], "success <50 m (%)": _r(stats["success_pct"]),
+                     "mean 3D (m)": _r(stats["mean_m"]), "p95 3D (m)": _r(stats["p95_m"])})
+    write_tables(rows, out / "single_frame", title="Single-frame localization (success within 50 m; errors over successes)")
+    km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
+    summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
+               "single_frame": single, "trajectory": trajectory["methods"]}
+    (out / "paper_tables.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
+
+
+def _slug(label: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9.]+", "-", label).strip("-").lower()
+
+
+def _r(v):
+    return None if v is None else round(v, 2)
+
+
+def _jsonable(config: PaperConfig) -> dict:
+    from aeromap_fg.config import to_dict
+
+    return to_dict(config)
