@@ -44,6 +44,16 @@ def _rel(path, base) -> str:
         return str(path)
 
 
+def _write_covariances(path, times, covs) -> None:
+    """``t,cov_00..cov_55`` per row (the evaluation's NEES input)."""
+    import numpy as np
+
+    from aeromap_fg.io.measurements import COV_COLUMNS
+
+    data = np.column_stack([np.asarray(times, dtype=float), np.asarray(covs, dtype=float).reshape(len(times), 36)])
+    np.savetxt(path, data, delimiter=",", header=",".join(["t", *COV_COLUMNS]), comments="", fmt="%.9g")
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     import logging
@@ -123,6 +133,11 @@ def run(args: argparse.Namespace) -> int:
     write_tum(out / "causal.tum", result.causal.timestamps, result.causal.poses, header=header + " (causal)")
     write_tum(out / "smoothed.tum", result.smoothed.timestamps, result.smoothed.poses, header=header + " (smoothed)")
     (out / "stats.json").write_text(json.dumps(result.stats, indent=2, default=float))
+    outputs = {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"}
+    for label, covs in (("causal", estimator.causal_covariances()), ("smoothed", estimator.smoothed_covariances())):
+        if covs is not None and len(covs[0]):
+            _write_covariances(out / f"{label}_cov.csv", *covs)
+            outputs[f"{label}_cov"] = f"{label}_cov.csv"
     save_resolved({"estimator": args.estimator, "odometry": {"source": args.odometry, **odom_cfg},
                    "init": init, "backend": to_dict(config)}, out / "config.yaml")
     flight = None
@@ -134,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         "gt": _rel(Path(args.gt).resolve(), out.resolve()) if args.gt else None,
         "measurements": _rel(Path(args.measurements).resolve(), out.resolve()),
         "odometry": args.odometry,
-        "outputs": {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"},
+        "outputs": outputs,
         "inputs": {_rel(p.resolve(), out.resolve()): _sha256(p) for p in inputs},
         "command": ["aeromap-fg", *sys.argv[1:]] if os.path.basename(sys.argv[0]).startswith("aeromap") else None,
         "version": __version__,

@@ -39,7 +39,7 @@ def test_odometry_then_fuse_round_trip(tmp_path, capsys):
         if est == "fixed-lag":
             args += ["--lag", "2.0", "--config", "robust"]
         assert main(args) == 0
-        for name in ["causal.tum", "smoothed.tum", "stats.json", "config.yaml", "run.json"]:
+        for name in ["causal.tum", "smoothed.tum", "stats.json", "config.yaml", "run.json", "causal_cov.csv"]:
             assert (out / name).is_file(), name
         info = json.loads((out / "run.json").read_text())
         assert info["estimator"] == est and info["flight"] is None
@@ -52,6 +52,9 @@ def test_odometry_then_fuse_round_trip(tmp_path, capsys):
         causal = read_tum(out / "causal.tum")
         assert len(causal) == len(gt)
         runs[est] = np.linalg.norm(causal.positions - gt.positions, axis=1).mean()
+        cov = np.loadtxt(out / "causal_cov.csv", delimiter=",", skiprows=1)
+        assert cov.shape[1] == 37 and len(cov) >= 55 and np.all(cov[:, 1] > 0)
+        assert ("smoothed_cov" in info["outputs"]) == (est != "fixed-lag")
         cfg = yaml.safe_load((out / "config.yaml").read_text())
         assert cfg["estimator"] == est
     assert yaml.safe_load((tmp_path / "run_fixed-lag" / "config.yaml").read_text())["backend"]["fixed_lag"]["lag_s"] == 2.0
