@@ -9,6 +9,8 @@ and the error and consistency (ANEES) of the outputs.
 
     python eval/backend_bench.py            # full replay (target: all three < 5 min)
     python eval/backend_bench.py --quick    # 10 minutes of flight
+    python eval/backend_bench.py --lockout  # gate lock-out and its recovery on the real
+                                            # trajectories in ../shared/data/trajectories
 """
 
 from __future__ import annotations
@@ -62,14 +64,16 @@ def _worker(name: str, args, queue) -> None:
     cfg = {"fixed_lag": {"lag_s": args.lag}}
     est = make_estimator(name, cfg)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     res = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]), gt=gt, progress=args.progress)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     upd, odo = est.update_times()
     ec = np.linalg.norm(res.causal.positions - gt.positions, axis=1)
     es = np.linalg.norm(res.smoothed.positions - gt.positions, axis=1)
     s = res.stats
     queue.put({
-        "estimator": name, "total_s": wall, "n_odometry": len(steps), "n_measurements": len(meas),
+        "estimator": name, "total_s": wall, "cpu_s": cpu, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
         "lockout_inflations": s["lockout_inflations"], "keys": s.get("keys"),
         "update_ms": s["update_ms"], "odometry_ms": s["odometry_ms"],
@@ -80,6 +84,51 @@ def _worker(name: str, args, queue) -> None:
         "anees_causal": (s["nees"]["causal"] or {}).get("anees"),
         "anees_smoothed": (s["nees"]["smoothed"] or {}).get("anees"),
     })
+
+
+def lockout_demo(out_path: Path) -> None:
+    """ref-odom on georeferenced.tum and KITTI 00 with an optimistic covariance (3x the noise
+    it claims) and a 20 s front-end outage: without recovery the gate locks out."""
+    from aeromap_fg.backend import fuse, make_estimator
+    from aeromap_fg.backend.simulate import simulate_measurements
+    from aeromap_fg.io.trajectory import read_tum
+    from aeromap_fg.odometry import ref_odometry
+    from aeromap_fg.odometry.file import read_trajectory_any
+    from aeromap_fg.types import Estimate, OdometryStep
+
+    base = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "trajectories"
+    trajs = {"georeferenced.tum": lambda: read_tum(base / "georeferenced.tum"),
+             "KITTI_00_gt.txt": lambda: read_trajectory_any(base / "KITTI_00_gt.txt", times=base / "KITTI_00_gt_times.txt")}
+    rows = []
+    for tname, load in trajs.items():
+        gt = load()
+        for odo_name, scale in (("consistent", 1.0), ("3x optimistic", 3.0)):
+            nominal = ref_odometry(gt, seed=1)
+            if scale == 1.0:
+                steps = nominal
+            else:
+                noisy = ref_odometry(gt, seed=1, alpha=(0.15, 0.03, 0.15, 0.30), beta_p=0.15, beta_R_deg=1.5)
+                steps = [OdometryStep(a.t_from, a.t_to, b.T_from_to, a.cov_xi) for a, b in zip(nominal, noisy)]
+            meas = simulate_measurements(gt, rate_hz=1.0, sigma_pos_m=3.0, sigma_rot_deg=1.0, seed=3)
+            t_gap = gt.timestamps[0] + 0.4 * (gt.timestamps[-1] - gt.timestamps[0])
+            meas = [m for m in meas if not (t_gap <= m.t_capture < t_gap + 20.0)]
+            for name in ("ekf", "fixed-lag", "isam2"):
+                for after in (0, 5):
+                    est = make_estimator(name, {"gate": {"lockout_after": after}})
+                    r = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]), gt=gt)
+                    e = np.linalg.norm(r.causal.positions - gt.positions, axis=1)
+                    rows.append({"trajectory": tname, "odometry": odo_name, "estimator": name, "lockout_after": after,
+                                 "mean_m": float(e.mean()), "final_m": float(e[-1]), "max_m": float(e.max()),
+                                 "accepted": r.stats["accepted"], "rejected": r.stats["rejected"],
+                                 "recoveries": r.stats["lockout_recoveries"], "n": len(meas)})
+    print("| trajectory | odometry covariance | estimator | recovery | causal err mean / final / max m | accepted / rejected | recoveries |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['trajectory']} | {r['odometry']} | {r['estimator']} | {'after 5' if r['lockout_after'] else 'off'} | "
+              f"{r['mean_m']:.2f} / {r['final_m']:.2f} / {r['max_m']:.2f} | {r['accepted']} / {r['rejected']} | {r['recoveries']} |")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(json.dumps(rows, indent=2))
+    print(f"wrote {out_path}")
 
 
 def _fmt(x, f="{:.3f}"):
@@ -97,7 +146,11 @@ def main() -> None:
     ap.add_argument("--estimators", nargs="+", default=["ekf", "fixed-lag", "isam2"])
     ap.add_argument("--out", default="results/backend_bench.json")
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--lockout", action="store_true", help="run the gate lock-out demonstration instead")
     args = ap.parse_args()
+    if args.lockout:
+        lockout_demo(Path(args.out).with_name("backend_lockout.json"))
+        return
     if args.minutes is None:
         args.minutes = 10.0 if args.quick else 134.0
     ctx = mp.get_context("spawn")
@@ -117,23 +170,27 @@ def main() -> None:
     print(f"\nBack-end replay: {args.minutes:.0f} min, {length_km:.1f} km, odometry {args.rate:.0f} Hz "
           f"({rows[0]['n_odometry']} steps), {rows[0]['n_measurements']} measurements at 1 Hz, delay 0.2-1.0 s, "
           f"{args.outliers:.0%} outliers; fixed-lag lag {args.lag:g} s\n")
-    hdr = ("| estimator | total s | pose upd mean / p95 / max ms | odom step mean / p95 / max ms | last/first tenth "
+    hdr = ("| estimator | total s (CPU s) | pose upd mean / p95 / max ms | odom step mean / p95 / max ms | last/first tenth "
            "(upd, odom) | peak RSS MB | causal err mean / p95 m | smoothed err mean m | ANEES causal / smoothed | acc / rej |")
     print(hdr)
     print("|" + "---|" * 10)
     for r in rows:
         u, o = r["update_ms"], r["odometry_ms"]
-        print(f"| {r['estimator']} | {r['total_s']:.1f} | {u['mean']:.3f} / {u['p95']:.3f} / {u['max']:.1f} | "
+        print(f"| {r['estimator']} | {r['total_s']:.1f} ({r['cpu_s']:.1f}) | {u['mean']:.3f} / {u['p95']:.3f} / {u['max']:.1f} | "
               f"{o['mean']:.4f} / {o['p95']:.4f} / {o['max']:.2f} | {_fmt(r['update_tenths']['ratio'], '{:.2f}')}, "
               f"{_fmt(r['odometry_tenths']['ratio'], '{:.2f}')} | {r['peak_rss_mb']:.0f} | "
               f"{r['causal_err_m']['mean']:.2f} / {r['causal_err_m']['p95']:.2f} | {r['smoothed_err_m']['mean']:.2f} | "
               f"{_fmt(r['anees_causal'], '{:.2f}')} / {_fmt(r['anees_smoothed'], '{:.2f}')} | {r['accepted']} / {r['rejected']} |")
     busy = sum(r["total_s"] for r in rows)
-    print(f"\nall estimators: {busy:.1f} s of replay ({total:.1f} s wall incl. input generation per process); "
-          f"target < 300 s: {'met' if busy < 300 else 'NOT met'}")
+    cpu = sum(r["cpu_s"] for r in rows)
+    load = os.getloadavg()[0]
+    print(f"\nall estimators: {busy:.1f} s of replay wall, {cpu:.1f} s CPU ({total:.1f} s wall incl. input generation "
+          f"per process; load average {load:.1f} on {os.cpu_count()} cores: per-update times are wall clock); "
+          f"target < 300 s: {'met' if busy < 300 else 'NOT met'} (wall), {'met' if cpu < 300 else 'NOT met'} (CPU)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"config": vars(args), "length_km": length_km, "replay_s_total": busy, "wall_s": total,
+    out.write_text(json.dumps({"config": vars(args), "length_km": length_km, "replay_s_total": busy, "replay_cpu_s_total": cpu,
+                               "load_average": load, "wall_s": total,
                                "machine": {"platform": platform.platform(), "cpus": os.cpu_count()}, "rows": rows},
                               indent=2))
     print(f"wrote {out}")

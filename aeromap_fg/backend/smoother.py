@@ -273,6 +273,8 @@ class FixedLagSmoother(GraphSmoother):
         self._window: deque[int] = deque()  # alive keys in time order
         self._latest_stamp = -math.inf
         self._lagged: dict[int, np.ndarray] = {}
+        self._lagged_cov: list[tuple[int, np.ndarray]] = []
+        self._last_lagged_cov_t = -math.inf
         super()._on_initialize(T0, P0)
 
     def _solver_update(self, graph, values, stamps, remove):
@@ -282,6 +284,9 @@ class FixedLagSmoother(GraphSmoother):
         while self._window and self.times[self._window[0]] < new_latest - lag:
             k = self._window.popleft()
             self._lagged[k] = self._estimate(k)
+            if self.times[k] - self._last_lagged_cov_t >= self.config.covariance_record_s:
+                self._lagged_cov.append((k, self._marginal(k)))
+                self._last_lagged_cov_t = self.times[k]
         if not self.config.fixed_lag.method == "incremental":
             before = self._smoother.getFactors().size()
         self._smoother.update(graph, values, stamps, remove)
@@ -345,6 +350,13 @@ class FixedLagSmoother(GraphSmoother):
         for k in self._window:
             est[k] = self._estimate(k)
         return est
+
+    def smoothed_covariances(self):
+        """Marginals of the lagged output: each sampled key's when it left the window."""
+        if not self._lagged_cov:
+            return None
+        idx = [k for k, _ in self._lagged_cov]
+        return self.times.view[idx].copy(), np.asarray([c for _, c in self._lagged_cov]).reshape(-1, 6, 6)
 
     def _extra_stats(self) -> dict:
         out = super()._extra_stats()

@@ -64,7 +64,7 @@ def ref_odometry(reference: Trajectory, seed: int = 0, alpha=PAPER_ALPHA, beta_p
         sp, sr = increment_sigmas(dT, alpha, beta_p, beta_R_deg)
         sig = np.array([sr, sr, sr, sp, sp, sp])
         xi = noise[i] * sig
-        steps.append(OdometryStep(float(t[i]), float(t[i + 1]), se3.orthonormalize(dT @ se3.expmap(xi)), np.diag(sig**2)))
+        steps.append(OdometryStep(float(t[i]), float(t[i + 1]), dT @ se3.expmap(xi), np.diag(sig**2)))
     return steps
 
 

@@ -54,7 +54,8 @@ def test_odometry_then_fuse_round_trip(tmp_path, capsys):
         runs[est] = np.linalg.norm(causal.positions - gt.positions, axis=1).mean()
         cov = np.loadtxt(out / "causal_cov.csv", delimiter=",", skiprows=1)
         assert cov.shape[1] == 37 and len(cov) >= 55 and np.all(cov[:, 1] > 0)
-        assert ("smoothed_cov" in info["outputs"]) == (est != "fixed-lag")
+        assert "smoothed_cov" in info["outputs"]
+        assert 0.3 < stats["nees"]["smoothed"]["anees"] < 3.0
         cfg = yaml.safe_load((out / "config.yaml").read_text())
         assert cfg["estimator"] == est
     assert yaml.safe_load((tmp_path / "run_fixed-lag" / "config.yaml").read_text())["backend"]["fixed_lag"]["lag_s"] == 2.0

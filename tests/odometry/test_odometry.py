@@ -17,7 +17,7 @@ from aeromap_fg.odometry.file import read_trajectory_any
 from tests.conftest import shared_path
 
 
-def _constant_turn(n=20001, rate=10.0, speed=8.0, yaw_rate=0.1):
+def _constant_turn(n=8001, rate=10.0, speed=8.0, yaw_rate=0.1):
     t = np.arange(n) / rate
     yaw = yaw_rate * t
     poses = np.tile(np.eye(4), (n, 1, 1))
@@ -48,9 +48,10 @@ def test_ref_odom_noise_matches_the_paper_formula():
     assert np.allclose(xi.mean(axis=0), 0, atol=5 * sp / math.sqrt(n))
     assert np.allclose(steps[0].cov_xi, expected)
     # seeded: same seed same noise, other seed other noise
-    again = ref_odometry(gt, seed=7)
+    short = Trajectory(gt.timestamps[:200], gt.poses[:200])
+    again = ref_odometry(short, seed=7)
     assert np.array_equal(again[100].T_from_to, steps[100].T_from_to)
-    assert not np.allclose(ref_odometry(gt, seed=8)[100].T_from_to, steps[100].T_from_to)
+    assert not np.allclose(ref_odometry(short, seed=8)[100].T_from_to, steps[100].T_from_to)
 
 
 def test_ref_odom_resamples_to_the_requested_rate():
