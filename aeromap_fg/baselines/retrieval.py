@@ -23,8 +23,8 @@ from aeromap_fg.types import PoseMeasurement
 class RetrievalConfig:
     tile_m: float = 150.0
     stride_m: float = 10.0
-    search_radius_m: float = 100.0
-    descriptor_px: int = 48
+    search_radius_m: float = 60.0  # 3 sigma of the default 20 m prior
+    descriptor_px: int = 32
     min_score: float = 0.2
     #: one-sigma of the position measurement beyond the grid quantisation
     sigma_position_m: float = 10.0
@@ -55,14 +55,15 @@ class RetrievalLocalizer:
         self.camera = camera
         self.config = config
 
-    def _uav_descriptor(self, image: np.ndarray, T_world_camera: np.ndarray, agl_m: float) -> np.ndarray | None:
+    def compared_side_m(self, image_shape: tuple[int, ...], agl_m: float) -> float:
+        """Ground side compared: the tile, or the frame's inscribed footprint when flying lower."""
+        metres_per_px = agl_m / float(self.camera.K[0, 0])
+        return min(self.config.tile_m, 0.98 * min(image_shape[:2]) * metres_per_px)
+
+    def _uav_descriptor(self, image: np.ndarray, T_world_camera: np.ndarray, agl_m: float, side_m: float) -> np.ndarray:
         cfg = self.config
-        fx = float(self.camera.K[0, 0])
-        metres_per_px = agl_m / fx
-        side_px = cfg.tile_m / metres_per_px
-        h, w = image.shape[:2]
-        if side_px > min(h, w) * 1.5:
-            return None  # flying too low: the frame covers much less than a tile
+        metres_per_px = agl_m / float(self.camera.K[0, 0])
+        side_px = side_m / metres_per_px
         # image "up" points along the camera's -y axis projected on the ground
         up_world = -T_world_camera[:3, 1]
         heading = float(np.arctan2(up_world[0], up_world[1]))
@@ -70,8 +71,18 @@ class RetrievalLocalizer:
         # rotate so that north is up: the image is rotated clockwise by its heading
         rot = cv2.getRotationMatrix2D(centre, -np.degrees(heading), cfg.descriptor_px / side_px)
         rot[:, 2] += np.array([cfg.descriptor_px / 2.0, cfg.descriptor_px / 2.0]) - np.array(centre)
-        desc = cv2.warpAffine(_gray(image), rot, (cfg.descriptor_px, cfg.descriptor_px), flags=cv2.INTER_AREA)
+        shrink = side_px / cfg.descriptor_px
+        gray = cv2.GaussianBlur(_gray(image), (0, 0), 0.5 * shrink) if shrink > 1.5 else _gray(image)  # anti-alias
+        desc = cv2.warpAffine(gray, rot, (cfg.descriptor_px, cfg.descriptor_px), flags=cv2.INTER_LINEAR).astype(np.float32)
+        mask = self._disk()
+        desc[mask == 0] = desc[mask > 0].mean()
         return _normalise(desc)
+
+    def _disk(self) -> np.ndarray:
+        """Compare only the disk inscribed in the frame: rotation leaves the corners empty."""
+        n = self.config.descriptor_px
+        yy, xx = np.mgrid[:n, :n] + 0.5 - n / 2.0
+        return (np.hypot(xx, yy) <= n / 2.0).astype(np.float32)
 
     def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
         cfg = self.config
@@ -83,15 +94,15 @@ class RetrievalLocalizer:
         agl = float(T_world_camera[2, 3] - ground)
         if agl <= 1.0:
             return PoseMeasurement(t_capture, prior_T_world_body, np.eye(6), None, "prior_below_ground")
-        desc = self._uav_descriptor(image, T_world_camera, agl)
-        if desc is None:
-            return PoseMeasurement(t_capture, prior_T_world_body, np.eye(6), None, "footprint_too_small")
+        side_m = self.compared_side_m(image.shape, agl)
+        desc = self._uav_descriptor(image, T_world_camera, agl, side_m)
         # the map region around the prior, at the descriptor's metres per pixel, north-up
-        m_per_px = cfg.tile_m / cfg.descriptor_px
-        region_m = 2 * cfg.search_radius_m + cfg.tile_m
+        m_per_px = side_m / cfg.descriptor_px
+        region_m = 2 * cfg.search_radius_m + side_m
         region_px = int(round(region_m / m_per_px))
         region = self.site.tile((E0, N0), region_m, region_px)
-        scores = cv2.matchTemplate(_normalise(_gray(region.image)), desc, cv2.TM_CCOEFF_NORMED)
+        scores = cv2.matchTemplate(_normalise(_gray(region.image)), desc, cv2.TM_CCOEFF_NORMED, mask=self._disk())
+        scores = np.nan_to_num(scores, nan=-1.0, posinf=-1.0, neginf=-1.0)
         # candidate centres on the stride grid (offsets in metres from the prior)
         offsets = np.arange(-cfg.search_radius_m, cfg.search_radius_m + 1e-6, cfg.stride_m)
         best = (-np.inf, 0.0, 0.0)
@@ -102,7 +113,7 @@ class RetrievalLocalizer:
                 if 0 <= row < scores.shape[0] and 0 <= col < scores.shape[1] and scores[row, col] > best[0]:
                     best = (float(scores[row, col]), dx, dy)
         score, dx, dy = best
-        extras = {"retrieval_score": score}
+        extras = {"retrieval_score": score, "retrieval_side_m": side_m}
         if score < cfg.min_score:
             return PoseMeasurement(t_capture, prior_T_world_body, np.eye(6), None, "low_retrieval_score", extras)
         T = make_T(prior_T_world_body[:3, :3], [E0 + dx, N0 + dy, U0])

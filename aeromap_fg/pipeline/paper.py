@@ -33,9 +33,25 @@ SINGLE_FRAME_METHODS = {
 OURS = "ours (OSM mask)"
 
 
+def subset_sim_config(preset: str = "terra3d", n_flights: int = 2, max_length_m: float | None = 600.0):
+    """The first ``n_flights`` flights of a preset with only the sites they use, each capped
+    at ``max_length_m``: the ``--quick`` world."""
+    import dataclasses
+
+    from aeromap_fg.sim.config import load_sim_config
+
+    cfg = load_sim_config(preset)
+    flights = cfg.flights[:n_flights]
+    if max_length_m is not None:
+        flights = [dataclasses.replace(f, length_m=min(f.length_m, max_length_m)) for f in flights]
+    used = {f.site for f in flights}
+    return dataclasses.replace(cfg, name=f"{cfg.name}-subset{n_flights}", flights=flights,
+                               sites=[s for s in cfg.sites if s.name in used])
+
+
 @dataclass
 class PaperConfig:
-    sim: str = "terra3d"
+    sim: object = "terra3d"  # preset name, YAML path, mapping or SimConfig
     seed: int = 0
     frontend: str = "default"
     frontend_overrides: dict = field(default_factory=dict)

@@ -26,17 +26,23 @@ log = logging.getLogger(__name__)
 SIM_MARKER = "simulation.json"
 
 
-def simulate_world(preset: str | Path, out_dir: str | Path, seed: int = 0, progress: bool = True) -> dict[str, dict[str, Path]]:
-    """Simulate a preset into ``out_dir`` unless the same preset and seed are already there.
+def simulate_world(preset, out_dir: str | Path, seed: int = 0, progress: bool = True) -> dict[str, dict[str, Path]]:
+    """Simulate a preset (name, YAML path, mapping or SimConfig) into ``out_dir``, unless the
+    same configuration and seed are already there.
 
     Returns ``{"sites": {name: path}, "flights": {name: path}}``.
     """
-    from aeromap_fg.sim import simulate
-    from aeromap_fg.sim.config import load_sim_config
     from aeromap_fg.config import to_dict
+    from aeromap_fg.sim import simulate
+    from aeromap_fg.sim.config import SimConfig, load_sim_config, sim_config_from_dict
 
     out = Path(out_dir)
-    cfg = load_sim_config(preset)
+    if isinstance(preset, SimConfig):
+        cfg = preset
+    elif isinstance(preset, dict):
+        cfg = sim_config_from_dict(preset)
+    else:
+        cfg = load_sim_config(preset)
     key = sha256_json({"config": to_dict(cfg), "seed": seed})
     marker = out / SIM_MARKER
     if marker.is_file():
@@ -45,7 +51,7 @@ def simulate_world(preset: str | Path, out_dir: str | Path, seed: int = 0, progr
             log.info("reusing the simulated world in %s", out)
             return {kind: {n: out / p for n, p in record[kind].items()} for kind in ("sites", "flights")}
     result = simulate(cfg, out, seed=seed, progress=progress)
-    record = {"key": key, "preset": str(preset), "seed": seed,
+    record = {"key": key, "name": cfg.name, "seed": seed,
               "sites": {n: str(Path(p).resolve().relative_to(out.resolve())) for n, p in result.sites.items()},
               "flights": {n: str(Path(p).resolve().relative_to(out.resolve())) for n, p in result.flights.items()}}
     marker.write_text(json.dumps(record, indent=2))
