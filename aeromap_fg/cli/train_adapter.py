@@ -22,6 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
     p.add_argument("--batch-size", type=int)
     p.add_argument("--out", help="output .onnx path (its .yaml card is written next to it)")
+    p.add_argument("--checkpoint", help="where the best torch checkpoint is kept (default /tmp/aeromap_fg_adapter_ckpt.pt)")
+    p.add_argument("--init", help="warm-start from a torch checkpoint of an earlier run")
     p.set_defaults(handler=run)
 
 
@@ -38,15 +40,17 @@ def run(args: argparse.Namespace) -> int:
 
     data = load_yaml(resolve_preset(args.config, "adapter"))
     overrides = {"imagery": args.imagery, "steps": args.steps, "max_minutes": args.minutes, "seed": args.seed,
-                 "threads": args.threads, "batch_size": args.batch_size, "out": args.out}
+                 "threads": args.threads, "batch_size": args.batch_size, "out": args.out,
+                 "checkpoint": args.checkpoint, "init_checkpoint": args.init}
     data.update({k: v for k, v in overrides.items() if v is not None})
     if args.no_procedural:
         data["procedural_worlds"] = 0
     cfg = from_dict(TrainConfig, data, "adapter training config")
     card = train(cfg)
-    v = card["validation"]
-    for name, m in v.items():
-        print(f"{name}: median |log s| {m['median_abs_log_scale']:.3f}, median yaw {m['median_yaw_deg']:.1f} deg, "
+    head = card["yaw_head"]
+    for name, heads in card["validation"].items():
+        m = heads[head]
+        print(f"{name} (yaw head {head}): median |log s| {m['median_abs_log_scale']:.3f}, median yaw {m['median_yaw_deg']:.1f} deg, "
               f"{m['yaw_within_10deg_pct']:.1f}% within 10 deg (n={m['n']})")
     print(f"wrote {cfg.out} and {cfg.out.rsplit('.', 1)[0]}.yaml")
     return 0

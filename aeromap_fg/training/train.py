@@ -40,6 +40,10 @@ class TrainConfig:
     warmup_steps: int = 150
     beta: float = 1.0
     conf_weight: float = 0.1
+    bins_weight: float = 1.0  # yaw-bin cross-entropy (auxiliary head; 0 = the paper's loss only)
+    n_bins: int = 72
+    curriculum_frac: float = 0.3  # cross-date share ramps up from curriculum_cross_prob over this fraction
+    curriculum_cross_prob: float = 0.3
     hidden: int = 256
     dropout: float = 0.1
     threads: int = 1
@@ -54,6 +58,7 @@ class TrainConfig:
     pairs: dict = field(default_factory=dict)
     out: str = "aeromap_fg/models/scale_yaw_mnv3s.onnx"
     checkpoint: str = "/tmp/aeromap_fg_adapter_ckpt.pt"
+    init_checkpoint: str | None = None  # warm start (continue a run with more time or new imagery)
 
 
 def to_tensor(images: np.ndarray):
@@ -70,24 +75,35 @@ def _stack(pairs: list[Pair]) -> dict[str, np.ndarray]:
     }
 
 
-def evaluate(model, pairs: list[Pair], batch: int = 64) -> dict[str, float]:
+def evaluate(model, pairs: list[Pair], batch: int = 64) -> dict[str, dict[str, float]]:
+    """Errors of both yaw heads: {"regression": ..., "bins": ...} (same scale head)."""
     import torch
+
+    from aeromap_fg.training.model import bins_to_yaw
 
     model.eval()
     data = _stack(pairs)
-    ls, cs = [], []
+    ls, cs, yb = [], [], []
     with torch.no_grad():
         for i in range(0, len(pairs), batch):
-            l, c, _ = model(to_tensor(data["uav"][i : i + batch]), to_tensor(data["tile"][i : i + batch]))
+            l, c, _, prob = model(to_tensor(data["uav"][i : i + batch]), to_tensor(data["tile"][i : i + batch]))
             ls.append(l.numpy())
             cs.append(c.numpy())
-    l, c = np.concatenate(ls), np.concatenate(cs)
+            yb.append(bins_to_yaw(prob).numpy())
+    l, c, yb = np.concatenate(ls), np.concatenate(cs), np.concatenate(yb)
     model.train()
-    return scale_yaw_errors(np.exp(l), np.arctan2(c[:, 1], c[:, 0]), data["scale"], data["yaw"])
+    return {"regression": scale_yaw_errors(np.exp(l), np.arctan2(c[:, 1], c[:, 0]), data["scale"], data["yaw"]),
+            "bins": scale_yaw_errors(np.exp(l), yb, data["scale"], data["yaw"])}
 
 
-def export_onnx(model, path: str | Path, px: int, check_batch: dict[str, np.ndarray] | None = None) -> float:
-    """Export (opset 17, dynamic batch) and return max |onnxruntime - torch| on ``check_batch``."""
+def _score(m: dict[str, float]) -> float:
+    return m["median_abs_log_scale"] + math.radians(m["median_yaw_deg"])
+
+
+def export_onnx(model, path: str | Path, px: int, check_batch: dict[str, np.ndarray] | None = None, yaw_head: str = "regression") -> float:
+    """Export (opset 17, dynamic batch; ``yaw_head`` in the metadata) and return max
+    |onnxruntime - torch| over all outputs on ``check_batch``."""
+    import onnx
     import onnxruntime as ort
     import torch
 
@@ -100,9 +116,13 @@ def export_onnx(model, path: str | Path, px: int, check_batch: dict[str, np.ndar
         warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             model, dummy, str(path), opset_version=17, dynamo=False,
-            input_names=["uav", "tile"], output_names=["log_scale", "yaw_cs", "confidence"],
-            dynamic_axes={"uav": {0: "n"}, "tile": {0: "n"}, "log_scale": {0: "n"}, "yaw_cs": {0: "n"}, "confidence": {0: "n"}},
+            input_names=["uav", "tile"], output_names=["log_scale", "yaw_cs", "confidence", "yaw_prob"],
+            dynamic_axes={k: {0: "n"} for k in ("uav", "tile", "log_scale", "yaw_cs", "confidence", "yaw_prob")},
         )
+    proto = onnx.load(str(path))
+    for key, value in {"aeromap_fg.yaw_head": yaw_head, "aeromap_fg.model": "ScaleYawNet"}.items():
+        proto.metadata_props.add(key=key, value=value)
+    onnx.save(proto, str(path))
     if check_batch is None:
         return 0.0
     u, t = to_tensor(check_batch["uav"]), to_tensor(check_batch["tile"])
@@ -135,10 +155,17 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
         val_sets["procedural"] = fixed_pairs(src.val_procedural, val_spec, cfg.n_val // 2, seed=cfg.seed + 2)
     log.info("data ready in %.1f s: %d training orthophotos, validation %s", time.time() - t_start, len(src.train), {k: len(v) for k, v in val_sets.items()})
 
-    model = ScaleYawNet(cfg.hidden, cfg.dropout)
+    model = ScaleYawNet(cfg.hidden, cfg.dropout, cfg.n_bins)
+    if cfg.init_checkpoint:
+        if not Path(cfg.init_checkpoint).is_file():
+            from aeromap_fg.errors import InputError
+
+            raise InputError(f"init_checkpoint not found: {cfg.init_checkpoint}")
+        model.load_state_dict(torch.load(cfg.init_checkpoint))
+        log.info("warm start from %s", cfg.init_checkpoint)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     key = next(iter(val_sets))
-    best, best_step, history = None, -1, []
+    best, best_step, best_head, history = None, -1, "regression", []
     t0 = time.time()
     budget_s = cfg.max_minutes * 60
     bar = tqdm(range(cfg.steps), disable=not progress, mininterval=20, desc="train-adapter")
@@ -153,9 +180,13 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
         lr = cfg.lr * min(1.0, (step + 1) / cfg.warmup_steps) * 0.5 * (1 + math.cos(math.pi * frac))
         for g in opt.param_groups:
             g["lr"] = lr
-        b = sample_batch(rng, src.train, src.weights, spec, cfg.batch_size)
-        ls, cs, conf = model(to_tensor(b["uav"]), to_tensor(b["tile"]))
-        loss, parts = scale_yaw_loss(ls, cs, conf, torch.from_numpy(b["scale"]), torch.from_numpy(b["yaw"]), cfg.beta, cfg.conf_weight)
+        step_spec = spec
+        if cfg.curriculum_frac > 0 and frac < cfg.curriculum_frac:
+            ramp = frac / cfg.curriculum_frac
+            step_spec = dataclasses.replace(spec, cross_appearance_prob=cfg.curriculum_cross_prob + ramp * (spec.cross_appearance_prob - cfg.curriculum_cross_prob))
+        b = sample_batch(rng, src.train, src.weights, step_spec, cfg.batch_size)
+        ls, cs, conf, prob = model(to_tensor(b["uav"]), to_tensor(b["tile"]))
+        loss, parts = scale_yaw_loss(ls, cs, conf, torch.from_numpy(b["scale"]), torch.from_numpy(b["yaw"]), cfg.beta, cfg.conf_weight, prob, cfg.bins_weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -163,31 +194,35 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
             running[k] = 0.98 * running.get(k, v) + 0.02 * v
         if (step + 1) % cfg.val_every == 0 or step + 1 == cfg.steps:
             metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
-            score = metrics[key]["median_abs_log_scale"] + math.radians(metrics[key]["median_yaw_deg"])
+            head = min(metrics[key], key=lambda h: _score(metrics[key][h]))
+            score = _score(metrics[key][head])
             history.append({"step": step + 1, "minutes": (time.time() - t0) / 60, "lr": lr, "train": dict(running), "val": metrics})
-            log.info("step %d (%.1f min) loss %.3f | val %s", step + 1, (time.time() - t0) / 60, running["loss"],
-                     {k: (round(m["median_abs_log_scale"], 3), round(m["median_yaw_deg"], 1), round(m["yaw_within_10deg_pct"], 1)) for k, m in metrics.items()})
+            log.info("step %d (%.1f min) loss %s | val (median |log s|, median yaw deg, %% within 10 deg) %s", step + 1, (time.time() - t0) / 60,
+                     {k: round(v, 3) for k, v in running.items()},
+                     {f"{k}/{h}": (round(m["median_abs_log_scale"], 3), round(m["median_yaw_deg"], 1), round(m["yaw_within_10deg_pct"], 1)) for k, hm in metrics.items() for h, m in hm.items()})
             if best is None or score < best:
-                best, best_step = score, step + 1
+                best, best_step, best_head = score, step + 1, head
                 torch.save(model.state_dict(), cfg.checkpoint)
     steps_done = step if time_capped else cfg.steps
     minutes = (time.time() - t0) / 60
     if best is None or (history and history[-1]["step"] != steps_done):
         metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
-        score = metrics[key]["median_abs_log_scale"] + math.radians(metrics[key]["median_yaw_deg"])
+        head = min(metrics[key], key=lambda h: _score(metrics[key][h]))
+        score = _score(metrics[key][head])
         history.append({"step": steps_done, "minutes": minutes, "train": dict(running), "val": metrics})
         if best is None or score < best:
-            best, best_step = score, steps_done
+            best, best_step, best_head = score, steps_done, head
             torch.save(model.state_dict(), cfg.checkpoint)
     model.load_state_dict(torch.load(cfg.checkpoint))
     final = {k: evaluate(model, v) for k, v in val_sets.items()}
     check = _stack(val_sets[key][:8])
-    onnx_diff = export_onnx(model, cfg.out, spec.px, check)
+    onnx_diff = export_onnx(model, cfg.out, spec.px, check, best_head)
     card = {
         "model": "ScaleYawNet: Siamese MobileNetV3-Small (torchvision, from scratch), GAP, fusion [g_t, g_sat, |g_t-g_sat|, g_t*g_sat], MLP",
         "onnx": Path(cfg.out).name, "input_px": spec.px, "opset": 17,
         "inputs": "uav, tile: float32 (N, 3, px, px) RGB in [0, 1]; tile north-up",
-        "outputs": "log_scale (N,), yaw_cs (N, 2) unit (cos, sin) of yaw clockwise from north, confidence (N,)",
+        "outputs": "log_scale (N,), yaw_cs (N, 2) unit (cos, sin) of yaw clockwise from north, confidence (N,), yaw_prob (N, n_bins) over bins of 360/n_bins deg starting at north",
+        "yaw_head": best_head,
         "seed": cfg.seed, "config": dataclasses.asdict(cfg), "pair_spec": dataclasses.asdict(spec),
         "data": {"imagery": [str(p) for p in cfg.imagery], "split": f"eastern {cfg.val_east_frac:.0%} of each real area held out; train part in 8 dihedral variants",
                  "procedural_worlds_train": cfg.procedural_worlds, "procedural_val_world_seed": "10000 + 100*seed"},

@@ -27,7 +27,7 @@ def test_pair_labels_follow_the_tile_contract():
 
 def test_training_smoke_two_steps_and_onnx_matches_torch(tmp_path):
     from aeromap_fg.frontend.adapters import make_adapter
-    from aeromap_fg.training.model import ScaleYawNet
+    from aeromap_fg.training.model import ScaleYawNet, bins_to_yaw
     from aeromap_fg.training.train import TrainConfig, to_tensor, train
 
     out = tmp_path / "tiny.onnx"
@@ -37,31 +37,45 @@ def test_training_smoke_two_steps_and_onnx_matches_torch(tmp_path):
     assert out.is_file() and out.with_suffix(".yaml").is_file()
     assert card["training"]["steps"] == 2 and len(card["history"]) == 2
     assert card["onnx_max_abs_diff_vs_torch"] < 1e-4
-    assert set(card["validation"]["procedural"]) >= {"median_abs_log_scale", "median_yaw_deg", "yaw_within_10deg_pct"}
+    assert card["yaw_head"] in ("regression", "bins")
+    for head in ("regression", "bins"):
+        assert set(card["validation"]["procedural"][head]) >= {"median_abs_log_scale", "median_yaw_deg", "yaw_within_10deg_pct"}
 
     # the onnxruntime adapter reproduces the torch model end to end (same crops, same resizing)
-    model = ScaleYawNet(hidden=32)
+    model = ScaleYawNet(hidden=32, n_bins=cfg.n_bins)
     model.load_state_dict(torch.load(cfg.checkpoint))
     model.eval()
     adapter = make_adapter("learned", model_path=out)
-    assert adapter.px == 64
+    assert adapter.px == 64 and adapter.yaw_head == card["yaw_head"]
     b = sample_batch(np.random.default_rng(0), procedural_orthos([5], 256), None, PairSpec(px=64, tile_size_m=(100, 200)), 3)
-    s, y, c = adapter.predict_crops(list(b["uav"]), list(b["tile"]))
     with torch.no_grad():
-        ls, cs, conf = model(to_tensor(b["uav"]), to_tensor(b["tile"]))
-    np.testing.assert_allclose(s, np.exp(ls.numpy()), rtol=1e-4)
-    np.testing.assert_allclose(np.cos(y), cs.numpy()[:, 0], atol=1e-4)
-    np.testing.assert_allclose(c, conf.numpy(), atol=1e-5)
+        ls, cs, conf, prob = model(to_tensor(b["uav"]), to_tensor(b["tile"]))
+    for head in ("regression", "bins"):
+        s, y, c = make_adapter("learned", model_path=out, yaw_head=head).predict_crops(list(b["uav"]), list(b["tile"]))
+        want = np.arctan2(cs.numpy()[:, 1], cs.numpy()[:, 0]) if head == "regression" else bins_to_yaw(prob).numpy()
+        np.testing.assert_allclose(s, np.exp(ls.numpy()), rtol=1e-4)
+        np.testing.assert_allclose(np.cos(y), np.cos(want), atol=1e-4)
+        np.testing.assert_allclose(np.sin(y), np.sin(want), atol=1e-4)
+        np.testing.assert_allclose(c, conf.numpy(), atol=1e-5)
 
 
 def test_loss_is_zero_at_the_truth_and_config_rejects_unknown_keys():
-    from aeromap_fg.training.model import scale_yaw_loss
+    from aeromap_fg.training.model import bins_to_yaw, scale_yaw_loss
 
     s = torch.tensor([0.5, 1.7])
     yaw = torch.tensor([0.3, 4.0])
     cs = torch.stack([torch.cos(yaw), torch.sin(yaw)], 1)
     loss, parts = scale_yaw_loss(torch.log(s), cs, torch.tensor([1.0, 1.0]), s, yaw, conf_weight=0.0)
     assert float(loss) == pytest.approx(0.0, abs=1e-6)
+    # the yaw-bin head: a distribution peaked at the truth decodes to it and beats a flat one
+    n = 72
+    centres = (torch.arange(n) + 0.5) * (2 * torch.pi / n)
+    peaked = torch.softmax(20 * torch.cos(centres[None, :] - yaw[:, None]), dim=1)
+    flat = torch.full((2, n), 1.0 / n)
+    np.testing.assert_allclose(np.cos(bins_to_yaw(peaked).numpy() - yaw.numpy()), 1.0, atol=1e-3)
+    lp, pp = scale_yaw_loss(torch.log(s), cs, torch.ones(2), s, yaw, conf_weight=0.0, yaw_prob=peaked, bins_weight=1.0)
+    lf, pf = scale_yaw_loss(torch.log(s), cs, torch.ones(2), s, yaw, conf_weight=0.0, yaw_prob=flat, bins_weight=1.0)
+    assert pp["yaw_ce"] < pf["yaw_ce"] and float(lp) < float(lf)
     loss, _ = scale_yaw_loss(torch.log(s) + 0.1, -cs, torch.tensor([0.5, 0.5]), s, yaw, beta=2.0, conf_weight=0.0)
     assert float(loss) == pytest.approx(0.1 + 2.0 * 2.0, abs=1e-5)  # |dlog| + beta (1 - cos pi)
     with pytest.raises(ConfigError, match="unknown keys"):

@@ -169,11 +169,15 @@ LEARNED_MAX_MEDIAN_LOG_SCALE = 0.25  # chance (constant 1 on log-uniform 0.5-2):
 
 
 def test_learned_model_loads_from_package_and_beats_chance(naip):
+    import yaml
+
     learned = make_adapter("learned")
-    assert learned.model_path.parent.name == "models" and learned.px == 128
+    card = yaml.safe_load(learned.model_path.with_suffix(".yaml").read_text())
+    assert learned.model_path.parent.name == "models" and learned.px == card["input_px"]
+    assert learned.yaw_head == card["yaw_head"]
     val = naip.crop(naip.extent_m[0] * 0.7, naip.extent_m[0])  # the held-out eastern 30 %
     rng = np.random.default_rng(7)
-    spec = PairSpec(px=128, photometric=False)
+    spec = PairSpec(px=learned.px, photometric=False)
     pairs = [sample_pair(rng, val, spec, (a, b)) for a, b in [(0, 3), (2, 3), (1, 0), (3, 2), (0, 2), (1, 3)] * 10]
     res = [learned.estimate(p.uav, p.tile, AdapterPrior(tile_size_m=p.tile_size_m)) for p in pairs]
     yaw_err = yaw_error_deg([r.yaw_rad for r in res], [p.yaw_rad for p in pairs])

@@ -42,6 +42,37 @@ def _highpass(n: int) -> np.ndarray:
     return (1 - x) * (2 - x)
 
 
+def _top_peaks(a: np.ndarray, b: np.ndarray, window: np.ndarray, k: int) -> list[tuple[float, float, float]]:
+    """Phase correlation of b against a: the k strongest separated peaks as (dx, dy, height).
+
+    Same sign convention as cv2.phaseCorrelate(a, b) (b is a shifted by (dx, dy)); periodic
+    wrap-around gives shifts in [-n/2, n/2); sub-pixel by a 3-point parabola per axis.
+    """
+    fa = np.fft.fft2(a * window)
+    fb = np.fft.fft2(b * window)
+    cross = fb * np.conj(fa)
+    r = np.real(np.fft.ifft2(cross / (np.abs(cross) + 1e-9)))
+    h, w = r.shape
+    work = r.copy()
+    out = []
+    for _ in range(k):
+        iy, ix = np.unravel_index(int(np.argmax(work)), work.shape)
+        peak = float(r[iy, ix])
+
+        def sub(m1: float, c: float, p1: float) -> float:
+            den = m1 - 2 * c + p1
+            return 0.0 if abs(den) < 1e-12 else 0.5 * (m1 - p1) / den
+
+        fx = ix + sub(r[iy, (ix - 1) % w], r[iy, ix], r[iy, (ix + 1) % w])
+        fy = iy + sub(r[(iy - 1) % h, ix], r[iy, ix], r[(iy + 1) % h, ix])
+        out.append((((fx + w / 2) % w) - w / 2, ((fy + h / 2) % h) - h / 2, peak))
+        # suppress a neighbourhood (wrapping) before looking for the next peak
+        ys = np.arange(iy - 3, iy + 4) % h
+        xs = np.arange(ix - 3, ix + 4) % w
+        work[np.ix_(ys, xs)] = -np.inf
+    return out
+
+
 def _ncc(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
     m = mask > 0.5
     if m.sum() < 0.1 * mask.size:
@@ -65,7 +96,7 @@ class FourierMellinAdapter(ScaleYawAdapter):
 
     name = "fourier-mellin"
 
-    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0)) -> None:
+    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0), peaks: int = 3) -> None:
         if spectrum not in ("gray", "gradient"):
             raise ConfigError(f"fourier-mellin: spectrum must be 'gray' or 'gradient', got {spectrum!r}")
         if int(px) < 64 or int(n_angles) < 90:
@@ -75,6 +106,9 @@ class FourierMellinAdapter(ScaleYawAdapter):
         self.spectrum = spectrum
         self.use_footprint = bool(use_footprint)
         self.scale_range = (float(scale_range[0]), float(scale_range[1]))
+        if int(peaks) < 1:
+            raise ConfigError("fourier-mellin: peaks must be >= 1")
+        self.peaks = int(peaks)
         self._win = cv2.createHanningWindow((self.px, self.px), cv2.CV_32F)
         self._hp = _highpass(self.px)
         self.n_rho = self.px
@@ -123,21 +157,26 @@ class FourierMellinAdapter(ScaleYawAdapter):
         ug_e, tg_e = _grad_mag(ug), _grad_mag(tg)
         src_u, src_t = (ug_e, tg_e) if self.spectrum == "gradient" else (ug, tg)
         lp_u, lp_t = self._logpolar_spectrum(src_u), self._logpolar_spectrum(src_t)
-        (d_rho, d_ang), response = cv2.phaseCorrelate(lp_t, lp_u, self._lp_win)
         # UAV content looks shrunk by the crop scale s (it covers s times more ground), so
         # its spectrum is stretched by s: rho_uav = rho_tile + M ln s.  A UAV heading psi
         # rotates the ground content by -psi in the image, and the spectrum with it.
-        crop_scale = math.exp(d_rho / self._m)
-        theta = -math.radians(d_ang * 360.0 / self.n_angles)
-        in_range = self.scale_range[0] <= crop_scale <= self.scale_range[1]
-        crop_scale = float(np.clip(crop_scale, *self.scale_range))
+        # The strongest peak is not always the true one across seasons: the few strongest
+        # (in the allowed scale range) each give two half-turn candidates, all checked by NCC.
         cands = []
-        for yaw in (theta, theta + math.pi):
-            ncc, shift = self._score(ug_e, tg_e, crop_scale, yaw)
-            cands.append((ncc, yaw, shift))
-        cands.sort(key=lambda c: -c[0])
-        ncc, yaw, shift = cands[0]
-        conf = max(0.0, ncc) if in_range else 0.0
-        extras = {"crop_scale": crop_scale, "lp_response": float(response), "ncc": [c[0] for c in cands], "shift_px": shift,
-                  "scale_in_range": in_range}
-        return AdapterResult(crop_scale * crops.to_contract_scale, yaw, conf, extras)
+        for d_rho, d_ang, height in _top_peaks(lp_t, lp_u, self._lp_win, self.peaks):
+            crop_scale = math.exp(d_rho / self._m)
+            if not self.scale_range[0] <= crop_scale <= self.scale_range[1]:
+                continue
+            theta = -math.radians(d_ang * 360.0 / self.n_angles)
+            for yaw in (theta, theta + math.pi):
+                ncc, shift = self._score(ug_e, tg_e, crop_scale, yaw)
+                cands.append({"ncc": ncc, "yaw": yaw, "crop_scale": crop_scale, "shift_px": shift, "peak": height})
+        if not cands:
+            return AdapterResult(crops.to_contract_scale, prior.heading_rad or 0.0, 0.0, {"reason": "no log-polar peak in scale_range"})
+        cands.sort(key=lambda c: -c["ncc"])
+        best = cands[0]
+        # "ncc": [best, its half-turn twin] (the ambiguity the check resolves)
+        twin = next(c["ncc"] for c in cands if c["crop_scale"] == best["crop_scale"] and c is not best)
+        extras = {"crop_scale": best["crop_scale"], "ncc": [best["ncc"], twin], "shift_px": best["shift_px"],
+                  "lp_peak": best["peak"], "candidates": len(cands)}
+        return AdapterResult(best["crop_scale"] * crops.to_contract_scale, best["yaw"], max(0.0, best["ncc"]), extras)

@@ -19,18 +19,32 @@ from aeromap_fg.frontend.adapters.base import AdapterPrior, AdapterResult, Scale
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "scale_yaw_mnv3s.onnx"
 
 
+def bins_to_yaw(yaw_prob: np.ndarray) -> np.ndarray:
+    """Peak of each yaw-bin distribution (bins of 2 pi / n from north), refined by the
+    circular mean over the peak and two neighbours each side (numpy twin of
+    ``aeromap_fg.training.model.bins_to_yaw``)."""
+    n = yaw_prob.shape[1]
+    centres = (np.arange(n) + 0.5) * (2 * math.pi / n)
+    idx = (np.argmax(yaw_prob, axis=1)[:, None] + np.arange(-2, 3)[None, :]) % n
+    w = np.take_along_axis(yaw_prob, idx, axis=1)
+    ang = centres[idx]
+    return np.mod(np.arctan2((w * np.sin(ang)).sum(1), (w * np.cos(ang)).sum(1)), 2 * math.pi)
+
+
 class LearnedAdapter(ScaleYawAdapter):
     """ONNX scale-yaw regressor.
 
     model_path: .onnx file (default: the shipped model); threads: onnxruntime intra-op
     threads (1 keeps it predictable next to the matcher); use_footprint: crop the tile
     to the prior's expected footprint first (the model was trained on scales 0.5-2 around
-    the tile it is given).
+    the tile it is given); yaw_head: ``auto`` (the head the training validation preferred,
+    read from the model's metadata), ``regression`` (the paper's (cos, sin) output) or
+    ``bins`` (the yaw-bin distribution's peak).
     """
 
     name = "learned"
 
-    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True) -> None:
+    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True, yaw_head: str = "auto") -> None:
         try:
             import onnxruntime as ort
         except ImportError as exc:  # onnxruntime is a core dependency; say so if it is broken
@@ -54,6 +68,16 @@ class LearnedAdapter(ScaleYawAdapter):
         self.px = int(shape[2])
         self.model_path = path
         self.use_footprint = bool(use_footprint)
+        outputs = [o.name for o in self._sess.get_outputs()]
+        meta = self._sess.get_modelmeta().custom_metadata_map
+        if yaw_head == "auto":
+            yaw_head = meta.get("aeromap_fg.yaw_head", "regression")
+        if yaw_head not in ("regression", "bins"):
+            raise ConfigError(f"learned adapter: yaw_head must be auto, regression or bins, got {yaw_head!r}")
+        if yaw_head == "bins" and "yaw_prob" not in outputs:
+            raise ConfigError(f"learned adapter: {path} has no yaw_prob output for yaw_head=bins")
+        self.yaw_head = yaw_head
+        self._outputs = [n for n in ("log_scale", "yaw_cs", "confidence", "yaw_prob") if n in outputs]
 
     def _blob(self, images: list[np.ndarray]) -> np.ndarray:
         return np.stack([resize_square(im, self.px) for im in images]).transpose(0, 3, 1, 2).astype(np.float32) / 255.0
@@ -62,8 +86,12 @@ class LearnedAdapter(ScaleYawAdapter):
         """Batch inference on already-cropped squares: (crop scale, yaw rad, confidence) arrays."""
         if len(uav_squares) != len(tiles):
             raise InputError(f"predict_crops: {len(uav_squares)} UAV images but {len(tiles)} tiles")
-        log_s, cs, conf = self._sess.run(None, {"uav": self._blob(uav_squares), "tile": self._blob(tiles)})
-        return np.exp(log_s), np.mod(np.arctan2(cs[:, 1], cs[:, 0]), 2 * math.pi), conf
+        out = dict(zip(self._outputs, self._sess.run(self._outputs, {"uav": self._blob(uav_squares), "tile": self._blob(tiles)})))
+        if self.yaw_head == "bins":
+            yaw = bins_to_yaw(out["yaw_prob"])
+        else:
+            yaw = np.mod(np.arctan2(out["yaw_cs"][:, 1], out["yaw_cs"][:, 0]), 2 * math.pi)
+        return np.exp(out["log_scale"]), yaw, out["confidence"]
 
     def _estimate(self, uav: np.ndarray, tile: np.ndarray, prior: AdapterPrior) -> AdapterResult:
         crops = prepare_crops(uav, tile, prior, self.use_footprint)
