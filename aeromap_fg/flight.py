@@ -102,9 +102,9 @@ class Camera:
         uu, vv = np.meshgrid(np.arange(self.width, dtype=np.float64), np.arange(self.height, dtype=np.float64))
         pts = np.stack([uu, vv], -1).reshape(-1, 1, 2)
         if self.has_distortion:
-            xy = cv2.undistortPointsIter(
-                pts, self.K, np.asarray(self.dist, dtype=float), None, None,
-                (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
+            xy = cv2.undistortPoints(
+                pts, self.K, np.asarray(self.dist, dtype=float),
+                criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10),
             )
         else:
             xy = (pts - [self.cx, self.cy]) / [self.fx, self.fy]

@@ -183,14 +183,17 @@ class HeightfieldTracer:
         # start level: cells about as large as the horizontal travel down to z_lo
         travel = (zr_hi - zr_lo) * np.maximum(adx, ady) * -inv_dz
         top_level = int(min(self.n_levels - 1, 10))
-        level = np.clip(np.ceil(np.log2(travel + f32(1.0))), 0, top_level).astype(np.int32)
+        level = np.clip(np.ceil(np.log2(travel + f32(1.0))) - 1, 0, top_level).astype(np.int64)
 
         # Work in float32 in a local frame whose origin is aligned to the coarsest cell used,
         # so positions stay small (float32 resolution ~ 1e-4 cell) and shifts stay exact.
         cell = 1 << top_level
         s_end = (zr_lo - lz) * inv_dz
-        x_min = min(ox, float((ox + s_end * dx).min()))
-        y_min = min(oy, float((oy + s_end * dy).min()))
+        x_end, y_end = ox + s_end * dx, oy + s_end * dy
+        x_min, x_max = min(ox, float(x_end.min())), max(ox, float(x_end.max()))
+        y_min, y_max = min(oy, float(y_end.min())), max(oy, float(y_end.max()))
+        # rays end above z_lo inside this box: when it lies in the grid no ray can leave it
+        may_leave = x_min < 0.5 or y_min < 0.5 or x_max > self.width - 0.5 or y_max > self.height - 0.5
         bx0 = int(np.floor(max(0.0, x_min) / cell)) * cell
         by0 = int(np.floor(max(0.0, y_min) / cell)) * cell
         lx, ly = f32(ox - bx0), f32(oy - by0)
@@ -198,35 +201,36 @@ class HeightfieldTracer:
         # level-L cell (cy, cx) in local coordinates is the global cell (cy + by0>>L, cx + bx0>>L)
         lv = np.arange(top_level + 1)
         base_lin = self._offsets[: top_level + 1] + (by0 >> lv) * stride + (bx0 >> lv)
-        base_lin = base_lin.astype(np.int32 if flat.size < 2**31 - 1 else np.int64)
+        base_lin = base_lin.astype(np.int64)  # np.take converts other index types on every call
         w_loc, h_loc = self.width - bx0, self.height - by0
 
         with np.errstate(divide="ignore"):
             inv_dx = np.where(dx != 0, f32(1.0) / np.where(dx != 0, dx, f32(1.0)), f32(np.inf)).astype(f32)
             inv_dy = np.where(dy != 0, f32(1.0) / np.where(dy != 0, dy, f32(1.0)), f32(np.inf)).astype(f32)
-        # the nudge past a cell wall: enough to move >= 1e-3 cell along the slower axis
-        eps = np.clip(f32(1e-3) / np.maximum(np.minimum(adx, ady), f32(1e-12)), 1e-3, 0.05).astype(f32)
-        step_x = (inv_dx >= 0).astype(np.int32)
-        step_y = (inv_dy >= 0).astype(np.int32)
-        last_axis = np.zeros(active.size, dtype=np.int8)
+        # the nudge past a cell wall, per exit axis: moves >= 2e-3 cell across it (float32 positions
+        # resolve ~1e-4 cell); capped at 5 cm for walls crossed almost tangentially
+        eps_x = np.clip(f32(2e-3) / np.maximum(adx, f32(1e-12)), 1e-4, 0.05).astype(f32)
+        eps_y = np.clip(f32(2e-3) / np.maximum(ady, f32(1e-12)), 1e-4, 0.05).astype(f32)
+        step_x = (inv_dx >= 0).astype(np.int64)
+        step_y = (inv_dy >= 0).astype(np.int64)
         idx = active.astype(np.int64)
         alive = np.ones(active.size, dtype=bool)
         n_alive = active.size
 
         # Work buffers, allocated once: fresh large arrays every step would page-fault.
         n_max = active.size
-        fb = {k: np.empty(n_max, dtype=f32) for k in ("x", "y", "tx", "ty", "te", "tm")}
-        ib = {k: np.empty(n_max, dtype=np.int32) for k in ("xi", "yi", "cx", "cy", "tmp")}
-        lb = np.empty(n_max, dtype=base_lin.dtype)
+        fb = {k: np.empty(n_max, dtype=f32) for k in ("x", "y", "tx", "ty", "tm", "te")}
+        ib = {k: np.empty(n_max, dtype=np.int64) for k in ("xi", "yi", "cx", "cy", "lin", "tmp")}
         bb = {k: np.empty(n_max, dtype=bool) for k in ("above", "top", "fine", "exit", "tmp")}
 
         iterations = 0
+        work = 0
         while n_alive and iterations < max_iterations:
             iterations += 1
             n = idx.size
-            x, y, tx, ty, t_exit, t_m = (fb[k][:n] for k in ("x", "y", "tx", "ty", "te", "tm"))
-            xi, yi, cx, cy, itmp = (ib[k][:n] for k in ("xi", "yi", "cx", "cy", "tmp"))
-            lin = lb[:n]
+            work += n
+            x, y, tx, ty, t_m, t_exit = (fb[k][:n] for k in ("x", "y", "tx", "ty", "tm", "te"))
+            xi, yi, cx, cy, lin, itmp = (ib[k][:n] for k in ("xi", "yi", "cx", "cy", "lin", "tmp"))
             above, top_in, fine, exit_, btmp = (bb[k][:n] for k in ("above", "top", "fine", "exit", "tmp"))
             np.multiply(t, dx, out=x)
             x += lx
@@ -234,9 +238,8 @@ class HeightfieldTracer:
             y += ly
             np.copyto(xi, x, casting="unsafe")
             np.copyto(yi, y, casting="unsafe")
-            # leaving the grid is rare: build the mask only when some ray did
             outside = None
-            if xi.min() < 0 or yi.min() < 0 or xi.max() >= w_loc or yi.max() >= h_loc or x.min() < 0 or y.min() < 0:
+            if may_leave and (x.min() < 0 or y.min() < 0 or xi.max() >= w_loc or yi.max() >= h_loc):
                 outside = (x < 0) | (y < 0) | (xi >= w_loc) | (yi >= h_loc)
                 xi[outside] = 0
                 yi[outside] = 0
@@ -248,7 +251,8 @@ class HeightfieldTracer:
             lin += itmp
             np.take(flat, lin, out=t_m)
             t_m -= lz
-            t_m *= inv_dz
+            t_m *= inv_dz  # where the ray falls to this cell's maximum
+            # where it leaves the cell, just past the wall
             cx += step_x
             cx <<= level
             np.copyto(tx, cx, casting="unsafe")
@@ -260,9 +264,12 @@ class HeightfieldTracer:
             ty -= ly
             ty *= inv_dy
             np.minimum(tx, ty, out=t_exit)
+            tx += eps_x
+            ty += eps_y
+            np.minimum(tx, ty, out=tx)  # the next position when leaving: just past the wall
             np.greater(t_m, t, out=above)  # the ray is still above this cell's maximum
             np.less(t_m, t_exit, out=top_in)
-            top_in &= above  # ... and reaches the maximum inside the cell
+            top_in &= above  # ... and falls to it inside the cell
             np.equal(level, 0, out=fine)
             fine &= alive
             if outside is not None:
@@ -279,27 +286,32 @@ class HeightfieldTracer:
                     hit = sel if outside is None else sel[~outside[sel]]
                     tm_s, t_s = t_m[hit], t[hit]
                     wall = ~above[hit] & (tm_s < t_s - f32(1e-4))
-                    t_out[idx[hit]] = np.where(wall, t_s, np.maximum(tm_s, t_s))
-                    kind_out[idx[hit]] = np.where(wall, np.where(last_axis[hit] == 0, FACADE_X, FACADE_Y), TOP)
+                    # the wall crossed last is the one the position is closest to; undo its nudge
+                    fx, fy = x[hit], y[hit]
+                    fx = np.abs(fx - np.rint(fx))
+                    fy = np.abs(fy - np.rint(fy))
+                    x_wall = fx * np.abs(dy[hit]) <= fy * np.abs(dx[hit])  # t to the x wall <= t to the y wall
+                    t_wall = t_s - np.where(x_wall, eps_x[hit], eps_y[hit])
+                    t_out[idx[hit]] = np.where(wall, t_wall, np.maximum(tm_s, t_s))
+                    kind_out[idx[hit]] = np.where(wall, np.where(x_wall, FACADE_X, FACADE_Y), TOP)
                     alive[sel] = False
                     n_alive -= sel.size
-            np.logical_not(top_in, out=exit_)
-            exit_ &= above
-            np.copyto(t, t_m, where=top_in)
-            t_exit += eps
-            np.copyto(t, t_exit, where=exit_)
-            np.less(ty, tx, out=btmp)
-            np.copyto(last_axis, btmp, where=exit_, casting="unsafe")
+            # advance: to the cell's maximum when the ray falls to it inside the cell, else past
+            # the exit wall; a ray already below the maximum stays (and descends a level)
+            np.copyto(tx, t_m, where=top_in)
+            np.copyto(t, tx, where=above)
+            np.greater(above, top_in, out=exit_)
             level += exit_
             level += exit_
             level -= 1
             np.clip(level, 0, top_level, out=level)
             if n_alive < 0.7 * n:
                 keep = np.flatnonzero(alive)
-                idx, t, level, last_axis, alive = idx[keep], t[keep], level[keep], last_axis[keep], alive[keep]
-                dx, dy, inv_dx, inv_dy, inv_dz, eps = dx[keep], dy[keep], inv_dx[keep], inv_dy[keep], inv_dz[keep], eps[keep]
-                step_x, step_y = step_x[keep], step_y[keep]
+                idx, t, level, alive = idx[keep], t[keep], level[keep], alive[keep]
+                dx, dy, inv_dx, inv_dy, inv_dz = dx[keep], dy[keep], inv_dx[keep], inv_dy[keep], inv_dz[keep]
+                eps_x, eps_y, step_x, step_y = eps_x[keep], eps_y[keep], step_x[keep], step_y[keep]
         self.last_iterations = iterations
+        self.last_work = work / max(1, active.size)
         return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), iterations)
 
 

@@ -80,30 +80,37 @@ class FrameRenderer:
         rng_t, kind, dirs = self.trace(T_world_camera)
         o = T_world_camera[:3, 3].astype(np.float32)
         hit = np.isfinite(rng_t)
-        t = np.where(hit, rng_t, 0.0).astype(np.float32)
-        P = o + dirs * t[..., None]
-        # texture coordinates; walls sample a little inside the cell they belong to
+        t = np.where(hit, rng_t, np.float32(0.0))
+        pe = o[0] + dirs[..., 0] * t
+        pn = o[1] + dirs[..., 1] * t
+        # walls sample the texture a little inside the (taller) cell they belong to
         wall = (kind == FACADE_X) | (kind == FACADE_Y)
-        inward = np.where(wall, 0.35 * self.gsd, 0.0).astype(np.float32)
-        dh = dirs[..., :2] / np.maximum(np.linalg.norm(dirs[..., :2], axis=-1, keepdims=True), 1e-6)
-        pe = P[..., 0] + inward * dh[..., 0]
-        pn = P[..., 1] + inward * dh[..., 1]
-        u = ((pe - self.e_min) / self.gsd - 0.5).astype(np.float32)
-        v = ((self.n_max - pn) / self.gsd - 0.5).astype(np.float32)
-        img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32) / 255.0
+        if wall.any():
+            dw = dirs[wall]
+            step = np.float32(0.35 * self.gsd) / np.maximum(np.hypot(dw[:, 0], dw[:, 1]), np.float32(1e-6))
+            pe[wall] += dw[:, 0] * step
+            pn[wall] += dw[:, 1] * step
+        u = (pe - np.float32(self.e_min)) * np.float32(1.0 / self.gsd) - np.float32(0.5)
+        v = (np.float32(self.n_max) - pn) * np.float32(1.0 / self.gsd) - np.float32(0.5)
+        img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
+        img *= np.float32(1.0 / 255.0)
         if wall.any() and self.building_id is not None:
+            P = np.stack([pe, pn, o[2] + dirs[..., 2] * t], -1)
             self._shade_walls(img, wall, kind, dirs, P, u, v)
         img[~hit] = 0.0
-        img *= self.vignette[..., None]
+        img *= self.vignette[..., None] * np.float32(255.0)
         if self.blur_sigma_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px)
-        img = img * 255.0
         if self.noise_sigma > 0:
-            # signal-dependent (shot) plus read noise
-            img += rng.standard_normal(img.shape, dtype=np.float32) * np.sqrt(self.noise_sigma**2 + 0.02 * np.maximum(img, 0))
+            # signal-dependent (shot) plus read noise; cv2's generator, seeded from ``rng``
+            cv2.setRNGSeed(int(rng.integers(0, 2**31 - 1)))
+            noise = np.empty_like(img)
+            cv2.randn(noise, 0.0, 1.0)
+            std = cv2.sqrt(img * np.float32(0.02) + np.float32(self.noise_sigma**2))
+            img += noise * std
         rgb = np.clip(img + 0.5, 0, 255).astype(np.uint8)
         depth = np.where(hit, rng_t * self.ray_z, np.nan).astype(np.float32)
-        return RenderedFrame(rgb=rgb, depth_m=depth, range_m=np.where(hit, rng_t, np.nan).astype(np.float32), kind=kind)
+        return RenderedFrame(rgb=rgb, depth_m=depth, range_m=rng_t.astype(np.float32), kind=kind)
 
     def _shade_walls(self, img, wall, kind, dirs, P, u, v) -> None:
         ui = np.clip(np.rint(u[wall]).astype(np.int64), 0, self.building_id.shape[1] - 1)
@@ -114,6 +121,7 @@ class FrameRenderer:
             return
         d = dirs[wall][is_b]
         k = kind[wall][is_b]
+        p = P[wall][is_b]
         # outward wall normal opposes the ray across the wall's axis
         normal = np.zeros((len(d), 3), dtype=np.float32)
         xs = k == FACADE_X
@@ -122,7 +130,6 @@ class FrameRenderer:
         lit = 0.45 + 0.55 * np.clip(normal @ self.sun.astype(np.float32), 0, 1)
         colour_idx = self.roof_colour[bid[is_b]] if self.roof_colour is not None else np.zeros(is_b.sum(), int)
         base = _WALL_LUT[colour_idx % len(_WALL_LUT)]
-        p = P[wall][is_b]
         ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else p[:, 2] - 10.0
         z_rel = p[:, 2] - ground
         along = np.where(xs, p[:, 1], p[:, 0])

@@ -266,7 +266,7 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
                                       gable_p=0.8, colour_pool=(1, 2, 4, 6))
 
     # clip to the site; drop what falls (mostly) outside
-    buildings = [b for b in buildings if bounds.contains(b.polygon)]
+    buildings = _non_overlapping([b for b in buildings if bounds.contains(b.polygon)])
 
 
     # --- water: low-lying blobs in the countryside -----------------------------------------
@@ -401,6 +401,23 @@ def _touches_mask(poly: Polygon, mask, transform) -> bool:
     r0 = int(max(0, (y1 - transform.f) / transform.e))
     r1 = int(min(mask.shape[0], (y0 - transform.f) / transform.e + 1))
     return bool(mask[r0:r1, c0:c1].any())
+
+
+def _non_overlapping(buildings: list[Building]) -> list[Building]:
+    """Drop buildings that overlap (or nearly touch) one kept earlier: every roof has one height."""
+    from shapely.strtree import STRtree
+
+    if not buildings:
+        return buildings
+    grown = [b.polygon.buffer(0.6, join_style=2) for b in buildings]
+    tree = STRtree(grown)
+    kept: list[int] = []
+    kept_set: set[int] = set()
+    for i, g in enumerate(grown):
+        if not any(j in kept_set for j in tree.query(g, predicate="intersects") if j < i):
+            kept.append(i)
+            kept_set.add(i)
+    return [buildings[i] for i in kept]
 
 
 def _half_width(b: Building) -> float:

@@ -5,6 +5,7 @@ camera:
   width: 320
   height: 240
   hfov_deg: 70.0
+  distortion: [-0.04, 0.005, 0.0, 0.0, 0.0]
 sites:
   - name: tiny_site
     origin_lat: 47.3769
