@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
+import cv2
 import numpy as np
 
 from aeromap_fg.config import from_dict
@@ -25,7 +26,7 @@ from aeromap_fg.errors import ConfigError
 from aeromap_fg.frontend.baselines import BASELINES, footprint_pnp_pose, homography_pose
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
 from aeromap_fg.frontend.lifting import BuildingMask, lift_matches
-from aeromap_fg.frontend.matchers import Matcher, make_matcher
+from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
 from aeromap_fg.frontend.pnp import DEFAULT_SOLVER, SOLVERS, solve_pnp
 from aeromap_fg.frontend.verification import verify
 from aeromap_fg.lie import inv_T
@@ -56,7 +57,8 @@ class LocalizerConfig:
     osm_dilate_px: int = 1
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
     prior_radius_m: float = 25.0
-    min_tile_px: int = 256
+    match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)
+    min_tile_px: int = 128
     max_tile_px: int = 1024
     min_agl_m: float = 5.0
     prefilter: str = "none"  # none | fundamental | homography (MAGSAC) before PnP
@@ -64,7 +66,7 @@ class LocalizerConfig:
     baseline: str = "none"  # none (dense DEM-PnP) | homography | footprint-pnp
     pnp_solver: str = DEFAULT_SOLVER
     pnp_threshold_px: float = 4.0
-    pnp_max_iters: int = 1000
+    pnp_max_iters: int = 10000
     min_matches: int = 12
     min_inliers: int = 12
     min_sigma_px: float = 0.5
@@ -78,6 +80,8 @@ class LocalizerConfig:
             raise ConfigError(f"frontend.pnp_solver must be one of {', '.join(SOLVERS)}; got {self.pnp_solver!r}")
         if self.prefilter not in ("none", "fundamental", "homography"):
             raise ConfigError(f"frontend.prefilter must be none, fundamental or homography; got {self.prefilter!r}")
+        if not (0.05 <= self.match_scale <= 2.0):
+            raise ConfigError(f"frontend.match_scale must be in [0.05, 2], got {self.match_scale}")
         if not (self.footprint_margin >= 1.0 and self.adapter_tile_margin >= 1.0):
             raise ConfigError("frontend margins must be >= 1")
 
@@ -184,14 +188,22 @@ class Localizer:
         width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
         extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
         extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
-        gsd = width_m / int(self.camera.width)
+        gsd = width_m / int(self.camera.width) / cfg.match_scale  # ground size of a matched pixel
         side = cfg.footprint_margin * width_m + 2 * cfg.prior_radius_m
         px = int(np.clip(round(side / gsd), cfg.min_tile_px, cfg.max_tile_px))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
         extras.update(tile_size_m=side, tile_px=px)
 
         tm = time.perf_counter()
-        matches = self.matcher.match(image, tile.image)
+        if cfg.match_scale != 1.0:
+            size = (max(8, round(image.shape[1] * cfg.match_scale)), max(8, round(image.shape[0] * cfg.match_scale)))
+            small = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            matches = self.matcher.match(small, tile.image)
+            # back to full-resolution pixel coordinates (pixel centres at integers)
+            sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
+            matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
+        else:
+            matches = self.matcher.match(image, tile.image)
         if len(matches):
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
             matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])

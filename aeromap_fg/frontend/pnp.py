@@ -157,7 +157,7 @@ def solve_pnp(
     solver: str = DEFAULT_SOLVER,
     threshold_px: float = 4.0,
     confidence: float = 0.999,
-    max_iters: int = 1000,
+    max_iters: int = 10000,
     min_inliers: int = 6,
     min_sigma_px: float = 0.3,
     seed: int = 0,

@@ -8,7 +8,8 @@ osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_px: 1
 footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x prior_radius_m
 prior_radius_m: 25.0
-min_tile_px: 256
+match_scale: 1.0          # match at this fraction of the UAV resolution (faster below 1)
+min_tile_px: 128
 max_tile_px: 1024
 baseline: none             # none (dense DEM-PnP) | homography | footprint-pnp
 pnp_solver: pycolmap       # chosen by measurement, see eval/single_frame.py --compare-solvers

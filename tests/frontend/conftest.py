@@ -34,3 +34,17 @@ def building_world(naip_2015):
 @pytest.fixture(scope="session")
 def camera() -> SimCamera:
     return SimCamera(320, 240, 260.0)
+
+
+@pytest.fixture(scope="session")
+def tiny_world(tmp_path_factory):
+    """The simulator's ``tiny`` preset, simulated once per session: (site, flight)."""
+    from aeromap_fg.cli import main
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.site import load_site
+
+    out = tmp_path_factory.mktemp("tiny_world")
+    assert main(["simulate", "--config", "tiny", "--out", str(out)]) == 0
+    flight_dir = next((out / "flights").iterdir())
+    flight = load_flight(flight_dir)
+    return load_site(flight.site_path), flight

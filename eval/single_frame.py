@@ -1,0 +1,203 @@
+"""The paper's single-frame rows: success within 50 m, mean and p95 3D error, per method.
+
+Methods (one ``Localizer`` config each, same frames, same seeded priors):
+``homography`` (flat-map homography decomposed with K), ``footprint-pnp`` (four lifted
+footprint corners), ``dem-pnp`` (dense DEM-PnP without the OSM mask) and ``ours`` (dense
+DEM-PnP with the OSM mask).  A frame counts as a success when it is localized and its
+3D position error is at most ``success_m``; mean / median / p95 are over localized frames.
+
+    python eval/single_frame.py flights --flight runs/terra3d/flight_* --every 5 --out results/single_frame.json
+    python eval/single_frame.py solvers --out results/pnp_solvers.json   # the PnP solver choice
+
+``solvers`` compares the RANSAC-PnP back ends (``aeromap_fg.frontend.pnp.SOLVERS``) on
+synthetic 2D-3D sets (a nadir camera 300 m over relief, 1-1.5 px noise, 30-85% outliers)
+and, with ``--flight``, on real matches of flight frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+METHODS = {
+    "homography": {"baseline": "homography"},
+    "footprint-pnp": {"baseline": "footprint-pnp"},
+    "dem-pnp": {"osm_mask": False},
+    "ours": {"osm_mask": True},
+}
+
+
+def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, heading_sigma: float, seed: int, site_arg=None):
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
+    from aeromap_fg.site import load_site
+
+    rng = np.random.default_rng(seed)
+    groups = []
+    for d in flight_dirs:
+        flight = load_flight(d)
+        site = load_site(site_arg or flight.site_path)
+        frames = flight.frames[::every]
+        if limit:
+            frames = frames[:limit]
+        items = []
+        for f in frames:
+            T = interpolate_pose(flight.gt.timestamps, flight.gt.poses, f.t)
+            items.append((f, T, noisy_prior(T, rng, prior_sigma, heading_sigma)))
+        groups.append((flight, site, items))
+    return groups
+
+
+def stats(errors: np.ndarray, n_frames: int, success_m: float) -> dict:
+    ok = errors[np.isfinite(errors)]
+    return {
+        "frames": n_frames,
+        "localized": int(len(ok)),
+        "success_rate": float(np.sum(ok <= success_m) / max(n_frames, 1)),
+        "mean_m": float(np.mean(ok)) if len(ok) else None,
+        "median_m": float(np.median(ok)) if len(ok) else None,
+        "p95_m": float(np.percentile(ok, 95)) if len(ok) else None,
+        "mean_success_m": float(np.mean(ok[ok <= success_m])) if np.any(ok <= success_m) else None,
+    }
+
+
+def run_flights(args) -> dict:
+    from aeromap_fg.frontend.localizer import Localizer
+    from aeromap_fg.frontend.matchers import make_matcher
+
+    groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site)
+    matcher = make_matcher(args.matcher, **({"num_threads": args.threads} if args.matcher not in ("sift",) else {}))
+    methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
+    for solver in args.solvers or []:
+        methods[f"ours[{solver}]"] = {"osm_mask": True, "pnp_solver": solver}
+    results = {}
+    for name, cfg in methods.items():
+        errors, statuses, ms = [], {}, []
+        for flight, site, items in groups:
+            loc = Localizer(site, flight.camera, {"matcher": args.matcher, "adapter": args.adapter, **cfg}, matcher=matcher)
+            for frame, T_true, prior in items:
+                m = loc.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
+                statuses[m.status] = statuses.get(m.status, 0) + 1
+                ms.append(m.extras.get("ms_total", 0.0))
+                errors.append(np.linalg.norm(m.T_world_body[:3, 3] - T_true[:3, 3]) if m.status == "ok" else np.inf)
+        r = stats(np.array(errors), len(errors), args.success_m)
+        r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)))
+        results[name] = r
+        print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
+              f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
+    return {"dataset": "flights", "flights": [str(f) for f in args.flight], "every": args.every, "limit": args.limit,
+            "matcher": args.matcher, "adapter": args.adapter, "prior_sigma_m": args.prior_sigma,
+            "heading_sigma_deg": args.heading_sigma, "success_m": args.success_m, "seed": args.seed, "results": results}
+
+
+def synthetic_scene(rng, n, outliers, sigma):
+    from scipy.spatial.transform import Rotation
+
+    from aeromap_fg.lie import make_T
+
+    K = np.array([[500.0, 0, 319.5], [0, 500.0, 239.5], [0, 0, 1]])
+    R = Rotation.from_euler("xyz", [np.pi + rng.normal(0, 0.05), rng.normal(0, 0.05), rng.uniform(0, 2 * np.pi)]).as_matrix()
+    T = make_T(R, np.array([1500.0, -2300.0, 700.0]) + rng.normal(0, 5, 3))
+    uv = np.c_[rng.uniform(0, 640, n), rng.uniform(0, 480, n)]
+    depth = 300 + rng.normal(0, 20, n)
+    X = np.c_[(uv[:, 0] - 319.5) / 500 * depth, (uv[:, 1] - 239.5) / 500 * depth, depth] @ R.T + T[:3, 3]
+    obs = uv + rng.normal(0, sigma, (n, 2))
+    k = int(outliers * n)
+    obs[:k] = np.c_[rng.uniform(0, 640, k), rng.uniform(0, 480, k)]
+    return K, T, X, obs
+
+
+def run_solvers(args) -> dict:
+    from aeromap_fg.frontend.covariance import nees, pose_error_xi
+    from aeromap_fg.frontend.pnp import SOLVERS, solve_pnp
+
+    results = {}
+    for outliers in args.outliers:
+        for solver in SOLVERS:
+            rng = np.random.default_rng(args.seed)
+            fails, errs, rots, nes, ms = 0, [], [], [], []
+            for trial in range(args.trials):
+                K, T, X, obs = synthetic_scene(rng, args.points, outliers, args.sigma)
+                t0 = time.perf_counter()
+                r = solve_pnp(obs, X, K, solver=solver, seed=trial)
+                ms.append(1000 * (time.perf_counter() - t0))
+                if r is None or np.linalg.norm(r.T_world_camera[:3, 3] - T[:3, 3]) > 10.0:
+                    fails += 1
+                    continue
+                errs.append(np.linalg.norm(r.T_world_camera[:3, 3] - T[:3, 3]))
+                rots.append(np.degrees(np.linalg.norm(pose_error_xi(r.T_world_camera, T)[:3])))
+                nes.append(nees(r.T_world_camera, T, r.cov_camera))
+            key = f"{solver}|{outliers:.2f}"
+            results[key] = {"solver": solver, "outlier_ratio": outliers, "trials": args.trials, "failures": fails,
+                            "mean_position_error_m": float(np.mean(errs)) if errs else None,
+                            "mean_rotation_error_deg": float(np.mean(rots)) if rots else None,
+                            "mean_nees": float(np.mean(nes)) if nes else None, "ms_per_solve": float(np.mean(ms))}
+            r = results[key]
+            print(f"{solver:14s} outliers {outliers:4.0%}  failures {fails:3d}/{args.trials}  pos {r['mean_position_error_m'] or float('nan'):6.3f} m  "
+                  f"NEES {r['mean_nees'] or float('nan'):5.2f}  {r['ms_per_solve']:6.1f} ms", flush=True)
+    return {"dataset": "synthetic-pnp", "points": args.points, "sigma_px": args.sigma, "trials": args.trials, "seed": args.seed,
+            "results": results}
+
+
+def print_table(report: dict) -> None:
+    if report["dataset"] == "synthetic-pnp":
+        print("\n| solver | outliers | failures | mean pos. error (m) | mean NEES (6 = consistent) | ms/solve |")
+        print("|---|---|---|---|---|---|")
+        for r in report["results"].values():
+            f = lambda v, d=3: "-" if v is None else f"{v:.{d}f}"  # noqa: E731
+            print(f"| {r['solver']} | {r['outlier_ratio']:.0%} | {r['failures']}/{r['trials']} | {f(r['mean_position_error_m'])} | "
+                  f"{f(r['mean_nees'], 2)} | {r['ms_per_solve']:.1f} |")
+        return
+    print(f"\n| method | success (<= {report['success_m']:g} m) | localized | mean 3D error (m) | p95 (m) | ms/frame |")
+    print("|---|---|---|---|---|---|")
+    for name, r in report["results"].items():
+        f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        print(f"| {name} | {r['success_rate']:.2%} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | {r['ms_per_frame']:.0f} |")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="what", required=True)
+    f = sub.add_parser("flights")
+    f.add_argument("--flight", nargs="+", required=True)
+    f.add_argument("--site")
+    f.add_argument("--methods", default=",".join(METHODS), type=lambda s: s.split(","))
+    f.add_argument("--solvers", type=lambda s: s.split(","), help="also run 'ours' with each of these PnP solvers")
+    f.add_argument("--matcher", default="sift")
+    f.add_argument("--adapter", default="none")
+    f.add_argument("--every", type=int, default=5)
+    f.add_argument("--limit", type=int)
+    f.add_argument("--prior-sigma", type=float, default=20.0)
+    f.add_argument("--heading-sigma", type=float, default=5.0)
+    f.add_argument("--success-m", type=float, default=50.0)
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
+    f.add_argument("--out", type=Path)
+    s = sub.add_parser("solvers")
+    s.add_argument("--outliers", default="0.3,0.6,0.8,0.85", type=lambda v: [float(x) for x in v.split(",")])
+    s.add_argument("--points", type=int, default=150)
+    s.add_argument("--sigma", type=float, default=1.0)
+    s.add_argument("--trials", type=int, default=100)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", type=Path)
+    args = p.parse_args(argv)
+    report = run_flights(args) if args.what == "flights" else run_solvers(args)
+    print_table(report)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report, indent=2))
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
