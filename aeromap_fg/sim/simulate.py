@@ -126,11 +126,24 @@ def build_world(site: SiteConfig, seed: int) -> World:
     return world
 
 
+def resolve_data_path(path: str) -> Path:
+    """A data path from a config: as given (absolute or relative to the working directory),
+    else relative to the repository root (where ``../shared/data`` lives)."""
+    from aeromap_fg.config import CONFIG_ROOT
+
+    p = Path(path).expanduser()
+    if p.is_file() or p.is_absolute():
+        return p
+    alt = CONFIG_ROOT.parent / p
+    return alt if alt.is_file() else p
+
+
 def _reproject_to_world(path: str, world: World, frame, bands) -> np.ndarray:
     import rasterio
     from rasterio.warp import Resampling, reproject
 
-    if not Path(path).is_file():
+    path = resolve_data_path(path)
+    if not path.is_file():
         raise InputError(f"GeoTIFF not found: {path}")
     with rasterio.open(path) as src:
         if src.crs is None:
@@ -139,8 +152,15 @@ def _reproject_to_world(path: str, world: World, frame, bands) -> np.ndarray:
         reproject(source=rasterio.band(src, list(bands)), destination=dest, src_nodata=src.nodata,
                   dst_transform=world.transform(), dst_crs=rasterio.crs.CRS.from_wkt(frame.crs.to_wkt()),
                   dst_nodata=np.nan, resampling=Resampling.bilinear)  # fmt: skip
-    if np.isnan(dest).mean() > 0.001:
-        raise InputError(f"{path} does not cover the site extent ({100 * np.isnan(dest).mean():.1f}% of the site without data)")
+    missing = np.isnan(dest).any(axis=0)
+    if missing.mean() > 0.02:
+        raise InputError(f"{path} does not cover the site extent ({100 * missing.mean():.1f}% of the site without data)")
+    if missing.any():  # small gaps (edges, nodata specks): nearest valid value
+        from scipy import ndimage
+
+        log.info("%s: filling %.2f%% of the site without data from the nearest valid pixel", path, 100 * missing.mean())
+        near = ndimage.distance_transform_edt(missing, return_distances=False, return_indices=True)
+        dest = dest[:, near[0], near[1]]
     return dest
 
 
