@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from aeromap_fg.pipeline.rundir import copy_run_dir
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 log = logging.getLogger(__name__)
@@ -212,7 +213,7 @@ def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
         shutil.rmtree(runs)
     for r in s2.results:
         name, label = r.job.label.split("/", 1)
-        shutil.copytree(r.out_dir / "run", runs / name / _slug(label))
+        copy_run_dir(r.out_dir / "run", runs / name / _slug(label))
     trajectory = evaluate_runs(runs, out / "trajectory", lengths=[100, 200, 500, 1000, 1500, 2000], success_m=50.0)
     # single-frame rows: pooled over every frame of every flight
     rows = []

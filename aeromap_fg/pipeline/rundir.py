@@ -81,3 +81,23 @@ def write_run_dir(out: str | Path, *, label: str, result, config: Any, inputs: d
     }
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str))
     return out
+
+
+def copy_run_dir(src: str | Path, dst: str | Path) -> Path:
+    """Copy a run directory, re-anchoring the relative paths in its run.json at the new place."""
+    src, dst = Path(src), Path(dst)
+    shutil.copytree(src, dst)
+    info = json.loads((src / "run.json").read_text())
+
+    def moved(value):
+        if isinstance(value, str) and value and not Path(value).is_absolute() and (src / value).exists():
+            return relpath(src / value, dst)
+        return value
+
+    for key in ("gt", "site", "measurements"):
+        info[key] = moved(info.get(key))
+    for entry in (info.get("inputs") or {}).values():
+        if isinstance(entry, dict):
+            entry["path"] = moved(entry.get("path"))
+    (dst / "run.json").write_text(json.dumps(info, indent=2, default=str))
+    return dst

@@ -125,3 +125,27 @@ def test_paper_tables_quick_on_tiny(world, tmp_path):
     # a re-run is served from the cache
     again = run_paper_tables(config, tmp_path, workers=1, progress=False)
     assert again["trajectory"]["ours + EKF/causal"]["ape"]["mean"] == pytest.approx(rows["ours + EKF/causal"]["ape"]["mean"])
+
+
+def test_sweep_cli_on_a_dask_local_cluster(world, tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed not installed ([test] extra)")
+    import yaml
+
+    from aeromap_fg.cli import main
+
+    _copy_world(world, tmp_path)
+    spec = {"world": "tiny", "frontend_overrides": {"matcher": "sift"}, "seeds": [0, 1],
+            "configs": {"paper": {"preset": "paper"}, "loose-gate": {"preset": "paper", "overrides": {"gate": {"chi2": 30.0}}}},
+            "estimators": {"ekf": {"estimator": "ekf"}, "isam2": {"estimator": "isam2"}},
+            "evaluation": {"lengths": [50, 100]}}
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        rc = main(["sweep", "--spec", str(tmp_path / "spec.yaml"), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address])
+    assert rc == 0
+    metrics = json.loads((tmp_path / "evaluation" / "metrics.json").read_text())
+    assert {"ekf [paper]/causal", "isam2 [loose-gate]/smoothed"} <= set(metrics["methods"])
+    assert len(metrics["flights"]) == 2  # one flight x two odometry seeds
+    assert len(list((tmp_path / "runs").glob("*/*/*/*/run.json"))) == 1 * 2 * 2 * 2
+    # the same sweep again, locally: everything comes from the cache
+    rc = main(["sweep", "--spec", str(tmp_path / "spec.yaml"), "--out", str(tmp_path), "--workers", "1"])
+    assert rc == 0
