@@ -82,11 +82,18 @@ class Rectifier:
         return float(r.scale), float(r.yaw_rad)
 
 
-def evaluate_pair(matcher, rect: Rectifier, uav, tile_fn, size0_m, tile_px, true_scale, true_yaw, prior_yaw, true_centre_map_px, gsd_map, success_m, **kw):
+def evaluate_pair(matcher, rect: "Rectifier", uav, north_up_tile, rectified_tile, size0_m, true_scale, true_yaw, true_centre_map_px,
+                  gsd_map, success_m, **kw):
+    """One registration: rectify (mode of ``rect``), match, MAGSAC homography, centre error.
+
+    ``north_up_tile()`` renders the tile handed to adapters (ground side ``size0_m``);
+    ``rectified_tile(scale, yaw)`` renders the tile matched after rectification, where
+    (scale, yaw) follow the adapter contract w.r.t. that north-up tile.
+    """
     ta = time.perf_counter()
-    tile0 = tile_fn(size0_m, tile_px, 0.0, 1.0)
-    scale, yaw = rect(uav, tile0.image, size0_m, true_scale, true_yaw, prior_yaw, **kw)
-    tile = tile_fn(size0_m, tile_px, yaw, scale) if (scale, yaw) != (1.0, 0.0) else tile0
+    tile0 = north_up_tile()
+    scale, yaw = rect(uav, tile0.image, size0_m, true_scale, true_yaw, 0.0, **kw)
+    tile = tile0 if rect.mode == "none" else rectified_tile(scale, yaw)
     tm = time.perf_counter()
     m = matcher.match(uav, tile.image)
     t_match = time.perf_counter() - tm
@@ -96,7 +103,7 @@ def evaluate_pair(matcher, rect: Rectifier, uav, tile_fn, size0_m, tile_px, true
     v = verify(m.kpts_uav, m.kpts_tile, "homography", 4.0)
     err = centre_error_m(tile.tile_to_map @ v.matrix, (uav.shape[1], uav.shape[0]), true_centre_map_px, gsd_map) if v.ok else float("inf")
     return {"success": bool(err <= success_m), "centre_error_m": err, "n_matches": len(m), "n_inliers": v.n_inliers,
-            "ms_match": 1000 * t_match, "ms_total": 1000 * (time.perf_counter() - ta)}
+            "scale": scale, "yaw": yaw, "ms_match": 1000 * t_match, "ms_total": 1000 * (time.perf_counter() - ta)}
 
 
 def run_naip(args) -> dict:
@@ -126,9 +133,12 @@ def run_naip(args) -> dict:
                 continue
             rows = []
             for case in cases:
-                tile_fn = lambda size, px, yaw, scale, p=case["prior"]: map_site.tile(p, size, px, yaw_rad=yaw, scale=scale)  # noqa: E731
-                rows.append(evaluate_pair(matcher, rect, case["view"], tile_fn, args.view_m, args.view_px, case["scale"], case["yaw"],
-                                          0.0, case["centre_px"], map_site.grid.gsd_m, args.success_m, footprint_m=args.view_m))
+                p = case["prior"]
+                # NAIP protocol: the tile matched is exactly the view's ground when (scale, yaw) are right
+                north_up = lambda p=p: map_site.tile(p, args.view_m, args.view_px)  # noqa: E731
+                rectified = lambda sc, yw, p=p: map_site.tile(p, args.view_m, args.view_px, yaw_rad=yw, scale=sc)  # noqa: E731
+                rows.append(evaluate_pair(matcher, rect, case["view"], north_up, rectified, args.view_m, case["scale"], case["yaw"],
+                                          case["centre_px"], map_site.grid.gsd_m, args.success_m, footprint_m=args.view_m))
             results[f"{matcher_name}|{mode}"] = summarize(rows)
             print(f"{matcher_name:18s} {mode:15s} success {results[f'{matcher_name}|{mode}']['success_rate']:6.1%}  "
                   f"ms/frame {results[f'{matcher_name}|{mode}']['ms_per_frame']:7.0f}", flush=True)
@@ -185,7 +195,7 @@ def run_flights(args) -> dict:
             px = int(np.clip(round(size0 / (width_m / cam.width)), 256, 1024))
             prior = noisy_prior(T_wb, rng, args.prior_sigma, 0.0)
             u, v = site.grid.enu_to_pixel(centre[0], centre[1])
-            cases.append(dict(site=site, image=flight.read_image(frame), prior=prior[:2, 3], size0=size0, px=px, scale=1.0,
+            cases.append(dict(site=site, image=flight.read_image(frame), prior=prior[:2, 3], size0=size0, px=px, scale=width_m / size0,
                               yaw=heading_of(T_wb[:3, :3]), centre_px=np.array([float(u), float(v)]), agl=agl, K=K,
                               flight=Path(flight_dir).name))
     results = {}
@@ -199,10 +209,17 @@ def run_flights(args) -> dict:
                 continue
             rows = []
             for case in cases:
-                site = case["site"]
-                tile_fn = lambda size, px, yaw, scale, p=case["prior"], st=site: st.tile(p, size, px, yaw_rad=yaw, scale=scale)  # noqa: E731
-                rows.append(evaluate_pair(matcher, rect, case["image"], tile_fn, case["size0"], case["px"], case["scale"], case["yaw"],
-                                          0.0, case["centre_px"], site.grid.gsd_m, args.success_m, agl_m=case["agl"], K=case["K"]))
+                site, p, size0, W = case["site"], case["prior"], case["size0"], case["image"].shape[1]
+
+                def rectified(sc, yw, site=site, p=p, size0=size0, W=W):
+                    # as the localizer: margin around the estimated footprint, at the estimated UAV resolution
+                    width = sc * size0
+                    side = 1.4 * width + 2 * args.prior_sigma
+                    return site.tile(p, side, int(np.clip(round(side / (width / W)), 128, 1024)), yaw_rad=yw)
+
+                north_up = lambda site=site, p=p, size0=size0, px=case["px"]: site.tile(p, size0, px)  # noqa: E731
+                rows.append(evaluate_pair(matcher, rect, case["image"], north_up, rectified, size0, case["scale"], case["yaw"],
+                                          case["centre_px"], site.grid.gsd_m, args.success_m, agl_m=case["agl"], K=case["K"]))
             results[f"{matcher_name}|{mode}"] = summarize(rows)
             r = results[f"{matcher_name}|{mode}"]
             print(f"{matcher_name:18s} {mode:15s} success {r['success_rate']:6.1%}  ms/frame {r['ms_per_frame']:7.0f}", flush=True)

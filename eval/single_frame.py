@@ -8,6 +8,11 @@ DEM-PnP with the OSM mask).  A frame counts as a success when it is localized an
 
     python eval/single_frame.py flights --flight runs/terra3d/flight_* --every 5 --out results/single_frame.json
     python eval/single_frame.py solvers --out results/pnp_solvers.json   # the PnP solver choice
+    python eval/single_frame.py subset --out runs/terra3d_subset          # simulate the documented subset
+
+``subset`` simulates a documented, time-bounded subset of the ``terra3d`` preset: the
+sites named by ``--sites`` cut to ``--site-m`` metres, the first flight of each cut to
+``--length-m`` metres, map-update frames at ``--frame-rate`` Hz (all else as in the preset).
 
 ``solvers`` compares the RANSAC-PnP back ends (``aeromap_fg.frontend.pnp.SOLVERS``) on
 synthetic 2D-3D sets (a nadir camera 300 m over relief, 1-1.5 px noise, 30-85% outliers)
@@ -148,6 +153,31 @@ def run_solvers(args) -> dict:
             "results": results}
 
 
+SUBSET_SITES = "t3d_dense_core,t3d_old_town,t3d_hills_town,t3d_sparse_rural"
+
+
+def simulate_subset(args) -> dict:
+    """Write a cut-down terra3d config (see the module docstring) and simulate it."""
+    import yaml
+
+    from aeromap_fg.cli import main as cli_main
+    from aeromap_fg.config import load_yaml, resolve_preset
+
+    cfg = load_yaml(resolve_preset("terra3d", "sim"))
+    keep = args.sites
+    sites = [dict(s, size_m=[args.site_m, args.site_m]) for s in cfg["sites"] if s["name"] in keep]
+    flights = []
+    for site in sites:
+        first = next(f for f in cfg["flights"] if f["site"] == site["name"])
+        flights.append(dict(first, length_m=args.length_m, frame_rate_hz=args.frame_rate))
+    cfg.update(name="terra3d_subset", sites=sites, flights=flights)
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "terra3d_subset.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    rc = cli_main(["simulate", "--config", str(path), "--out", str(args.out), "--no-progress"])
+    return {"config": str(path), "rc": rc, "flights": [f["name"] for f in flights]}
+
+
 def print_table(report: dict) -> None:
     if report["dataset"] == "synthetic-pnp":
         print("\n| solver | outliers | failures | mean pos. error (m) | mean NEES (6 = consistent) | ms/solve |")
@@ -189,7 +219,16 @@ def main(argv=None) -> int:
     s.add_argument("--trials", type=int, default=100)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", type=Path)
+    b = sub.add_parser("subset")
+    b.add_argument("--sites", default=SUBSET_SITES, type=lambda v: v.split(","))
+    b.add_argument("--site-m", type=float, default=1400.0)
+    b.add_argument("--length-m", type=float, default=1200.0)
+    b.add_argument("--frame-rate", type=float, default=0.5)
+    b.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
+    if args.what == "subset":
+        print(json.dumps(simulate_subset(args), indent=2))
+        return 0
     report = run_flights(args) if args.what == "flights" else run_solvers(args)
     print_table(report)
     if args.out:
