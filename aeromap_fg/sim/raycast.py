@@ -183,7 +183,7 @@ class HeightfieldTracer:
         # start level: cells about as large as the horizontal travel down to z_lo
         travel = (zr_hi - zr_lo) * np.maximum(adx, ady) * -inv_dz
         top_level = int(min(self.n_levels - 1, 10))
-        level = np.clip(np.ceil(np.log2(travel + f32(1.0))) - 1, 0, top_level).astype(np.int64)
+        level = np.clip(np.ceil(np.log2(travel + f32(1.0))) - 1, 0, top_level).astype(np.int32)
 
         # Work in float32 in a local frame whose origin is aligned to the coarsest cell used,
         # so positions stay small (float32 resolution ~ 1e-4 cell) and shifts stay exact.
@@ -201,7 +201,7 @@ class HeightfieldTracer:
         # level-L cell (cy, cx) in local coordinates is the global cell (cy + by0>>L, cx + bx0>>L)
         lv = np.arange(top_level + 1)
         base_lin = self._offsets[: top_level + 1] + (by0 >> lv) * stride + (bx0 >> lv)
-        base_lin = base_lin.astype(np.int64)  # np.take converts other index types on every call
+        base_lin = base_lin.astype(np.int64)
         w_loc, h_loc = self.width - bx0, self.height - by0
 
         with np.errstate(divide="ignore"):
@@ -211,8 +211,8 @@ class HeightfieldTracer:
         # resolve ~1e-4 cell); capped at 5 cm for walls crossed almost tangentially
         eps_x = np.clip(f32(2e-3) / np.maximum(adx, f32(1e-12)), 1e-4, 0.05).astype(f32)
         eps_y = np.clip(f32(2e-3) / np.maximum(ady, f32(1e-12)), 1e-4, 0.05).astype(f32)
-        step_x = (inv_dx >= 0).astype(np.int64)
-        step_y = (inv_dy >= 0).astype(np.int64)
+        step_x = (inv_dx >= 0).astype(np.int32)
+        step_y = (inv_dy >= 0).astype(np.int32)
         idx = active.astype(np.int64)
         alive = np.ones(active.size, dtype=bool)
         n_alive = active.size
@@ -220,7 +220,8 @@ class HeightfieldTracer:
         # Work buffers, allocated once: fresh large arrays every step would page-fault.
         n_max = active.size
         fb = {k: np.empty(n_max, dtype=f32) for k in ("x", "y", "tx", "ty", "tm", "te")}
-        ib = {k: np.empty(n_max, dtype=np.int64) for k in ("xi", "yi", "cx", "cy", "lin", "tmp")}
+        ib = {k: np.empty(n_max, dtype=np.int32) for k in ("xi", "yi", "cx", "cy", "tmp")}
+        ib["lin"] = np.empty(n_max, dtype=np.int64)
         bb = {k: np.empty(n_max, dtype=bool) for k in ("above", "top", "fine", "exit", "tmp")}
 
         iterations = 0

@@ -413,9 +413,14 @@ def simulate(config: SimConfig | dict | str | Path, out_dir: str | Path, seed: i
     result = SimulationResult(out_dir=out)
     from tqdm import tqdm
 
+    import time
+
+    timing: dict[str, float] = {}
     for site in tqdm(config.sites, desc="sites", unit="site", disable=not progress):
         flights = [f for f in config.flights if f.site == site.name]
+        t0 = time.perf_counter()
         world = build_world(site, seed)
+        timing[f"{site.name}/world"] = time.perf_counter() - t0
         # plan first: a flight leaving its site fails before anything is written
         paths = {f.name: plan_flight(world, camera, f, seed, config.pose_rate_hz) for f in flights}
         for f in flights:
@@ -423,17 +428,24 @@ def simulate(config: SimConfig | dict | str | Path, out_dir: str | Path, seed: i
                 _stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.frame_rate_hz),
                 _stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.vo_rate_hz)]))  # fmt: skip
             check_inside_site(world, camera, paths[f.name], idx, f.name)
+        t0 = time.perf_counter()
         site_dir, frame_rgb = write_world_site(out / "sites" / site.name, world, site, seed)
+        timing[f"{site.name}/appearances+write"] = time.perf_counter() - t0
         result.sites[site.name] = site_dir
         for f in flights:
             fdir = out / "flights" / f.name
+            t0 = time.perf_counter()
             result.stats[f.name] = render_flight(fdir, world, frame_rgb, site_dir, site, camera, f, paths[f.name], seed,
                                                  config.pose_rate_hz, progress)  # fmt: skip
+            timing[f"{f.name}/frames"] = time.perf_counter() - t0
             result.flights[f.name] = fdir
+        log.info("site %s: %s", site.name, ", ".join(f"{k.split('/')[-1]} {v:.1f} s" for k, v in timing.items()
+                                                        if k.startswith(site.name + "/")))  # fmt: skip
         del world, frame_rgb
     (out / "simulation.yaml").write_text(yaml.safe_dump({
         "name": config.name, "seed": seed,
         "sites": {k: str(v.relative_to(out)) for k, v in result.sites.items()},
         "flights": {k: str(v.relative_to(out)) for k, v in result.flights.items()},
-        "stats": result.stats, "config": _plain_cfg(config)}, sort_keys=False))  # fmt: skip
+        "stats": result.stats, "timing_s": {k: round(v, 2) for k, v in timing.items()},
+        "config": _plain_cfg(config)}, sort_keys=False))  # fmt: skip
     return result

@@ -1,4 +1,4 @@
-# The demo: one site (1.6 km x 1.6 km, urban core to suburbs and fields), one flight of ~2 km,
+# The demo: one site (1.4 km x 1.4 km, urban core to suburbs and fields), one flight of ~2 km,
 # map-update frames at 1 Hz, 640x480. Simulates in well under 3 minutes on one core.
 name: default
 seed: 42
@@ -11,7 +11,7 @@ sites:
   - name: demo_site
     origin_lat: 47.3980
     origin_lon: 8.5470
-    size_m: [1600.0, 1600.0]
+    size_m: [1400.0, 1400.0]
     gsd_m: 0.5
     terrain: {base_height_m: 470.0, relief_m: 35.0, wavelength_m: 1000.0}
     layout: {urban_fraction: 0.35, suburban_fraction: 0.35, water_fraction: 0.03, urban_height_m: [6.0, 18.0, 60.0]}
