@@ -3,7 +3,7 @@
 134 minutes of survey flight (~55 km), odometry at 30 Hz (ref-odom, the paper's noise),
 pose measurements at 1 Hz (3 m / 1 deg, 5% gross outliers) arriving 0.2-1.0 s late.
 Each estimator runs in its own process (peak memory is that process's high-water
-mark).  Reports per-update mean / p95 / max (pose updates and odometry steps), total
+mark); per-update times are CPU time (``time.process_time``), the totals both wall and CPU.  Reports per-update mean / p95 / max (pose updates and odometry steps), total
 time, peak memory, the cost of the last tenth of the flight against the first tenth,
 and the error and consistency (ANEES) of the outputs.
 
@@ -20,6 +20,7 @@ import json
 import multiprocessing as mp
 import os
 import platform
+import queue
 import time
 from pathlib import Path
 
@@ -63,6 +64,7 @@ def _worker(name: str, args, queue) -> None:
     rss0 = _rss_mb("VmRSS")
     cfg = {"fixed_lag": {"lag_s": args.lag}}
     est = make_estimator(name, cfg)
+    est.timer = time.process_time  # per-update CPU time: the machine is shared
     t0 = time.perf_counter()
     c0 = time.process_time()
     res = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]), gt=gt, progress=args.progress)
@@ -160,7 +162,13 @@ def main() -> None:
         q = ctx.Queue()
         p = ctx.Process(target=_worker, args=(name, args, q))
         p.start()
-        rows.append(q.get())
+        while True:
+            try:
+                rows.append(q.get(timeout=5.0))
+                break
+            except queue.Empty:
+                if not p.is_alive():
+                    raise SystemExit(f"benchmark worker for {name} died (exit code {p.exitcode})")
         p.join()
     total = time.perf_counter() - t_all
     from aeromap_fg.backend.simulate import survey_flight
@@ -185,7 +193,7 @@ def main() -> None:
     cpu = sum(r["cpu_s"] for r in rows)
     load = os.getloadavg()[0]
     print(f"\nall estimators: {busy:.1f} s of replay wall, {cpu:.1f} s CPU ({total:.1f} s wall incl. input generation "
-          f"per process; load average {load:.1f} on {os.cpu_count()} cores: per-update times are wall clock); "
+          f"per process; load average {load:.1f} on {os.cpu_count()} cores; per-update times are CPU ms); "
           f"target < 300 s: {'met' if busy < 300 else 'NOT met'} (wall), {'met' if cpu < 300 else 'NOT met'} (CPU)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

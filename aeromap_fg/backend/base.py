@@ -163,6 +163,9 @@ class Estimator:
     name = "base"
     #: smoothers may add gate-refused measurements with a robust kernel
     can_use_refused = False
+    #: clock of the per-update timings (wall clock; a benchmark on a shared machine may
+    #: set ``time.process_time`` to time CPU only)
+    timer = staticmethod(time.perf_counter)
 
     def __init__(self, config: BackendConfig):
         self.config = config
@@ -218,12 +221,12 @@ class Estimator:
             raise InputError(f"{where}: t_to {step.t_to} is not after t_from {step.t_from}")
         inc = _validate_pose(step.T_from_to, where)
         Q = _validate_cov(step.cov_xi, where, allow_psd=True)
-        t0 = time.perf_counter()
+        t0 = self.timer()
         self.times.append(float(step.t_to))
         self.increments.append(inc)
         self.inc_covs.append(Q)
         self._on_odometry(self.times.n - 1)
-        self._odom_s.append(time.perf_counter() - t0)
+        self._odom_s.append(self.timer() - t0)
         if self._pending and self._pending[0].t_capture <= step.t_to + TIME_TOL:
             ready = [m for m in self._pending if m.t_capture <= step.t_to + TIME_TOL]
             self._pending = [m for m in self._pending if m.t_capture > step.t_to + TIME_TOL]
@@ -369,7 +372,7 @@ class Estimator:
         return 1.0
 
     def _handle(self, m: PoseMeasurement) -> bool:
-        t0 = time.perf_counter()
+        t0 = self.timer()
         event = {"t_capture": float(m.t_capture), "t_arrival": float(m.arrival), "index": None, "gamma": None}
         assoc = self._associate(m)
         if assoc is None:
@@ -383,7 +386,7 @@ class Estimator:
             self.counts["dropped_late"] += 1
             event["outcome"] = "dropped_late"
             self.events.append(event)
-            self._update_s.append(time.perf_counter() - t0)
+            self._update_s.append(self.timer() - t0)
             return False
         gate = self.config.gate
         T_k, P_k = self._predict(k)
@@ -413,7 +416,7 @@ class Estimator:
                 self._apply(k, Z, R, gamma, accepted=False)
         event["outcome"] = "accepted" if accepted else "rejected"
         self.events.append(event)
-        self._update_s.append(time.perf_counter() - t0)
+        self._update_s.append(self.timer() - t0)
         return accepted
 
     def _record_causal(self, force_cov: bool = False) -> None:

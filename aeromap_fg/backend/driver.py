@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import time
 import tracemalloc
 from dataclasses import dataclass, field
@@ -50,12 +51,14 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
     t0 = time.perf_counter()
     estimator.initialize(initial)
     events = event_order(measurements, odometry_steps)
-    for _, kind, i in tqdm(events, disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0):
-        if kind == 0:
-            estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
-        else:
-            m = measurements[i]
-            estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
+    # the inputs are long-lived: keep them out of the cyclic GC's full collections, whose
+    # pauses otherwise grow with the flight (hundreds of ms at 240k odometry steps)
+    gc.collect()
+    gc.freeze()
+    try:
+        _replay(events, measurements, odometry_steps, estimator, progress)
+    finally:
+        gc.unfreeze()
     estimator.finish()
     causal = estimator.trajectory("causal")
     smoothed = estimator.trajectory("smoothed")
@@ -68,6 +71,15 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
     if gt is not None:
         stats["nees"] = consistency_stats(estimator, causal, smoothed, gt)
     return FuseResult(causal, smoothed, stats)
+
+
+def _replay(events, measurements, odometry_steps, estimator: Estimator, progress: bool) -> None:
+    for _, kind, i in tqdm(events, disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0):
+        if kind == 0:
+            estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
+        else:
+            m = measurements[i]
+            estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
 
 
 def consistency_stats(estimator: Estimator, causal: Trajectory, smoothed: Trajectory, gt: Trajectory) -> dict:

@@ -389,7 +389,6 @@ class Isam2Smoother(GraphSmoother):
         """Iterate iSAM2 (forced relinearisation) until the graph error settles: the final
         estimate is then the batch optimum of the whole flight's graph."""
         c = self.config.isam2
-        values = self._isam.calculateEstimate()
         graph = None
         prev = None
         for _ in range(c.final_iterations):
@@ -400,7 +399,6 @@ class Isam2Smoother(GraphSmoother):
             if prev is not None and abs(prev - err) <= 1e-9 * max(1.0, err):
                 break
             prev = err
-        del values
         self._L_T = self._estimate(self._keys[-1])
         self._L_P = None
 
