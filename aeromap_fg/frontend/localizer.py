@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 #: Extras columns every measurement carries (``docs/formats.md``, measurements CSV).
 EXTRA_COLUMNS = [
     "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
-    "adapter_confidence", "tile_size_m", "tile_px", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total",
+    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total",
 ]  # fmt: skip
 
 
@@ -59,7 +59,7 @@ class LocalizerConfig:
     prior_radius_m: float = 25.0
     match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)
     min_tile_px: int = 128
-    max_tile_px: int = 1024
+    max_tile_px: int = 1024  # larger tiles lower the matching resolution of both images together
     min_agl_m: float = 5.0
     prefilter: str = "none"  # none | fundamental | homography (MAGSAC) before PnP
     prefilter_threshold_px: float = 6.0
@@ -188,15 +188,18 @@ class Localizer:
         width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
         extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
         extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
-        gsd = width_m / int(self.camera.width) / cfg.match_scale  # ground size of a matched pixel
         side = cfg.footprint_margin * width_m + 2 * cfg.prior_radius_m
-        px = int(np.clip(round(side / gsd), cfg.min_tile_px, cfg.max_tile_px))
+        full_px = side / (width_m / int(self.camera.width))  # tile pixels at the UAV's ground resolution
+        # one scale for both images keeps their ground resolutions equal (learned matchers need it)
+        match_scale = min(cfg.match_scale, cfg.max_tile_px / full_px)
+        px = int(max(cfg.min_tile_px, round(full_px * match_scale)))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
         extras.update(tile_size_m=side, tile_px=px)
 
         tm = time.perf_counter()
-        if cfg.match_scale != 1.0:
-            size = (max(8, round(image.shape[1] * cfg.match_scale)), max(8, round(image.shape[0] * cfg.match_scale)))
+        extras["match_scale"] = match_scale
+        if abs(match_scale - 1.0) > 1e-3:
+            size = (max(8, round(image.shape[1] * match_scale)), max(8, round(image.shape[0] * match_scale)))
             small = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
             matches = self.matcher.match(small, tile.image)
             # back to full-resolution pixel coordinates (pixel centres at integers)
