@@ -39,9 +39,9 @@ def gimbal_rotation(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.nda
 
 
 def gimbal_angles(G: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`gimbal_rotation`: (roll, pitch, yaw) in degrees."""
-    yaw, pitch, roll = Rotation.from_matrix(G).as_euler("ZYX", degrees=True)
-    return np.array([roll, pitch, yaw])
+    """Inverse of :func:`gimbal_rotation`: (roll, pitch, yaw) in degrees; (3, 3) or (N, 3, 3)."""
+    ypr = Rotation.from_matrix(G).as_euler("ZYX", degrees=True)
+    return ypr[..., ::-1].copy()
 
 
 @dataclass(frozen=True)

@@ -214,6 +214,6 @@ def fly(
     Ry = np.array([[np.cos(-tilt), 0, np.sin(-tilt)], [0, 1, 0], [-np.sin(-tilt), 0, np.cos(-tilt)]])
     R_world_gimbal_des = Rz @ Ry  # the level, heading-aligned gimbal frame, tilted
     G = np.einsum("nji,njk->nik", R_wb, R_world_gimbal_des)  # R_wb^T R_des (T_body_gimbal rotation = I)
-    rpy = np.array([gimbal_angles(g) for g in G]) + jitter
+    rpy = gimbal_angles(G) + jitter
     return FlightPath(t=t, T_world_body=T, gimbal_rpy_deg=rpy, length_m=float(np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))))
 

@@ -23,5 +23,5 @@ flights:
     altitude_agl_m: [70.0, 90.0]
     speed_mps: [8.0, 10.0]
     frame_rate_hz: 0.25
-    vo_rate_hz: 0.0
+    vo_rate_hz: 0.5
     gnss: {rate_hz: 1.0}

@@ -147,5 +147,14 @@ def test_ground_truth_flight_dynamics(tiny_sim):
         assert np.dot(up_in_image[:2], fwd[:2]) / np.linalg.norm(fwd[:2]) / np.linalg.norm(up_in_image[:2]) > 0.98
     assert max(tilts) < 2.5
     assert max(body_tilts) > 1.0  # the body does pitch/roll (drag, turns), the gimbal compensates
+    # coordinated turns: the thrust axis leans into the turn (positive yaw rate = left turn = lean left)
+    yaw = np.unwrap(np.arctan2(gt.poses[:, 1, 0], gt.poses[:, 0, 0]))
+    yaw_rate = np.gradient(yaw, gt.timestamps)
+    lean_left = np.einsum("ni,ni->n", gt.poses[:, :3, 2], np.column_stack([-np.sin(yaw), np.cos(yaw), 0 * yaw]))
+    turning = np.abs(yaw_rate) > 0.05
+    assert turning.sum() > 30
+    assert np.corrcoef(yaw_rate[turning], lean_left[turning])[0, 1] > 0.8
+    # the dense VO stream: same columns, no depth, on the GT clock
+    assert len(flight.vo_frames) > len(flight.frames) and all(f.depth_path is None for f in flight.vo_frames)
     # T_body_camera is not T_world_camera: the relative transform is what frames.csv angles give
     assert np.allclose(inv_T(T_wb) @ T_wc, flight.camera.T_body_camera(flight.frames[-1].gimbal_rpy_deg))

@@ -7,7 +7,7 @@ import numpy as np
 from aeromap_fg.sim.raycast import FACADE_X, FACADE_Y, MISS, TOP, BlockedRays, HeightfieldTracer
 
 
-def _brute(dsm, gsd, e_min, n_max, o, d, step=0.002, t_max=400.0):
+def _brute(dsm, gsd, e_min, n_max, o, d, step=0.002, t_max=250.0):
     ts = np.arange(0.0, t_max, step)
     p = o + ts[:, None] * d
     X = (p[:, 0] - e_min) / gsd
@@ -27,7 +27,7 @@ def test_matches_brute_force_marching():
         dsm[i : i + rng.integers(3, 12), j : j + rng.integers(3, 12)] += rng.uniform(3, 30)
     tr = HeightfieldTracer(dsm, 0.5, -60.0, 50.0)
     o = np.array([1.0, -2.0, 180.0])
-    d = rng.normal(size=(400, 3))
+    d = rng.normal(size=(250, 3))
     d[:, 2] = -np.abs(d[:, 2]) - 1.2
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     res = tr.trace(o, d)

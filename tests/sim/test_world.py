@@ -113,3 +113,27 @@ def test_presets_parse():
     t3 = load_sim_config("terra3d")
     assert len(t3.sites) == 8 and len(t3.flights) == 20
     assert 50_000 <= sum(f.length_m for f in t3.flights) <= 60_000
+
+
+@pytest.fixture(scope="module")
+def coarse_world():
+    return build_world(_site(size_m=[1200.0, 1200.0], gsd_m=2.0), 2)
+
+
+@pytest.mark.parametrize("pattern", ["spline", "loop", "lawnmower"])
+def test_flight_patterns_have_the_asked_length_and_stay_inside(pattern, coarse_world):
+    from aeromap_fg.sim.config import CameraConfig, FlightConfig
+    from aeromap_fg.sim.simulate import check_inside_site, make_camera, plan_flight
+
+    w = coarse_world
+    cam = make_camera(CameraConfig(width=160, height=120))
+    f = FlightConfig(name="p", site="s", pattern=pattern, length_m=1500.0, altitude_agl_m=(60.0, 100.0), heading_deg=30.0)
+    path = plan_flight(w, cam, f, 0, 30.0)
+    assert 1300 < path.length_m < 1650
+    check_inside_site(w, cam, path, np.arange(0, len(path.t), 15), "p")
+    # heading changes: the track turns through more than a right angle somewhere
+    v = np.diff(path.T_world_body[:, :2, 3], axis=0)
+    yaw = np.unwrap(np.arctan2(v[:, 1], v[:, 0]))
+    assert np.ptp(yaw) > np.pi / 2
+    speed = np.linalg.norm(v, axis=1) * 30.0
+    assert speed.min() > 4.0 and speed.max() < 16.0
