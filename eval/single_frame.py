@@ -84,9 +84,11 @@ def run_flights(args) -> dict:
     methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
     for solver in args.solvers or []:
         methods[f"ours[{solver}]"] = {"osm_mask": True, "pnp_solver": solver}
+    from aeromap_fg.frontend.covariance import nees
+
     results = {}
     for name, cfg in methods.items():
-        errors, statuses, ms = [], {}, []
+        errors, statuses, ms, nees_values = [], {}, [], []
         for flight, site, items in groups:
             loc = Localizer(site, flight.camera, {"matcher": args.matcher, "adapter": args.adapter, **cfg}, matcher=matcher)
             for frame, T_true, prior in items:
@@ -94,8 +96,12 @@ def run_flights(args) -> dict:
                 statuses[m.status] = statuses.get(m.status, 0) + 1
                 ms.append(m.extras.get("ms_total", 0.0))
                 errors.append(np.linalg.norm(m.T_world_body[:3, 3] - T_true[:3, 3]) if m.status == "ok" else np.inf)
+                if m.status == "ok":
+                    nees_values.append(nees(m.T_world_body, T_true, m.cov_xi))
         r = stats(np.array(errors), len(errors), args.success_m)
-        r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)))
+        # NEES of the raw covariance (6 = consistent): the factor the back end has to calibrate
+        r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)),
+                 median_nees=float(np.median(nees_values)) if nees_values else None)
         results[name] = r
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
@@ -187,11 +193,12 @@ def print_table(report: dict) -> None:
             print(f"| {r['solver']} | {r['outlier_ratio']:.0%} | {r['failures']}/{r['trials']} | {f(r['mean_position_error_m'])} | "
                   f"{f(r['mean_nees'], 2)} | {r['ms_per_solve']:.1f} |")
         return
-    print(f"\n| method | success (<= {report['success_m']:g} m) | localized | mean 3D error (m) | p95 (m) | ms/frame |")
-    print("|---|---|---|---|---|---|")
+    print(f"\n| method | success (<= {report['success_m']:g} m) | localized | mean 3D error (m) | p95 (m) | median NEES | ms/frame |")
+    print("|---|---|---|---|---|---|---|")
     for name, r in report["results"].items():
         f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-        print(f"| {name} | {r['success_rate']:.2%} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | {r['ms_per_frame']:.0f} |")
+        print(f"| {name} | {r['success_rate']:.2%} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | "
+              f"{f(r.get('median_nees'))} | {r['ms_per_frame']:.0f} |")
 
 
 def main(argv=None) -> int:
