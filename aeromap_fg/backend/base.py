@@ -130,6 +130,12 @@ class _Grow:
         self._data = np.empty((capacity, *shape))
         self.n = 0
 
+    def reserve(self, capacity: int) -> None:
+        if capacity > len(self._data):
+            data = np.empty((capacity, *self._data.shape[1:]))
+            data[: self.n] = self._data[: self.n]
+            self._data = data
+
     def append(self, value: np.ndarray) -> None:
         if self.n == len(self._data):
             self._data = np.concatenate([self._data, np.empty_like(self._data)])
@@ -274,6 +280,11 @@ class Estimator:
         if output == "smoothed":
             return Trajectory(self.times.view.copy(), self._smoothed_poses())
         raise InputError(f"trajectory output must be 'causal' or 'smoothed', not {output!r}")
+
+    def reserve(self, n_odometry: int) -> None:
+        """Pre-allocate the timeline for ``n_odometry`` steps (avoids growth pauses online)."""
+        for arr in (self.times, self.increments, self.inc_covs, self.causal_poses):
+            arr.reserve(n_odometry + 1)
 
     def finish(self) -> None:
         """End of the flight: let a smoother converge its final estimate (no-op for filters).

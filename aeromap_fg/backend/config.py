@@ -72,6 +72,7 @@ class Isam2Config:
     relinearize_threshold: float = 0.01
     relinearize_skip: int = 1
     factorization: str = "CHOLESKY"
+    partial_relinearization_check: bool = True
     extra_updates: int = 0
     final_iterations: int = 20
     smoothed_nees_samples: int = 200

@@ -49,6 +49,7 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
     if track_memory:
         tracemalloc.start()
     t0 = time.perf_counter()
+    estimator.reserve(len(odometry_steps))
     estimator.initialize(initial)
     events = event_order(measurements, odometry_steps)
     # the inputs are long-lived: keep them out of the cyclic GC's full collections, whose

@@ -267,6 +267,9 @@ class FixedLagSmoother(GraphSmoother):
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(c.relinearize_threshold)
             params.relinearizeSkip = c.relinearize_skip
+            # reuse the slots of marginalised factors: otherwise iSAM2's factor vector
+            # (and the cost of each update) grows with the flight
+            params.findUnusedFactorSlots = True
             self._smoother = gtsam.IncrementalFixedLagSmoother(c.lag_s, params)
         else:
             self._smoother = gtsam.BatchFixedLagSmoother(c.lag_s)
@@ -375,6 +378,10 @@ class Isam2Smoother(GraphSmoother):
         params.setRelinearizeThreshold(c.relinearize_threshold)
         params.relinearizeSkip = c.relinearize_skip
         params.setFactorization(c.factorization)
+        # check for relinearisation only where the update touched the Bayes tree: the
+        # full check visits every variable of the flight at each update
+        params.enablePartialRelinearizationCheck = c.partial_relinearization_check
+        params.findUnusedFactorSlots = True
         self._isam = gtsam.ISAM2(params)
         super()._on_initialize(T0, P0)
 
