@@ -35,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from aeromap_fg.frontend.localizer import _adapter_prior, heading_of  # noqa: E402
+from aeromap_fg.frontend.localizer import build_adapter_prior, heading_of  # noqa: E402
 from aeromap_fg.frontend.matchers import make_matcher  # noqa: E402
 from aeromap_fg.frontend.verification import centre_error_m, image_center, verify  # noqa: E402
 
@@ -76,7 +76,7 @@ class Rectifier:
             return 1.0, 0.0
         if self.mode == "true":
             return true_scale, true_yaw
-        prior = _adapter_prior(self.AdapterPrior, tile_size_m=size0_m, footprint_m=footprint_m, altitude_agl_m=agl_m,
+        prior = build_adapter_prior(self.AdapterPrior, tile_size_m=size0_m, footprint_m=footprint_m, altitude_agl_m=agl_m,
                                fx_px=None if K is None else float(K[0, 0]), image_width_px=float(uav.shape[1]))
         r = self.adapter.estimate(uav, tile0, prior)
         return float(r.scale), float(r.yaw_rad)

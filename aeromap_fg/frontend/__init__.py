@@ -4,7 +4,7 @@ Stages (each its own module): scale-yaw adapter (``adapters``) -> rectified map 
 feature matching (``matchers``) -> geometric verification (``verification``) -> OSM
 building mask and DEM lifting (``lifting``) -> RANSAC-PnP with refinement and covariance
 (``pnp``, ``covariance``) -> body pose in site ENU (``localizer``).  The paper's
-single-frame baselines live in ``baselines``.
+single-frame baselines live in ``baselines``; offline coarse priors in ``priors``.
 """
 
 from __future__ import annotations

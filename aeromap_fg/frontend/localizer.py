@@ -96,7 +96,7 @@ def heading_of(R_world_body: np.ndarray) -> float:
     return float(math.pi / 2 - math.atan2(forward[1], forward[0]))
 
 
-def _adapter_prior(AdapterPrior, **values):
+def build_adapter_prior(AdapterPrior, **values):
     """Build the adapter's prior record from whichever of ``values`` its fields name."""
     if dataclasses.is_dataclass(AdapterPrior):
         names = {f.name for f in dataclasses.fields(AdapterPrior)}
@@ -155,7 +155,7 @@ class Localizer:
         size0 = cfg.adapter_tile_margin * gsd * math.hypot(cam_w, cam_h)
         e, n = float(prior_T[0, 3]), float(prior_T[1, 3])
         tile0 = self.site.tile((e, n), size0, cfg.adapter_tile_px)
-        prior = _adapter_prior(
+        prior = build_adapter_prior(
             self._AdapterPrior, tile_size_m=size0, footprint_m=width_m, altitude_agl_m=agl_m, fx_px=float(self.K[0, 0]),
             image_width_px=float(cam_w), heading_rad=heading_of(prior_T[:3, :3]),
         )
