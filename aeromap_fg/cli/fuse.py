@@ -25,53 +25,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def _sha256(path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _rel(path, base) -> str:
-    import os
-
-    try:
-        return os.path.relpath(path, base)
-    except ValueError:
-        return str(path)
-
-
-def _write_covariances(path, times, covs) -> None:
-    """``t,cov_00..cov_55`` per row (the evaluation's NEES input)."""
-    import numpy as np
-
-    from aeromap_fg.io.measurements import COV_COLUMNS
-
-    data = np.column_stack([np.asarray(times, dtype=float), np.asarray(covs, dtype=float).reshape(len(times), 36)])
-    np.savetxt(path, data, delimiter=",", header=",".join(["t", *COV_COLUMNS]), comments="", fmt="%.9g")
-
-
 def run(args: argparse.Namespace) -> int:
-    import json
     import logging
-    import os
     import sys
     from pathlib import Path
 
     import numpy as np
 
-    from aeromap_fg import __version__
     from aeromap_fg.backend import fuse, make_estimator
     from aeromap_fg.backend.config import load_backend_config, to_dict
     from aeromap_fg.backend.se3 import interpolate_poses
-    from aeromap_fg.config import save_resolved
     from aeromap_fg.errors import InputError
     from aeromap_fg.io.measurements import read_measurements
-    from aeromap_fg.io.trajectory import read_tum, write_tum
+    from aeromap_fg.io.trajectory import read_tum
     from aeromap_fg.odometry import make_odometry
+    from aeromap_fg.pipeline.rundir import write_run_dir
     from aeromap_fg.types import Estimate
 
     out = Path(args.out)
@@ -128,33 +96,14 @@ def run(args: argparse.Namespace) -> int:
         T0 = measurements[0].T_world_body
     estimator = make_estimator(args.estimator, config)
     result = fuse(measurements, steps, estimator, Estimate(t0, T0), gt=gt, progress=sys.stderr.isatty())
-    out.mkdir(parents=True, exist_ok=True)
-    header = f"aeromap-fg fuse --estimator {args.estimator}"
-    write_tum(out / "causal.tum", result.causal.timestamps, result.causal.poses, header=header + " (causal)")
-    write_tum(out / "smoothed.tum", result.smoothed.timestamps, result.smoothed.poses, header=header + " (smoothed)")
-    (out / "stats.json").write_text(json.dumps(result.stats, indent=2, default=float))
-    outputs = {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"}
-    for label, covs in (("causal", estimator.causal_covariances()), ("smoothed", estimator.smoothed_covariances())):
-        if covs is not None and len(covs[0]):
-            _write_covariances(out / f"{label}_cov.csv", *covs)
-            outputs[f"{label}_cov"] = f"{label}_cov.csv"
-    save_resolved({"estimator": args.estimator, "odometry": {"source": args.odometry, **odom_cfg},
-                   "init": init, "backend": to_dict(config)}, out / "config.yaml")
-    flight = None
-    if args.flight:
-        flight = Path(args.flight).name
-    run_info = {
-        "estimator": args.estimator,
-        "flight": flight,
-        "gt": _rel(Path(args.gt).resolve(), out.resolve()) if args.gt else None,
-        "measurements": _rel(Path(args.measurements).resolve(), out.resolve()),
-        "odometry": args.odometry,
-        "outputs": outputs,
-        "inputs": {_rel(p.resolve(), out.resolve()): _sha256(p) for p in inputs},
-        "command": ["aeromap-fg", *sys.argv[1:]] if os.path.basename(sys.argv[0]).startswith("aeromap") else None,
-        "version": __version__,
-    }
-    (out / "run.json").write_text(json.dumps(run_info, indent=2))
+    inputs_by_role = {"measurements": args.measurements, "gt": args.gt}
+    for extra in inputs[2 if args.gt else 1:]:
+        inputs_by_role[f"odometry:{extra.name}"] = extra
+    write_run_dir(out, label=args.estimator, result=result, estimator=estimator, gt=args.gt, measurements=args.measurements,
+                  flight=Path(args.flight).name if args.flight else None, inputs=inputs_by_role,
+                  config={"estimator": args.estimator, "odometry": {"source": args.odometry, **odom_cfg}, "init": init,
+                          "backend": to_dict(config)},
+                  extra={"odometry": args.odometry})
     s = result.stats
     logging.info("%s: %d accepted, %d rejected, %d dropped late; update %.3f ms mean; wrote %s",
                  args.estimator, s["accepted"], s["rejected"], s["dropped_late"], s["update_ms"]["mean"] or 0.0, out)

@@ -118,13 +118,29 @@ def load_run(path: str | Path) -> Run:
         cov_file = path / f"{output}_cov.csv"
         if cov_file.is_file():
             t_cov, cov = read_covariances(cov_file)
-            if len(t_cov) != len(traj) or not np.allclose(t_cov, traj.timestamps, atol=1e-6):
-                raise InputError(f"{cov_file}: timestamps differ from {f.name}'s")
+            cov = _expand_covariances(t_cov, cov, traj.timestamps, cov_file, f.name)
             covariances[name] = cov
     if not trajectories:
         raise InputError(f"{path}: neither causal.tum nor smoothed.tum")
     return Run(path=path, estimator=meta["estimator"], flight=str(flight), gt_path=gt_path,
                trajectories=trajectories, covariances=covariances, updates=read_updates(path / "stats.json"))
+
+
+def _expand_covariances(t_cov: np.ndarray, cov: np.ndarray, t_traj: np.ndarray, cov_file: Path, traj_name: str) -> np.ndarray:
+    """Covariances at (a subset of) the trajectory's times -> (N, 6, 6), NaN where none is given.
+
+    Estimators record marginals every so often (computing one per 30 Hz pose is costly);
+    the NEES is then taken over the poses that have one.
+    """
+    idx = np.searchsorted(t_traj, t_cov)
+    idx = np.clip(idx, 0, len(t_traj) - 1)
+    left = np.clip(idx - 1, 0, len(t_traj) - 1)
+    idx = np.where(np.abs(t_traj[left] - t_cov) < np.abs(t_traj[idx] - t_cov), left, idx)
+    if len(t_cov) and np.max(np.abs(t_traj[idx] - t_cov)) > 1e-6:
+        raise InputError(f"{cov_file}: timestamps are not times of {traj_name}")
+    full = np.full((len(t_traj), 6, 6), np.nan)
+    full[idx] = cov
+    return full
 
 
 def _safe(name: str) -> str:

@@ -47,7 +47,8 @@ def write_run_dir(out: str | Path, *, label: str, result, config: Any, inputs: d
 
     ``label`` names the method in tables (``ekf``, ``fixed-lag-5s``, ...); ``inputs`` maps
     a role to a path whose content hash is recorded; ``estimator`` (optional) supplies
-    the causal marginal covariances for NEES in the evaluation.
+    the marginal covariances (``causal_cov.csv``, ``smoothed_cov.csv``, at the times the
+    estimator recorded them) for NEES in the evaluation.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -56,10 +57,12 @@ def write_run_dir(out: str | Path, *, label: str, result, config: Any, inputs: d
     write_tum(out / "smoothed.tum", result.smoothed.timestamps, result.smoothed.poses, header=header + " (smoothed)")
     (out / "stats.json").write_text(json.dumps(result.stats, indent=2, default=float))
     save_resolved(config, out / "config.yaml")
+    outputs = {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"}
     if estimator is not None:
-        t_cov, P = estimator.causal_covariances()
-        if len(t_cov) == len(result.causal.timestamps) and np.allclose(t_cov, result.causal.timestamps):
-            write_covariances(out / "causal_cov.csv", t_cov, P)
+        for output, covs in (("causal", estimator.causal_covariances()), ("smoothed", estimator.smoothed_covariances())):
+            if covs is not None and len(covs[0]):
+                write_covariances(out / f"{output}_cov.csv", *covs)
+                outputs[f"{output}_cov"] = f"{output}_cov.csv"
     measurements_ref = None
     if measurements is not None:
         if copy_measurements:
@@ -73,7 +76,7 @@ def write_run_dir(out: str | Path, *, label: str, result, config: Any, inputs: d
         "gt": relpath(gt, out) if gt is not None else None,
         "site": relpath(site, out) if site is not None else None,
         "measurements": measurements_ref,
-        "outputs": {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"},
+        "outputs": outputs,
         "inputs": {role: {"path": relpath(p, out), "sha256": sha256_path(p)} for role, p in inputs.items() if p is not None},
         "command": ["aeromap-fg", *sys.argv[1:]] if os.path.basename(sys.argv[0]).startswith("aeromap") else None,
         "version": __version__,

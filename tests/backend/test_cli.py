@@ -44,7 +44,7 @@ def test_odometry_then_fuse_round_trip(tmp_path, capsys):
         info = json.loads((out / "run.json").read_text())
         assert info["estimator"] == est and info["flight"] is None
         assert (out / info["gt"]).resolve() == gt_path.resolve()
-        assert len(info["inputs"]) == 4 and all(len(h) == 64 for h in info["inputs"].values())
+        assert len(info["inputs"]) == 4 and all(len(v["sha256"]) == 64 for v in info["inputs"].values())
         stats = json.loads((out / "stats.json").read_text())
         assert stats["accepted"] > 45 and stats["received"] == 60
         assert {"mean", "p95", "max"} <= set(stats["update_ms"])
