@@ -9,6 +9,9 @@ Pair sets (all deterministic given --seed, never seen in training):
 Latency: median ms per ``estimate`` call (one pair, single thread) after warm-up.
 
     python3 eval/adapter_bench.py --n 240 --out results/adapter_bench.json
+
+An adapter is named as for ``make_adapter``, optionally with options:
+``learned:yaw_head=regression``, ``fourier-mellin:spectrum=gradient,peaks=5``.
 """
 
 from __future__ import annotations
@@ -35,6 +38,18 @@ from aeromap_fg.training.pairs import PairSpec, sample_pair  # noqa: E402
 
 YAW_BINS = [(0, 90), (90, 180), (180, 270), (270, 360)]
 SCALE_BINS = [(0.5, 0.71), (0.71, 1.0), (1.0, 1.41), (1.41, 2.0)]
+
+
+def parse_adapter(spec: str) -> tuple[str, dict]:
+    """``name[:key=value,...]`` -> (name, options); values parsed as YAML scalars."""
+    import yaml
+
+    name, _, opts = spec.partition(":")
+    cfg = {}
+    for item in filter(None, opts.split(",")):
+        key, _, value = item.partition("=")
+        cfg[key] = yaml.safe_load(value)
+    return name, cfg
 
 
 def make_sets(naip: Path, n: int, px: int, seed: int) -> dict[str, list]:
@@ -86,7 +101,7 @@ def latency(adapter, pair, reps: int) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--naip", default=str(REPO.parent / "shared" / "data" / "naip_nd"))
-    ap.add_argument("--adapters", nargs="+", default=["learned", "fourier-mellin", "none"])
+    ap.add_argument("--adapters", nargs="+", default=["learned:yaw_head=bins", "learned:yaw_head=regression", "fourier-mellin", "none"])
     ap.add_argument("--n", type=int, default=240, help="pairs per set")
     ap.add_argument("--px", type=int, default=256, help="rendered pair size (adapters resize internally)")
     ap.add_argument("--seed", type=int, default=123)
@@ -97,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     sets = make_sets(Path(args.naip), args.n, args.px, args.seed)
     results = {"n_per_set": args.n, "px": args.px, "seed": args.seed, "adapters": {}}
     for name in args.adapters:
-        adapter = make_adapter(name)
+        base, cfg = parse_adapter(name)
+        adapter = make_adapter(base, **cfg)
         res = {k: run_adapter(adapter, v) for k, v in sets.items()}
         res["latency_ms"] = latency(adapter, sets["naip-xyear"][0], args.latency_reps)
         results["adapters"][name] = res

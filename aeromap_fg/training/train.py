@@ -133,6 +133,22 @@ def export_onnx(model, path: str | Path, px: int, check_batch: dict[str, np.ndar
     return float(max(np.abs(a - b).max() for a, b in zip(ref, got)))
 
 
+def stamp_validation(onnx_path: str | Path, card: dict) -> None:
+    """Write the reached validation figures of the chosen head into the ONNX metadata, so the
+    adapter can warn at load time when a model is not better than chance."""
+    import onnx
+
+    head = card["yaw_head"]
+    first = next(iter(card["validation"].values()))[head]
+    proto = onnx.load(str(onnx_path))
+    keep = [p for p in proto.metadata_props if not p.key.startswith("aeromap_fg.val_")]
+    del proto.metadata_props[:]
+    proto.metadata_props.extend(keep)
+    for key in ("median_abs_log_scale", "median_yaw_deg", "yaw_within_10deg_pct"):
+        proto.metadata_props.add(key=f"aeromap_fg.val_{key}", value=f"{first[key]:.4f}")
+    onnx.save(proto, str(onnx_path))
+
+
 def train(cfg: TrainConfig, progress: bool = True) -> dict:
     """Train, keep the best validation checkpoint, export ONNX + its YAML card; returns the card."""
     import torch
@@ -230,6 +246,7 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
                      "threads": cfg.threads, "torch": torch.__version__, "machine": platform.processor() or platform.machine()},
         "validation": final, "onnx_max_abs_diff_vs_torch": onnx_diff, "history": history,
     }
+    stamp_validation(cfg.out, card)
     Path(cfg.out).with_suffix(".yaml").write_text(yaml.safe_dump(json.loads(json.dumps(card)), sort_keys=False))
     log.info("exported %s (onnx vs torch max diff %.2e); validation %s", cfg.out, onnx_diff, final)
     return card

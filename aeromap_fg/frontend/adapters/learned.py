@@ -7,6 +7,7 @@ seed, data, reached validation errors) live in ``aeromap_fg/models``.  No torch 
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -14,6 +15,11 @@ import numpy as np
 
 from aeromap_fg.errors import ConfigError, InputError, PluginError
 from aeromap_fg.frontend.adapters.base import AdapterPrior, AdapterResult, ScaleYawAdapter, prepare_crops, resize_square
+
+log = logging.getLogger(__name__)
+
+#: Share of uniformly random yaw guesses within 10 deg of the truth.
+CHANCE_YAW_WITHIN_10_PCT = 100 * 20 / 360
 
 #: The model shipped with the package.
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "scale_yaw_mnv3s.onnx"
@@ -77,6 +83,13 @@ class LearnedAdapter(ScaleYawAdapter):
         if yaw_head == "bins" and "yaw_prob" not in outputs:
             raise ConfigError(f"learned adapter: {path} has no yaw_prob output for yaw_head=bins")
         self.yaw_head = yaw_head
+        self.validation = {k.removeprefix("aeromap_fg.val_"): float(v) for k, v in meta.items() if k.startswith("aeromap_fg.val_")}
+        within = self.validation.get("yaw_within_10deg_pct")
+        if within is not None and within < CHANCE_YAW_WITHIN_10_PCT * 2:
+            # a model that never beat chance must not pass silently for a working adapter
+            log.warning("learned adapter %s: its validation reached only %.1f %% of yaw errors within 10 deg "
+                        "(chance %.1f %%); its output is not informative, retrain it (aeromap-fg train-adapter)",
+                        path.name, within, CHANCE_YAW_WITHIN_10_PCT)
         self._outputs = [n for n in ("log_scale", "yaw_cs", "confidence", "yaw_prob") if n in outputs]
 
     def _blob(self, images: list[np.ndarray]) -> np.ndarray:
