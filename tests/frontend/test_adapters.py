@@ -119,7 +119,7 @@ def test_prepare_crops_scale_bookkeeping():
 # ---------------------------------------------------------------- Fourier-Mellin
 
 
-@pytest.mark.parametrize("scale,yaw_deg", [(1.0, 0.0), (0.8, 37.0), (1.25, 143.0), (0.9, 251.0), (1.15, 318.0)])
+@pytest.mark.parametrize("scale,yaw_deg", [(1.0, 0.0), (0.8, 37.0), (1.25, 143.0), (0.9, 251.0), (1.15, 318.0), (0.55, 200.0), (1.8, 75.0)])
 def test_fourier_mellin_recovers_scale_and_yaw_same_year(naip, scale, yaw_deg):
     fm = make_adapter("fourier-mellin")
     center, size = (2300.0, 1800.0), 700.0

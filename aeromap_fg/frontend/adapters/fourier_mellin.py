@@ -91,12 +91,14 @@ class FourierMellinAdapter(ScaleYawAdapter):
     spectrum: ``gray`` or ``gradient`` (spectra of gradient-magnitude images, less
     sensitive to seasonal colour changes); use_footprint: crop the tile to the prior's
     expected footprint first; scale_range: estimates outside it (relative to the crops)
-    are clipped and get confidence 0.
+    are rejected; peaks: strongest log-polar peaks tried (each with its half-turn twin);
+    zooms: centre-crop fractions of the tile crop to try (e.g. (1.0, 0.6) also handles a
+    UAV that sees far less ground than the prior footprint, at twice the cost).
     """
 
     name = "fourier-mellin"
 
-    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0), peaks: int = 3) -> None:
+    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0), peaks: int = 3, zooms: tuple[float, ...] = (1.0, 0.6)) -> None:
         if spectrum not in ("gray", "gradient"):
             raise ConfigError(f"fourier-mellin: spectrum must be 'gray' or 'gradient', got {spectrum!r}")
         if int(px) < 64 or int(n_angles) < 90:
@@ -109,6 +111,9 @@ class FourierMellinAdapter(ScaleYawAdapter):
         if int(peaks) < 1:
             raise ConfigError("fourier-mellin: peaks must be >= 1")
         self.peaks = int(peaks)
+        self.zooms = tuple(float(z) for z in zooms)
+        if not self.zooms or not all(0.2 <= z <= 1.0 for z in self.zooms):
+            raise ConfigError(f"fourier-mellin: zooms must be fractions in [0.2, 1], got {zooms}")
         self._win = cv2.createHanningWindow((self.px, self.px), cv2.CV_32F)
         self._hp = _highpass(self.px)
         self.n_rho = self.px
@@ -153,16 +158,39 @@ class FourierMellinAdapter(ScaleYawAdapter):
 
     def _estimate(self, uav: np.ndarray, tile: np.ndarray, prior: AdapterPrior) -> AdapterResult:
         crops = prepare_crops(uav, tile, prior, self.use_footprint)
-        ug, tg = _gray(crops.uav, self.px), _gray(crops.tile, self.px)
-        ug_e, tg_e = _grad_mag(ug), _grad_mag(tg)
-        src_u, src_t = (ug_e, tg_e) if self.spectrum == "gradient" else (ug, tg)
-        lp_u, lp_t = self._logpolar_spectrum(src_u), self._logpolar_spectrum(src_t)
+        ug = _gray(crops.uav, self.px)
+        ug_e = _grad_mag(ug)
+        lp_u = self._logpolar_spectrum(ug_e if self.spectrum == "gradient" else ug)
+        cands = []
+        n_tile = crops.tile.shape[0]
+        for zoom in self.zooms:
+            # a tighter centre crop as well: when the UAV sees much less ground than the prior
+            # footprint, the full crop's spectrum is dominated by content the UAV never saw
+            cpx = max(16, int(round(zoom * n_tile)))
+            o = (n_tile - cpx) // 2
+            tg = _gray(crops.tile[o : o + cpx, o : o + cpx], self.px)
+            tg_e = _grad_mag(tg)
+            lp_t = self._logpolar_spectrum(tg_e if self.spectrum == "gradient" else tg)
+            for c in self._candidates(lp_u, lp_t, ug_e, tg_e):
+                c["zoom"] = cpx / n_tile
+                cands.append(c)
+        if not cands:
+            return AdapterResult(crops.to_contract_scale, prior.heading_rad or 0.0, 0.0, {"reason": "no log-polar peak in scale_range"})
+        cands.sort(key=lambda c: -c["ncc"])
+        best = cands[0]
+        # "ncc": [best, its half-turn twin] (the ambiguity the check resolves)
+        twin = next(c["ncc"] for c in cands if c["crop_scale"] == best["crop_scale"] and c["zoom"] == best["zoom"] and c is not best)
+        extras = {"crop_scale": best["crop_scale"] * best["zoom"], "ncc": [best["ncc"], twin], "shift_px": best["shift_px"],
+                  "lp_peak": best["peak"], "zoom": best["zoom"], "candidates": len(cands)}
+        return AdapterResult(best["crop_scale"] * best["zoom"] * crops.to_contract_scale, best["yaw"], max(0.0, best["ncc"]), extras)
+
+    def _candidates(self, lp_u: np.ndarray, lp_t: np.ndarray, ug_e: np.ndarray, tg_e: np.ndarray) -> list[dict]:
         # UAV content looks shrunk by the crop scale s (it covers s times more ground), so
         # its spectrum is stretched by s: rho_uav = rho_tile + M ln s.  A UAV heading psi
         # rotates the ground content by -psi in the image, and the spectrum with it.
         # The strongest peak is not always the true one across seasons: the few strongest
         # (in the allowed scale range) each give two half-turn candidates, all checked by NCC.
-        cands = []
+        out = []
         for d_rho, d_ang, height in _top_peaks(lp_t, lp_u, self._lp_win, self.peaks):
             crop_scale = math.exp(d_rho / self._m)
             if not self.scale_range[0] <= crop_scale <= self.scale_range[1]:
@@ -170,13 +198,5 @@ class FourierMellinAdapter(ScaleYawAdapter):
             theta = -math.radians(d_ang * 360.0 / self.n_angles)
             for yaw in (theta, theta + math.pi):
                 ncc, shift = self._score(ug_e, tg_e, crop_scale, yaw)
-                cands.append({"ncc": ncc, "yaw": yaw, "crop_scale": crop_scale, "shift_px": shift, "peak": height})
-        if not cands:
-            return AdapterResult(crops.to_contract_scale, prior.heading_rad or 0.0, 0.0, {"reason": "no log-polar peak in scale_range"})
-        cands.sort(key=lambda c: -c["ncc"])
-        best = cands[0]
-        # "ncc": [best, its half-turn twin] (the ambiguity the check resolves)
-        twin = next(c["ncc"] for c in cands if c["crop_scale"] == best["crop_scale"] and c is not best)
-        extras = {"crop_scale": best["crop_scale"], "ncc": [best["ncc"], twin], "shift_px": best["shift_px"],
-                  "lp_peak": best["peak"], "candidates": len(cands)}
-        return AdapterResult(best["crop_scale"] * crops.to_contract_scale, best["yaw"], max(0.0, best["ncc"]), extras)
+                out.append({"ncc": ncc, "yaw": yaw, "crop_scale": crop_scale, "shift_px": shift, "peak": height})
+        return out
