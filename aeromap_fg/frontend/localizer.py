@@ -54,7 +54,7 @@ class LocalizerConfig:
     adapter_tile_margin: float = 1.5  # its side = margin x footprint diagonal
     min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
-    osm_dilate_px: int = 1
+    osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
     prior_radius_m: float = 25.0
     match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)
@@ -128,7 +128,8 @@ class Localizer:
             if adapter is None:
                 self.adapter = make_adapter(cfg.adapter, **cfg.adapter_config)
             self._AdapterPrior = AdapterPrior
-        self.building_mask = BuildingMask(site.buildings, cfg.osm_dilate_px) if cfg.osm_mask else None
+        dilate_px = int(round(cfg.osm_dilate_m / site.grid.gsd_m))
+        self.building_mask = BuildingMask(site.buildings, dilate_px) if cfg.osm_mask else None
         self._dem_median = float(np.nanmedian(site.dem)) if np.isfinite(site.dem).any() else 0.0
 
     # --- geometry of the tile -------------------------------------------------------------

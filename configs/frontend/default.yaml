@@ -5,7 +5,7 @@ adapter: none              # none (prior heading) | fourier-mellin | learned
 adapter_config: {}
 use_prior_heading: true
 osm_mask: true             # drop matches on OSM buildings before DEM lifting
-osm_dilate_px: 1
+osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
 footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x prior_radius_m
 prior_radius_m: 25.0
 match_scale: 1.0          # match at this fraction of the UAV resolution (faster below 1)

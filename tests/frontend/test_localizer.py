@@ -64,7 +64,7 @@ def test_dense_dem_pnp_recovers_the_body_pose(relief_world, camera, relief_frame
 
 def test_osm_mask_removes_building_matches(building_world, camera, building_frames):
     site = building_world[0]
-    out, errors = run(building_world, camera, building_frames, osm_mask=True, osm_dilate_px=0)
+    out, errors = run(building_world, camera, building_frames, osm_mask=True, osm_dilate_m=0.0)
     out_nomask, _ = run(building_world, camera, building_frames, osm_mask=False)
     assert np.all(errors < 3.0), errors
     dropped = [m.extras["n_raw"] - m.extras["n_masked"] for m in out]
