@@ -2,8 +2,11 @@
 
 Solvers (``solver=``): ``opencv-sqpnp`` (``cv2.solvePnPRansac`` with SQPnP),
 ``opencv-usac`` (OpenCV's USAC/MAGSAC++ PnP), ``opencv-ap3p`` and ``pycolmap`` (COLMAP's
-LO-RANSAC P3P).  ``eval/single_frame.py --compare-solvers`` measures them; the default is
-the one that measured best (see ``DEFAULT_SOLVER``).  World coordinates are hundreds to
+LO-RANSAC P3P).  ``eval/single_frame.py solvers`` measures them (synthetic nadir scenes,
+150 points, 1 px noise, 100 trials per outlier ratio): all four are equally accurate and
+consistent (mean NEES 5.8-6.6) up to 60% outliers; at 80-85% outliers OpenCV's SQPnP
+RANSAC takes 1.4-2 s and fails 3/100, AP3P takes 0.2-0.7 s, USAC 50-60 ms and pycolmap
+33-90 ms with no failures; pycolmap is the fastest up to 80% outliers, hence the default.  World coordinates are hundreds to
 thousands of metres, so the 3D points are centred before solving and the pose is moved
 back afterwards.
 """
