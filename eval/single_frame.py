@@ -90,7 +90,10 @@ def run_flights(args) -> dict:
     for name, cfg in methods.items():
         errors, statuses, ms, nees_values = [], {}, [], []
         for flight, site, items in groups:
-            loc = Localizer(site, flight.camera, {"matcher": args.matcher, "adapter": args.adapter, **cfg}, matcher=matcher)
+            base = {"matcher": args.matcher, "adapter": args.adapter}
+            if args.osm_dilate_m is not None:
+                base["osm_dilate_m"] = args.osm_dilate_m
+            loc = Localizer(site, flight.camera, {**base, **cfg}, matcher=matcher)
             for frame, T_true, prior in items:
                 m = loc.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
                 statuses[m.status] = statuses.get(m.status, 0) + 1
@@ -106,7 +109,7 @@ def run_flights(args) -> dict:
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
     return {"dataset": "flights", "flights": [str(f) for f in args.flight], "every": args.every, "limit": args.limit,
-            "matcher": args.matcher, "adapter": args.adapter, "prior_sigma_m": args.prior_sigma,
+            "matcher": args.matcher, "adapter": args.adapter, "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
             "heading_sigma_deg": args.heading_sigma, "success_m": args.success_m, "seed": args.seed, "results": results}
 
 
@@ -216,6 +219,7 @@ def main(argv=None) -> int:
     f.add_argument("--prior-sigma", type=float, default=20.0)
     f.add_argument("--heading-sigma", type=float, default=5.0)
     f.add_argument("--success-m", type=float, default=50.0)
+    f.add_argument("--osm-dilate-m", type=float, help="building-mask dilation (default: the localizer's)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
     f.add_argument("--out", type=Path)
