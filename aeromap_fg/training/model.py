@@ -25,6 +25,7 @@ from torch import nn
 MEAN = (0.45, 0.45, 0.40)
 STD = (0.22, 0.20, 0.20)
 ENCODER_DIM = 576  # channels of mobilenet_v3_small().features
+BN_MOMENTUM = 0.1
 
 
 class ScaleYawNet(nn.Module):
@@ -33,6 +34,14 @@ class ScaleYawNet(nn.Module):
     def __init__(self, hidden: int = 256, dropout: float = 0.1, n_bins: int = 72) -> None:
         super().__init__()
         self.encoder = torchvision.models.mobilenet_v3_small(weights=None).features
+        # torchvision builds MobileNetV3 with BatchNorm momentum 0.01 (tuned for long ImageNet
+        # runs).  Trained from scratch for a few thousand steps, the running statistics then
+        # lag the fast-changing weights, so the eval-mode (and ONNX) network is far worse than
+        # the one being trained (measured: held-out median |log s| 0.29 in eval mode vs 0.20
+        # with batch statistics after 150 steps).  PyTorch's default 0.1 tracks them.
+        for mod in self.encoder.modules():
+            if isinstance(mod, nn.BatchNorm2d):
+                mod.momentum = BN_MOMENTUM
         self.fc1 = nn.Linear(4 * ENCODER_DIM, hidden)
         self.act = nn.Hardswish()
         self.drop = nn.Dropout(dropout)

@@ -111,6 +111,12 @@ class PairSpec:
     prior_offset_frac: float = 0.08  # std of the tile-centre error, as a fraction of the tile side
     cross_appearance_prob: float = 0.85  # else UAV and map from the same year
     photometric: bool = True
+    # per-image blur probability and maximum per-pixel noise std (at jitter strength 1; the
+    # map tile gets half).  Both default to 0: they wipe out the fine texture that tells the
+    # two images' ground resolutions apart, and with them on (0.3, 0.03) the training loss
+    # of the from-scratch network stayed at chance (measured on same-year, scale-only pairs).
+    blur_prob: float = 0.0
+    pixel_noise: float = 0.0
     max_tries: int = 200
 
 
@@ -184,16 +190,17 @@ def _inside(points: np.ndarray, extent: tuple[float, float]) -> bool:
     return bool(np.all(points[:, 0] >= 0) and np.all(points[:, 0] <= extent[0]) and np.all(points[:, 1] >= 0) and np.all(points[:, 1] <= extent[1]))
 
 
-def photometric_jitter(rng: np.random.Generator, img: np.ndarray, strength: float = 1.0) -> np.ndarray:
+def photometric_jitter(rng: np.random.Generator, img: np.ndarray, strength: float = 1.0, blur_prob: float = 0.3, pixel_noise: float = 0.03) -> np.ndarray:
     """Sensor / season / haze differences: channel gains, gamma, contrast, blur, noise, sometimes grey."""
     x = img.astype(np.float32) / 255.0
     x = x * rng.uniform(1 - 0.2 * strength, 1 + 0.2 * strength, 3)
     x = np.clip(x, 0, 1) ** rng.uniform(1 - 0.3 * strength, 1 + 0.3 * strength)
     m = x.mean()
     x = (x - m) * rng.uniform(1 - 0.3 * strength, 1 + 0.3 * strength) + m + rng.normal(0, 0.05 * strength)
-    if rng.random() < 0.3 * strength:
+    if rng.random() < blur_prob * strength:
         x = cv2.GaussianBlur(x, (0, 0), rng.uniform(0.4, 1.2))
-    x = x + rng.normal(0, rng.uniform(0, 0.03 * strength), x.shape).astype(np.float32)
+    if pixel_noise > 0:
+        x = x + rng.normal(0, rng.uniform(0, pixel_noise * strength), x.shape).astype(np.float32)
     if rng.random() < 0.1 * strength:
         x = np.repeat(x.mean(axis=2, keepdims=True), 3, axis=2)
     return (np.clip(x, 0, 1) * 255 + 0.5).astype(np.uint8)
@@ -234,8 +241,8 @@ def sample_pair(rng: np.random.Generator, ortho: Orthophoto, spec: PairSpec, app
     tile = render_tile(ortho, a, tuple(prior_c), tile_size, px)
     uav = render_uav(ortho, b, hmg, px, footprint)
     if spec.photometric:
-        tile = photometric_jitter(rng, tile, 0.5)
-        uav = photometric_jitter(rng, uav, 1.0)
+        tile = photometric_jitter(rng, tile, 0.5, spec.blur_prob, spec.pixel_noise)
+        uav = photometric_jitter(rng, uav, 1.0, spec.blur_prob, spec.pixel_noise)
     meta = {
         "ortho": ortho.name, "map": ortho.labels[a], "uav": ortho.labels[b], "hfov_deg": float(np.rad2deg(hfov)),
         "roll_deg": float(np.rad2deg(roll)), "pitch_deg": float(np.rad2deg(pitch)),

@@ -80,3 +80,81 @@ def test_loss_is_zero_at_the_truth_and_config_rejects_unknown_keys():
     assert float(loss) == pytest.approx(0.1 + 2.0 * 2.0, abs=1e-5)  # |dlog| + beta (1 - cos pi)
     with pytest.raises(ConfigError, match="unknown keys"):
         spec_from({"pxx": 3})
+
+
+def test_eval_mode_network_matches_the_trained_one_after_a_few_batches():
+    """BatchNorm running statistics must follow the batches within ~100 steps: with
+    torchvision's momentum 0.01 the eval-mode (= exported ONNX, = validated) network lagged
+    far behind the one being trained (held-out median |log s| 0.29 vs 0.20 after 150 steps)."""
+    from aeromap_fg.training.model import ScaleYawNet
+    from aeromap_fg.training.train import to_tensor
+
+    torch.manual_seed(0)
+    b = sample_batch(np.random.default_rng(1), procedural_orthos([2], 256), None, PairSpec(px=64, tile_size_m=(100, 200)), 8)
+    u, t = to_tensor(b["uav"]), to_tensor(b["tile"])
+    model = ScaleYawNet(hidden=32, dropout=0.0, n_bins=8)
+    model.train()
+    with torch.no_grad():
+        for _ in range(100):
+            want = model(u, t)[0]
+        model.eval()
+        got = model(u, t)[0]
+    # the per-pair predictions of both modes agree (momentum 0.01: correlation 0.17, 0.1: 0.94)
+    assert np.corrcoef(want.numpy(), got.numpy())[0, 1] > 0.8
+
+
+def test_sampled_pairs_show_the_tile_content_under_their_labels():
+    """Warping the map tile by the pair's labels (scale, yaw, the prior offset) reproduces the
+    UAV view (same appearance, no jitter): normalised cross-correlation high, and low for a
+    wrong yaw.  A label or sign convention error makes the data unlearnable (flat loss)."""
+    import cv2
+
+    from aeromap_fg.training.pairs import Orthophoto, sample_pair
+
+    world = Orthophoto("w", procedural_world(4, 512, 1), ["a"], 4.0)
+    spec = PairSpec(px=64, tile_size_m=(250, 400), scale=(0.5, 0.9), photometric=False, max_tilt_deg=2.0)
+    rng = np.random.default_rng(3)
+
+    def ncc(a, b, mask):
+        a, b = a[mask], b[mask]
+        a, b = (a - a.mean()) / (a.std() + 1e-6), (b - b.mean()) / (b.std() + 1e-6)
+        return float((a * b).mean())
+
+    right, wrong = [], []
+    for _ in range(8):
+        p = sample_pair(rng, world, spec, (0, 0))
+        px, c = spec.px, (spec.px - 1) / 2
+        s_t, s_u = p.tile_size_m / px, p.tile_size_m * p.scale / px
+        off = np.asarray(p.meta["prior_offset_m"])  # prior (tile centre) - true centre
+        uu, vv = np.meshgrid(np.arange(px), np.arange(px))
+        dx, dy = (uu - c) * s_u, -(vv - c) * s_u
+        for yaw, out in ((p.yaw_rad, right), (p.yaw_rad + np.pi / 2, wrong)):
+            e = dx * np.cos(yaw) + dy * np.sin(yaw) - off[0]
+            n = -dx * np.sin(yaw) + dy * np.cos(yaw) - off[1]
+            mu, mv = (e / s_t + c).astype(np.float32), (c - n / s_t).astype(np.float32)
+            warped = cv2.remap(p.tile.mean(2).astype(np.float32), mu, mv, cv2.INTER_LINEAR)
+            mask = (mu >= 0) & (mu <= px - 1) & (mv >= 0) & (mv <= px - 1)
+            out.append(ncc(warped, p.uav.mean(2).astype(np.float32), mask))
+    assert np.median(right) > 0.8 and np.median(wrong) < 0.5, (right, wrong)
+
+
+def test_default_pair_jitter_keeps_fine_texture():
+    """The default photometric jitter changes colour, not the fine texture the scale cue lives
+    in (blur and per-pixel noise, which left the training at chance, are off by default)."""
+    import cv2
+
+    from aeromap_fg.training.pairs import photometric_jitter
+
+    img = procedural_world(5, 128, 1)[0]
+    spec = PairSpec()
+
+    def detail(x):
+        g = x.astype(np.float32).mean(2)
+        return float(np.abs(cv2.Laplacian(g, cv2.CV_32F)).mean() / (g.std() + 1e-6))
+
+    base = detail(img)
+    rng = np.random.default_rng(0)
+    ratios = [detail(photometric_jitter(rng, img, 1.0, spec.blur_prob, spec.pixel_noise)) / base for _ in range(20)]
+    assert 0.8 < np.min(ratios) and np.max(ratios) < 1.25, ratios
+    noisy = [detail(photometric_jitter(rng, img, 1.0, 1.0, 0.03)) / base for _ in range(20)]
+    assert np.ptp(noisy) > 0.3  # the knobs do change it when asked
