@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from aeromap_fg.config import from_dict, load_yaml, resolve_preset
+from aeromap_fg.config import from_dict, load_yaml, merge, resolve_preset
 from aeromap_fg.errors import ConfigError
 
 
@@ -142,16 +142,6 @@ class SimConfig:
     site_defaults: dict[str, Any] = field(default_factory=dict)
 
 
-def _merge(base: dict, override: dict) -> dict:
-    out = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def _tuples(cls, obj):
     """YAML gives lists where the dataclasses want tuples; convert known tuple fields."""
     import dataclasses
@@ -174,11 +164,11 @@ def sim_config_from_dict(data: dict[str, Any], where: str = "sim config") -> Sim
     site_defaults = data.get("site_defaults") or {}
     flight_defaults = data.get("flight_defaults") or {}
     sites = [
-        _tuples(SiteConfig, from_dict(SiteConfig, _merge(site_defaults, s), f"{where}.sites[{i}]"))
+        _tuples(SiteConfig, from_dict(SiteConfig, merge(site_defaults, s), f"{where}.sites[{i}]"))
         for i, s in enumerate(data.pop("sites", []) or [])
     ]
     flights = [
-        _tuples(FlightConfig, from_dict(FlightConfig, _merge(flight_defaults, f), f"{where}.flights[{i}]"))
+        _tuples(FlightConfig, from_dict(FlightConfig, merge(flight_defaults, f), f"{where}.flights[{i}]"))
         for i, f in enumerate(data.pop("flights", []) or [])
     ]
     cfg = from_dict(SimConfig, data, where)
