@@ -25,6 +25,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--out", default="results/render_bench.json")
+    ap.add_argument("--backend", default="auto", choices=("auto", "numba", "numpy"), help="ray-casting traversal")
     args = ap.parse_args(argv)
 
     from aeromap_fg.sim import load_sim_config, make_camera
@@ -50,8 +51,22 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     renderer = FrameRenderer(camera, world.dsm, tex, (world.gsd, world.e_min, world.n_max), dem=world.dem,
                              building_id=world.building_id, roof_colour=np.array([b.colour for b in world.buildings]),
-                             sun_azimuth_deg=app.sun_azimuth_deg, sun_elevation_deg=app.sun_elevation_deg)  # fmt: skip
+                             sun_azimuth_deg=app.sun_azimuth_deg, sun_elevation_deg=app.sun_elevation_deg,
+                             raycast_backend=args.backend)  # fmt: skip
     t_setup = time.perf_counter() - t0
+    # warm-up, kept out of the per-frame figures: the first trace compiles the numba kernel
+    # (or loads it from numba's on-disk cache) and touches the site's pyramid for the first time
+    T_first = path.T_world_body[idx[0]] @ camera.T_body_camera(path.gimbal_rpy_deg[idx[0]])
+    t0, c0 = time.perf_counter(), time.process_time()
+    renderer.trace(T_first)
+    first_s, first_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    backend = renderer.tracer.backend
+    cache = {}
+    if backend == "numba":
+        from aeromap_fg.sim.raycast import _march_rays
+
+        st = _march_rays.stats
+        cache = {"cache_hits": sum(st.cache_hits.values()), "cache_misses": sum(st.cache_misses.values())}
     rng = np.random.default_rng(0)
     trace_ms, full_ms, trace_cpu, full_cpu, iters, wall_frac = [], [], [], [], [], []
     load0 = os.getloadavg()[0]
@@ -77,12 +92,16 @@ def main(argv=None) -> int:
         "trace_cpu_ms": {"mean": float(np.mean(trace_cpu)), "median": float(np.median(trace_cpu)), "p90": float(np.percentile(trace_cpu, 90))},
         "render_cpu_ms": {"mean": float(np.mean(full_cpu)), "median": float(np.median(full_cpu)), "p90": float(np.percentile(full_cpu, 90))},
         "mean_iterations": float(np.mean(iters)), "wall_pixel_fraction": float(np.mean(wall_frac)),
+        "backend": backend, "first_trace_s": first_s, "first_trace_cpu_s": first_cpu_s, "numba_cache": cache,
         "world_s": t_world, "texture_s": t_tex, "renderer_setup_s": t_setup,
         "load_average": [load0, load1], "cpu_count": os.cpu_count(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
         "target_ms": 100.0,
     }  # fmt: skip
     print(f"render benchmark ({args.preset}: {camera.width}x{camera.height}, site {world.width}x{world.height} px, "
           f"{len(idx)} frames, load average {load0:.1f}-{load1:.1f} on {os.cpu_count()} cores)")
+    how = {"numba": "numba compile" if cache.get("cache_misses") else "numba cache load", "numpy": "numpy"}[backend]
+    print(f"ray casting backend {backend}; first trace (warm-up, {how}, not in the table): "
+          f"{1000 * first_cpu_s:.0f} ms CPU, {1000 * first_s:.0f} ms wall")
     print(f"{'stage':<22}{'mean ms':>10}{'median ms':>11}{'p90 ms':>9}")
     for key, label in (("trace_ms", "ray casting (wall)"), ("trace_cpu_ms", "ray casting (CPU)"),
                        ("render_ms", "full frame (wall)"), ("render_cpu_ms", "full frame (CPU)")):

@@ -16,6 +16,11 @@ Speed comes from two conservative bounds, no approximation:
 
 The DSM is in grid units: X = (E - e_min) / gsd (cell j spans X in [j, j+1)),
 Y = (n_max - N) / gsd, Z = U in metres.
+
+The traversal runs in a numba-compiled per-ray loop when numba imports (``backend="auto"``;
+compiled once and cached on disk) and otherwise in lock-step numpy over all rays, which is
+the reference: both evaluate the same float32 expressions in the same order, so they give
+the same hit kind and range for every ray.
 """
 
 from __future__ import annotations
@@ -26,6 +31,118 @@ import numpy as np
 
 #: Result codes of a ray: what it hit.
 MISS, TOP, FACADE_X, FACADE_Y = 0, 1, 2, 3
+
+#: Traversal implementations; "auto" picks numba when it imports.
+BACKENDS = ("auto", "numba", "numpy")
+
+try:  # optional: the compiled traversal
+    import numba
+except ImportError:  # pragma: no cover - exercised where numba is not installed
+    numba = None
+
+
+def numba_available() -> bool:
+    """Whether the compiled traversal can be used (numba imports)."""
+    return numba is not None
+
+
+def _jit(**options):
+    """numba.njit with ``options`` (lazy: compiles on the first call), or no-op without numba."""
+    return numba.njit(**options) if numba is not None else (lambda f: f)
+
+
+@_jit(inline="always")
+def _fmin(a, b):
+    # np.minimum semantics (a NaN operand wins), unlike Python's min
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@_jit(inline="always")
+def _fmax(a, b):
+    # np.maximum semantics
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+# cache=True: the machine code is stored next to this module (__pycache__) and reused by later
+# processes; single-threaded on purpose (the renderer's budget is per core)
+@_jit(cache=True, nogil=True, error_model="numpy")
+def _march_rays(idx, t, level, dx, dy, inv_dx, inv_dy, inv_dz, eps_x, eps_y, step_x, step_y,
+                lx, ly, lz, flat, base_lin, stride, w_loc, h_loc, may_leave, top_level, max_iterations,
+                t_out, kind_out):  # fmt: skip
+    """Per-ray form of :meth:`HeightfieldTracer._march_numpy` (compiled by numba; also runs as Python).
+
+    Every float32 operation of the numpy loop is repeated here in the same order and type
+    (no fused multiply-add, no fast-math), so the results are identical. Returns the number
+    of steps each ray took.
+    """
+    n = idx.shape[0]
+    steps = np.zeros(n, dtype=np.int64)
+    zero32 = np.float32(0.0)
+    wall_tol = np.float32(1e-4)
+    w_f, h_f = np.float32(w_loc), np.float32(h_loc)
+    for k in range(n):
+        tk = t[k]
+        lev = np.int64(level[k])
+        dxk, dyk, idz = dx[k], dy[k], inv_dz[k]
+        idx_k, idy_k = inv_dx[k], inv_dy[k]
+        ex, ey = eps_x[k], eps_y[k]
+        sx, sy = np.int64(step_x[k]), np.int64(step_y[k])
+        it = 0
+        while it < max_iterations:
+            it += 1
+            x = tk * dxk + lx
+            y = tk * dyk + ly
+            if x >= zero32 and x < w_f and y >= zero32 and y < h_f:
+                xi = np.int64(np.int32(x))
+                yi = np.int64(np.int32(y))
+            elif may_leave:
+                break  # leaves the grid: a miss
+            else:  # cannot happen (see trace); keeps the table look-up in bounds regardless
+                xi = 0
+                yi = 0
+            cx = xi >> lev
+            cy = yi >> lev
+            t_m = (flat[base_lin[lev] + cx + cy * stride] - lz) * idz
+            tx = (np.float32(np.int32((cx + sx) << lev)) - lx) * idx_k
+            ty = (np.float32(np.int32((cy + sy) << lev)) - ly) * idy_k
+            t_exit = _fmin(tx, ty)
+            t_next = _fmin(tx + ex, ty + ey)
+            above = t_m > tk
+            top_in = above and t_m < t_exit
+            if lev == 0 and (not above or top_in):
+                j = idx[k]
+                if not above and t_m < tk - wall_tol:
+                    fx = abs(x - np.rint(x))
+                    fy = abs(y - np.rint(y))
+                    if fx * abs(dyk) <= fy * abs(dxk):  # the x wall was crossed last
+                        t_out[j] = tk - ex
+                        kind_out[j] = 2
+                    else:
+                        t_out[j] = tk - ey
+                        kind_out[j] = 3
+                else:
+                    t_out[j] = _fmax(t_m, tk)
+                    kind_out[j] = 1
+                break
+            if top_in:
+                t_next = t_m
+            if above:
+                tk = t_next
+            lev += 1 if (above and not top_in) else -1
+            if lev < 0:
+                lev = 0
+            elif lev > top_level:
+                lev = top_level
+        steps[k] = it
+    return steps
 
 
 def _pool(a: np.ndarray, op) -> np.ndarray:
@@ -51,7 +168,13 @@ class TraceResult:
 class HeightfieldTracer:
     """Casts rays against a DSM given on a north-up grid (see the module docstring)."""
 
-    def __init__(self, dsm: np.ndarray, gsd_m: float, e_min: float, n_max: float) -> None:
+    def __init__(self, dsm: np.ndarray, gsd_m: float, e_min: float, n_max: float, backend: str = "auto") -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown ray-casting backend {backend!r} (one of {', '.join(BACKENDS)})")
+        if backend == "numba" and not numba_available():
+            raise ImportError("the numba ray-casting backend needs numba (pip install numba)")
+        #: the traversal in use: "numba" or "numpy"
+        self.backend = "numba" if backend == "numba" or (backend == "auto" and numba_available()) else "numpy"
         dsm = np.asarray(dsm, dtype=np.float64)
         if dsm.ndim != 2 or not np.all(np.isfinite(dsm)):
             raise ValueError("the DSM must be a finite 2D array")
@@ -213,12 +336,42 @@ class HeightfieldTracer:
         eps_y = np.clip(f32(2e-3) / np.maximum(ady, f32(1e-12)), 1e-4, 0.05).astype(f32)
         step_x = (inv_dx >= 0).astype(np.int32)
         step_y = (inv_dy >= 0).astype(np.int32)
-        idx = active.astype(np.int64)
-        alive = np.ones(active.size, dtype=bool)
-        n_alive = active.size
+        march = self._march_numba if self.backend == "numba" else self._march_numpy
+        # finished rays that wait for compaction in the numpy loop may step to inf/NaN positions
+        # (their results are already stored): not worth a warning
+        with np.errstate(invalid="ignore", over="ignore"):
+            iterations, work = march(
+                active.astype(np.int64), t, level, dx, dy, inv_dx, inv_dy, inv_dz, eps_x, eps_y, step_x, step_y,
+                lx, ly, lz, base_lin, w_loc, h_loc, may_leave, top_level, max_iterations, t_out, kind_out,
+            )  # fmt: skip
+        self.last_iterations = iterations
+        self.last_work = work / max(1, active.size)
+        return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), iterations)
+
+    def _march_numba(self, idx, t, level, dx, dy, inv_dx, inv_dy, inv_dz, eps_x, eps_y, step_x, step_y,
+                     lx, ly, lz, base_lin, w_loc, h_loc, may_leave, top_level, max_iterations, t_out, kind_out):  # fmt: skip
+        """The traversal of :meth:`_march_numpy`, one ray at a time in compiled code."""
+        steps = _march_rays(
+            idx, t, level.astype(np.int32), dx, dy, inv_dx, inv_dy, inv_dz, eps_x, eps_y, step_x, step_y,
+            np.float32(lx), np.float32(ly), np.float32(lz), self._flat_max, base_lin, int(self._stride),
+            int(w_loc), int(h_loc), bool(may_leave), int(top_level), int(max_iterations), t_out, kind_out,
+        )  # fmt: skip
+        return int(steps.max()), int(steps.sum())
+
+    def _march_numpy(self, idx, t, level, dx, dy, inv_dx, inv_dy, inv_dz, eps_x, eps_y, step_x, step_y,
+                     lx, ly, lz, base_lin, w_loc, h_loc, may_leave, top_level, max_iterations, t_out, kind_out):  # fmt: skip
+        """Lock-step traversal of all rays in numpy (the reference; fills ``t_out``, ``kind_out``).
+
+        Returns (iterations, ray steps computed); rays that finished stay in the arrays until
+        a compaction, so the second figure counts some idle steps.
+        """
+        f32 = np.float32
+        flat, stride = self._flat_max, self._stride
+        alive = np.ones(idx.size, dtype=bool)
+        n_alive = idx.size
 
         # Work buffers, allocated once: fresh large arrays every step would page-fault.
-        n_max = active.size
+        n_max = idx.size
         fb = {k: np.empty(n_max, dtype=f32) for k in ("x", "y", "tx", "ty", "tm", "te")}
         ib = {k: np.empty(n_max, dtype=np.int32) for k in ("xi", "yi", "cx", "cy", "tmp")}
         ib["lin"] = np.empty(n_max, dtype=np.int64)
@@ -240,10 +393,15 @@ class HeightfieldTracer:
             np.copyto(xi, x, casting="unsafe")
             np.copyto(yi, y, casting="unsafe")
             outside = None
-            if may_leave and (x.min() < 0 or y.min() < 0 or xi.max() >= w_loc or yi.max() >= h_loc):
-                outside = (x < 0) | (y < 0) | (xi >= w_loc) | (yi >= h_loc)
-                xi[outside] = 0
-                yi[outside] = 0
+            if may_leave:
+                # written so that NaN counts as outside: finished rays that are not compacted
+                # yet keep stepping and may leave the grid with a non-finite position
+                outside = ~((x >= 0) & (x < w_loc) & (y >= 0) & (y < h_loc))
+                if outside.any():
+                    xi[outside] = 0
+                    yi[outside] = 0
+                else:
+                    outside = None
             np.right_shift(xi, level, out=cx)
             np.right_shift(yi, level, out=cy)
             np.take(base_lin, level, out=lin)
@@ -311,9 +469,7 @@ class HeightfieldTracer:
                 idx, t, level, alive = idx[keep], t[keep], level[keep], alive[keep]
                 dx, dy, inv_dx, inv_dy, inv_dz = dx[keep], dy[keep], inv_dx[keep], inv_dy[keep], inv_dz[keep]
                 eps_x, eps_y, step_x, step_y = eps_x[keep], eps_y[keep], step_x[keep], step_y[keep]
-        self.last_iterations = iterations
-        self.last_work = work / max(1, active.size)
-        return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), iterations)
+        return iterations, work
 
 
 class BlockedRays:

@@ -47,11 +47,12 @@ class FrameRenderer:
         noise_sigma: float = 2.0,
         vignetting: float = 0.25,
         block: int = 8,
+        raycast_backend: str = "auto",
     ) -> None:
         gsd, e_min, n_max = grid
         self.camera = camera
         self.gsd, self.e_min, self.n_max = gsd, e_min, n_max
-        self.tracer = HeightfieldTracer(dsm, gsd, e_min, n_max)
+        self.tracer = HeightfieldTracer(dsm, gsd, e_min, n_max, backend=raycast_backend)
         self.texture = np.ascontiguousarray(texture_rgb)
         self.dem = dem
         self.building_id = building_id

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from aeromap_fg.sim.raycast import FACADE_X, FACADE_Y, MISS, TOP, BlockedRays, HeightfieldTracer
 
@@ -56,3 +57,71 @@ def test_blocked_image_rays_round_trip():
     res = tr.trace(np.array([0.0, 0.0, 50.0]), rays.rotated(R))
     t = rays.to_image(res.t)
     assert np.allclose(t * ref[..., 2], 50.0, atol=1e-3)
+
+
+def _random_world(seed):
+    rng = np.random.default_rng(seed)
+    dsm = np.full((180, 210), 100.0) + rng.normal(0, 0.2, (180, 210))
+    for _ in range(80):
+        i, j = rng.integers(0, 175), rng.integers(0, 205)
+        dsm[i : i + rng.integers(2, 14), j : j + rng.integers(2, 14)] += rng.uniform(3, 40)
+    return rng, dsm
+
+
+def _mixed_rays(rng, n=6000):
+    """Steep and grazing rays, rays along the grid axes, upward rays and rays that leave the grid."""
+    d = rng.normal(size=(n, 3))
+    d[:, 2] = -np.abs(d[:, 2]) * rng.uniform(0.02, 3.0, n)
+    d[:40, 2] = np.abs(d[:40, 2]) + 0.1  # upward: miss
+    d[40:200, 0] = 0.0  # along north-south: runs exactly along cell columns
+    d[200:360, 1] = 0.0  # along east-west
+    d[360:400, :2] = 0.0  # straight down
+    d[400:600, 2] = -1e-3  # almost horizontal: leave the grid
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def test_numba_and_numpy_traversals_agree():
+    pytest.importorskip("numba")
+    rng, dsm = _random_world(3)
+    ref = HeightfieldTracer(dsm, 0.5, -60.0, 50.0, backend="numpy")
+    jit = HeightfieldTracer(dsm, 0.5, -60.0, 50.0, backend="numba")
+    assert (ref.backend, jit.backend) == ("numpy", "numba")
+    # origins inside, at a cell corner (rays along the axes then run along walls), and outside the grid
+    for o in ([1.0, -2.0, 180.0], [-60.0 + 0.5 * 40, 50.0 - 0.5 * 30, 150.0], [-80.0, 70.0, 200.0]):
+        d = _mixed_rays(rng)
+        a, b = ref.trace(np.array(o), d), jit.trace(np.array(o), d)
+        assert np.array_equal(a.kind, b.kind)
+        assert np.array_equal(np.isnan(a.t), np.isnan(b.t))
+        hit = np.isfinite(a.t)
+        assert np.all(np.abs(a.t[hit] - b.t[hit]) <= 1e-6 * a.t[hit])
+        assert a.iterations == b.iterations
+        assert np.all(a.kind[:40] == MISS)
+        if o[0] > -60.0:  # from inside: every kind occurs, grazing rays leave the grid
+            assert {MISS, TOP, FACADE_X, FACADE_Y} <= set(np.unique(a.kind).tolist())
+            assert np.mean(a.kind[400:600] == MISS) > 0.5
+    # beams of image rays (the renderer's layout)
+    uu, vv = np.meshgrid(np.arange(64), np.arange(48))
+    rays = BlockedRays(np.stack([(uu - 32) / 40.0, (vv - 24) / 40.0], -1), 8)
+    c, s = np.cos(0.4), np.sin(0.4)
+    R = np.array([[1, 0, 0], [0, -c, s], [0, -s, -c]])  # 0.4 rad off nadir
+    a, b = ref.trace(np.array([5.0, -10.0, 170.0]), rays.rotated(R)), jit.trace(np.array([5.0, -10.0, 170.0]), rays.rotated(R))
+    assert np.array_equal(a.kind, b.kind) and np.allclose(a.t, b.t, rtol=1e-6, atol=0, equal_nan=True)
+
+
+def test_numpy_traversal_survives_finished_rays_leaving_the_grid():
+    # a finished ray kept in the lock-step arrays used to step out of the grid to a NaN position
+    # and crash the table look-up once another ray left the grid too
+    rng, dsm = _random_world(1)
+    tr = HeightfieldTracer(dsm, 0.5, -60.0, 50.0, backend="numpy")
+    d = _mixed_rays(rng, 3000)
+    d[600] = (-0.75691242, 0.0, -0.65351633)
+    o = np.array([20.0, -40.0, 190.0])
+    res = tr.trace(o, d)
+    for k in (600, 601, 1000):
+        ref = _brute(dsm, 0.5, -60.0, 50.0, o, d[k], t_max=400.0)
+        assert np.isnan(ref) == np.isnan(res.t[k]) and (np.isnan(ref) or abs(ref - res.t[k]) < 0.01)
+
+
+def test_unknown_backend_is_rejected():
+    with pytest.raises(ValueError, match="backend"):
+        HeightfieldTracer(np.zeros((4, 4)), 1.0, 0.0, 4.0, backend="cuda")
