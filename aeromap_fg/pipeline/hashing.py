@@ -19,14 +19,25 @@ def sha256_file(path: str | Path) -> str:
     return digest.hexdigest()
 
 
+#: digests of directories already hashed in this process, by (path, files' names, sizes, mtimes):
+#: a sweep names the same site and flight in many jobs, and a site is hundreds of MB
+_TREE_CACHE: dict[tuple, str] = {}
+
+
 def sha256_tree(path: str | Path) -> str:
     """SHA-256 over every file below a directory (relative names and contents), order-independent."""
     root = Path(path)
+    files = sorted(p for p in root.rglob("*") if p.is_file())
+    signature = (str(root.resolve()), tuple((str(f.relative_to(root)), f.stat().st_size, f.stat().st_mtime_ns) for f in files))
+    cached = _TREE_CACHE.get(signature)
+    if cached is not None:
+        return cached
     digest = hashlib.sha256()
-    for file in sorted(p for p in root.rglob("*") if p.is_file()):
+    for file in files:
         digest.update(str(file.relative_to(root)).encode())
         digest.update(sha256_file(file).encode())
-    return digest.hexdigest()
+    _TREE_CACHE[signature] = digest.hexdigest()
+    return _TREE_CACHE[signature]
 
 
 def sha256_path(path: str | Path) -> str:

@@ -80,3 +80,14 @@ def test_dask_local_cluster(tmp_path):
         assert [r.result["value"]["value"] for r in summary.results] == [5, 10, 17]
         again = run_sweep(_jobs(tmp_path, [2, 3, 4]), tmp_path / "cache", scheduler=cluster.scheduler_address, progress=False)
         assert again.n_cached == 3
+
+
+def test_directory_hash_follows_content_and_is_memoised(tmp_path):
+    from aeromap_fg.pipeline.hashing import sha256_tree
+
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "a.txt").write_text("one")
+    first = sha256_tree(tmp_path / "d")
+    assert sha256_tree(tmp_path / "d") == first
+    (tmp_path / "d" / "a.txt").write_text("two")  # new size/mtime: hashed again
+    assert sha256_tree(tmp_path / "d") != first
