@@ -296,9 +296,14 @@ class HeightfieldTracer:
         active = np.flatnonzero(down.ravel())
         if active.size == 0:
             return TraceResult(t_out.reshape(d.shape[:-1]), kind_out.reshape(d.shape[:-1]), 0)
-        dx, dy, dz = bdx.ravel()[active], bdy.ravel()[active], bdz.ravel()[active]
-        block_of = active // per_block
-        zr_hi, zr_lo = z_hi[block_of].astype(f32), z_lo[block_of].astype(f32)
+        if active.size == n_total:  # all rays point down (the usual camera): no gathers needed
+            dx, dy, dz = bdx.ravel(), bdy.ravel(), bdz.ravel()
+            zr_hi = np.repeat(z_hi.astype(f32), per_block)
+            zr_lo = np.repeat(z_lo.astype(f32), per_block)
+        else:
+            dx, dy, dz = bdx.ravel()[active], bdy.ravel()[active], bdz.ravel()[active]
+            block_of = active // per_block
+            zr_hi, zr_lo = z_hi[block_of].astype(f32), z_lo[block_of].astype(f32)
         lz = f32(oz)
         inv_dz = f32(1.0) / dz
         t = np.maximum((zr_hi - lz) * inv_dz, f32(0.0))

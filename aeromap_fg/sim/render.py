@@ -86,18 +86,18 @@ class FrameRenderer:
         pn = o[1] + dirs[..., 1] * t
         # walls sample the texture a little inside the (taller) cell they belong to
         wall = (kind == FACADE_X) | (kind == FACADE_Y)
-        if wall.any():
-            dw = dirs[wall]
+        rows, cols = np.nonzero(wall)  # wall pixels, in the row-major order of boolean indexing
+        if rows.size:
+            dw = dirs[rows, cols]
             step = np.float32(0.35 * self.gsd) / np.maximum(np.hypot(dw[:, 0], dw[:, 1]), np.float32(1e-6))
-            pe[wall] += dw[:, 0] * step
-            pn[wall] += dw[:, 1] * step
+            pe[rows, cols] += dw[:, 0] * step
+            pn[rows, cols] += dw[:, 1] * step
         u = (pe - np.float32(self.e_min)) * np.float32(1.0 / self.gsd) - np.float32(0.5)
         v = (np.float32(self.n_max) - pn) * np.float32(1.0 / self.gsd) - np.float32(0.5)
         img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
         img *= np.float32(1.0 / 255.0)
-        if wall.any() and self.building_id is not None:
-            P = np.stack([pe, pn, o[2] + dirs[..., 2] * t], -1)
-            self._shade_walls(img, wall, kind, dirs, P, u, v)
+        if rows.size and self.building_id is not None:
+            self._shade_walls(img, rows, cols, kind, dirs, o, t, pe, pn, u, v)
         img[~hit] = 0.0
         img *= self.vignette[..., None] * np.float32(255.0)
         if self.blur_sigma_px > 0:
@@ -113,16 +113,18 @@ class FrameRenderer:
         depth = np.where(hit, rng_t * self.ray_z, np.nan).astype(np.float32)
         return RenderedFrame(rgb=rgb, depth_m=depth, range_m=rng_t.astype(np.float32), kind=kind)
 
-    def _shade_walls(self, img, wall, kind, dirs, P, u, v) -> None:
-        ui = np.clip(np.rint(u[wall]).astype(np.int64), 0, self.building_id.shape[1] - 1)
-        vi = np.clip(np.rint(v[wall]).astype(np.int64), 0, self.building_id.shape[0] - 1)
+    def _shade_walls(self, img, rows, cols, kind, dirs, o, t, pe, pn, u, v) -> None:
+        """Wall colour at the wall pixels (``rows``, ``cols``); only those pixels are touched."""
+        ui = np.clip(np.rint(u[rows, cols]).astype(np.int64), 0, self.building_id.shape[1] - 1)
+        vi = np.clip(np.rint(v[rows, cols]).astype(np.int64), 0, self.building_id.shape[0] - 1)
         bid = self.building_id[vi, ui]
         is_b = bid >= 0
         if not is_b.any():
             return
-        d = dirs[wall][is_b]
-        k = kind[wall][is_b]
-        p = P[wall][is_b]
+        r, c = rows[is_b], cols[is_b]
+        d = dirs[r, c]
+        k = kind[r, c]
+        pz = o[2] + d[:, 2] * t[r, c]
         # outward wall normal opposes the ray across the wall's axis
         normal = np.zeros((len(d), 3), dtype=np.float32)
         xs = k == FACADE_X
@@ -131,10 +133,9 @@ class FrameRenderer:
         lit = 0.45 + 0.55 * np.clip(normal @ self.sun.astype(np.float32), 0, 1)
         colour_idx = self.roof_colour[bid[is_b]] if self.roof_colour is not None else np.zeros(is_b.sum(), int)
         base = _WALL_LUT[colour_idx % len(_WALL_LUT)]
-        ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else p[:, 2] - 10.0
-        z_rel = p[:, 2] - ground
-        along = np.where(xs, p[:, 1], p[:, 0])
+        ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else pz - 10.0
+        z_rel = pz - ground
+        along = np.where(xs, pn[r, c], pe[r, c])
         window = (np.mod(z_rel, 3.0) > 1.0) & (np.mod(z_rel, 3.0) < 2.2) & (np.mod(along, 2.6) > 0.6) & (np.mod(along, 2.6) < 1.9)
         shade = lit * np.where(window, 0.45, 1.0)
-        rows, cols = np.nonzero(wall)
-        img[rows[is_b], cols[is_b]] = base * shade[:, None]
+        img[r, c] = base * shade[:, None]
