@@ -3,7 +3,10 @@
 Builds the site of a sim preset (default: the demo's), flies its first flight and renders
 ``--frames`` of its map-update frames. Prints a table and writes JSON. Both wall-clock and
 process CPU time are given: on a shared machine the CPU time is the one-core figure (the
-load average is recorded too).
+load average is recorded too). The first trace is a warm-up outside the per-frame figures:
+with the numba traversal it compiles the kernel (or loads it from numba's on-disk cache,
+the usual case after the first run) and is reported on its own line and in the JSON
+(``first_trace_cpu_s``, ``numba_cache``). ``--backend numpy`` measures the numpy fallback.
 
     OMP_NUM_THREADS=1 python eval/render_bench.py --preset default --frames 20 --out results/render_bench.json
 """

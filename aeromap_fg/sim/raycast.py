@@ -166,7 +166,13 @@ class TraceResult:
 
 
 class HeightfieldTracer:
-    """Casts rays against a DSM given on a north-up grid (see the module docstring)."""
+    """Casts rays against a DSM given on a north-up grid (see the module docstring).
+
+    ``backend``: "auto" (numba when it imports, else numpy), "numba" or "numpy"; the one in
+    use is :attr:`backend`. After :meth:`trace`, ``last_iterations`` is the most steps any ray
+    took and ``last_work`` the mean steps per ray (numpy: including the idle steps of finished
+    rays that wait for a compaction).
+    """
 
     def __init__(self, dsm: np.ndarray, gsd_m: float, e_min: float, n_max: float, backend: str = "auto") -> None:
         if backend not in BACKENDS:

@@ -125,3 +125,15 @@ def test_numpy_traversal_survives_finished_rays_leaving_the_grid():
 def test_unknown_backend_is_rejected():
     with pytest.raises(ValueError, match="backend"):
         HeightfieldTracer(np.zeros((4, 4)), 1.0, 0.0, 4.0, backend="cuda")
+
+
+def test_without_numba_auto_falls_back_to_numpy(monkeypatch):
+    import aeromap_fg.sim.raycast as raycast
+
+    monkeypatch.setattr(raycast, "numba", None)
+    tr = HeightfieldTracer(np.zeros((8, 8)), 1.0, 0.0, 8.0)
+    assert tr.backend == "numpy"
+    res = tr.trace(np.array([4.0, 4.0, 10.0]), np.array([[0.0, 0.0, -1.0]]))
+    assert res.kind[0] == TOP and abs(res.t[0] - 10.0) < 1e-5
+    with pytest.raises(ImportError, match="numba"):
+        HeightfieldTracer(np.zeros((8, 8)), 1.0, 0.0, 8.0, backend="numba")
