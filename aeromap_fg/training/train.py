@@ -59,6 +59,10 @@ class TrainConfig:
     out: str = "aeromap_fg/models/scale_yaw_mnv3s.onnx"
     checkpoint: str = "/tmp/aeromap_fg_adapter_ckpt.pt"
     init_checkpoint: str | None = None  # warm start (continue a run with more time or new imagery)
+    # checkpoint selection on the validation: "scale+yaw" (median |log s| + median yaw error in
+    # rad) or "scale" (when yaw is not trained, beta = bins_weight = 0, its ~90 deg chance
+    # error would only add noise to the choice)
+    select: str = "scale+yaw"
 
 
 def to_tensor(images: np.ndarray):
@@ -96,7 +100,9 @@ def evaluate(model, pairs: list[Pair], batch: int = 64) -> dict[str, dict[str, f
             "bins": scale_yaw_errors(np.exp(l), yb, data["scale"], data["yaw"])}
 
 
-def _score(m: dict[str, float]) -> float:
+def _score(m: dict[str, float], select: str = "scale+yaw") -> float:
+    if select == "scale":
+        return m["median_abs_log_scale"]
     return m["median_abs_log_scale"] + math.radians(m["median_yaw_deg"])
 
 
@@ -156,6 +162,10 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
 
     from aeromap_fg.training.model import ScaleYawNet, scale_yaw_loss
 
+    if cfg.select not in ("scale+yaw", "scale"):
+        from aeromap_fg.errors import ConfigError
+
+        raise ConfigError(f"select must be 'scale+yaw' or 'scale', got {cfg.select!r}")
     torch.set_num_threads(cfg.threads)
     cv2.setNumThreads(1)
     torch.manual_seed(cfg.seed)
@@ -210,8 +220,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
             running[k] = 0.98 * running.get(k, v) + 0.02 * v
         if (step + 1) % cfg.val_every == 0 or step + 1 == cfg.steps:
             metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
-            head = min(metrics[key], key=lambda h: _score(metrics[key][h]))
-            score = _score(metrics[key][head])
+            head = min(metrics[key], key=lambda h: _score(metrics[key][h], cfg.select))
+            score = _score(metrics[key][head], cfg.select)
             history.append({"step": step + 1, "minutes": (time.time() - t0) / 60, "lr": lr, "train": dict(running), "val": metrics})
             log.info("step %d (%.1f min) loss %s | val (median |log s|, median yaw deg, %% within 10 deg) %s", step + 1, (time.time() - t0) / 60,
                      {k: round(v, 3) for k, v in running.items()},
@@ -223,8 +233,8 @@ def train(cfg: TrainConfig, progress: bool = True) -> dict:
     minutes = (time.time() - t0) / 60
     if best is None or (history and history[-1]["step"] != steps_done):
         metrics = {k: evaluate(model, v) for k, v in val_sets.items()}
-        head = min(metrics[key], key=lambda h: _score(metrics[key][h]))
-        score = _score(metrics[key][head])
+        head = min(metrics[key], key=lambda h: _score(metrics[key][h], cfg.select))
+        score = _score(metrics[key][head], cfg.select)
         history.append({"step": steps_done, "minutes": minutes, "train": dict(running), "val": metrics})
         if best is None or score < best:
             best, best_step, best_head = score, steps_done, head

@@ -190,20 +190,44 @@ def test_learned_model_loads_from_package_and_reproduces_its_card(naip):
     assert np.all((c >= 0) & (c <= 1))
 
 
-@pytest.mark.xfail(strict=True, reason="the shipped model, trained from scratch for 3000 steps (34 min, one CPU thread), does not beat chance on yaw "
-                   "(see aeromap_fg/models/scale_yaw_mnv3s.yaml); retrain with more compute, then drop this marker")
-def test_learned_model_beats_chance_on_held_out_cross_year_pairs(naip):
-    learned = make_adapter("learned")
+def _held_out_cross_year(naip, learned, n_rep: int = 20):
     from aeromap_fg.training.data import split_east
 
     _, val = split_east(naip, 0.3)
     rng = np.random.default_rng(7)
     spec = PairSpec(px=learned.px, photometric=False)
-    pairs = [sample_pair(rng, val, spec, (a, b)) for a, b in [(0, 3), (2, 3), (1, 0), (3, 2), (0, 2), (1, 3)] * 20]
-    res = [learned.estimate(p.uav, p.tile, AdapterPrior(tile_size_m=p.tile_size_m)) for p in pairs]
+    pairs = [sample_pair(rng, val, spec, (a, b)) for a, b in [(0, 3), (2, 3), (1, 0), (3, 2), (0, 2), (1, 3)] * n_rep]
+    return pairs, [learned.estimate(p.uav, p.tile, AdapterPrior(tile_size_m=p.tile_size_m)) for p in pairs]
+
+
+def test_learned_model_scale_beats_chance_on_held_out_cross_year_pairs(naip):
+    """The shipped model's scale on 120 held-out cross-year NAIP pairs (scale 0.5-2 log-uniform):
+    measured median |log s| error 0.108 (at 96 px) against 0.336 for the constant guess s = 1."""
+    learned = make_adapter("learned")
+    pairs, res = _held_out_cross_year(naip, learned)
+    err = np.abs(np.log([r.scale for r in res]) - np.log([p.scale for p in pairs]))
+    const = np.abs(np.log([p.scale for p in pairs]))
+    assert np.median(err) < 0.16 and np.median(err) < 0.75 * np.median(const)
+    assert learned.scale_informative
+
+
+@pytest.mark.xfail(strict=True, reason="the shipped model was trained for scale only (beta = 0: in the CPU budget the yaw terms "
+                   "stayed at chance and slowed the scale); its yaw is at chance (see aeromap_fg/models/scale_yaw_mnv3s.yaml)")
+def test_learned_model_yaw_beats_chance_on_held_out_cross_year_pairs(naip):
+    learned = make_adapter("learned")
+    pairs, res = _held_out_cross_year(naip, learned)
     yaw_err = yaw_error_deg([r.yaw_rad for r in res], [p.yaw_rad for p in pairs])
     # chance: median yaw error 90 deg, 5.6 % within 10 deg
     assert np.median(yaw_err) < 45.0 and np.mean(yaw_err <= 10) > 0.2
+
+
+def test_learned_informative_flags_follow_chance():
+    from aeromap_fg.frontend.adapters.learned import CHANCE_MEDIAN_ABS_LOG_SCALE, informative
+
+    assert CHANCE_MEDIAN_ABS_LOG_SCALE == pytest.approx(0.3466, abs=1e-4)
+    assert informative({"yaw_within_10deg_pct": 6.0, "median_abs_log_scale": 0.20}) == (False, True)
+    assert informative({"yaw_within_10deg_pct": 30.0, "median_abs_log_scale": 0.33}) == (True, False)
+    assert informative({}) == (False, False)
 
 
 def test_learned_batch_equals_single_and_bad_model_path(tmp_path):

@@ -21,6 +21,22 @@ log = logging.getLogger(__name__)
 #: Share of uniformly random yaw guesses within 10 deg of the truth.
 CHANCE_YAW_WITHIN_10_PCT = 100 * 20 / 360
 
+#: Median |log s| error of a constant guess s = 1 when log s is uniform on [log 0.5, log 2]
+#: (the training range): half of log 2.
+CHANCE_MEDIAN_ABS_LOG_SCALE = math.log(2) / 2
+
+
+def informative(validation: dict[str, float]) -> tuple[bool, bool]:
+    """(yaw, scale) of a model whose card reached these validation figures are better than
+    chance by a clear margin: yaw within 10 deg at least twice chance; median |log s| at
+    most 0.85 of chance (0.295)."""
+    within = validation.get("yaw_within_10deg_pct")
+    med = validation.get("median_abs_log_scale")
+    yaw_ok = within is not None and within >= 2 * CHANCE_YAW_WITHIN_10_PCT
+    scale_ok = med is not None and med <= 0.85 * CHANCE_MEDIAN_ABS_LOG_SCALE
+    return yaw_ok, scale_ok
+
+
 #: The model shipped with the package.
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "scale_yaw_mnv3s.onnx"
 
@@ -84,12 +100,17 @@ class LearnedAdapter(ScaleYawAdapter):
             raise ConfigError(f"learned adapter: {path} has no yaw_prob output for yaw_head=bins")
         self.yaw_head = yaw_head
         self.validation = {k.removeprefix("aeromap_fg.val_"): float(v) for k, v in meta.items() if k.startswith("aeromap_fg.val_")}
-        within = self.validation.get("yaw_within_10deg_pct")
-        if within is not None and within < CHANCE_YAW_WITHIN_10_PCT * 2:
-            # a model that never beat chance must not pass silently for a working adapter
+        self.yaw_informative, self.scale_informative = informative(self.validation)
+        if self.validation and not self.yaw_informative:
+            # a head that never beat chance must not pass silently for a working adapter
             log.warning("learned adapter %s: its validation reached only %.1f %% of yaw errors within 10 deg "
-                        "(chance %.1f %%); its output is not informative, retrain it (aeromap-fg train-adapter)",
-                        path.name, within, CHANCE_YAW_WITHIN_10_PCT)
+                        "(chance %.1f %%); its yaw output is not informative%s", path.name, self.validation.get("yaw_within_10deg_pct", float("nan")),
+                        CHANCE_YAW_WITHIN_10_PCT, "" if not self.scale_informative else " (its scale is: median |log s| error %.3f, chance %.3f)"
+                        % (self.validation["median_abs_log_scale"], CHANCE_MEDIAN_ABS_LOG_SCALE))
+        if self.validation and not self.scale_informative:
+            log.warning("learned adapter %s: its validation median |log-scale| error %.3f is no better than chance (%.3f); "
+                        "its scale output is not informative, retrain it (aeromap-fg train-adapter)", path.name,
+                        self.validation.get("median_abs_log_scale", float("nan")), CHANCE_MEDIAN_ABS_LOG_SCALE)
         self._outputs = [n for n in ("log_scale", "yaw_cs", "confidence", "yaw_prob") if n in outputs]
 
     def _blob(self, images: list[np.ndarray]) -> np.ndarray:
