@@ -230,6 +230,22 @@ def test_learned_informative_flags_follow_chance():
     assert informative({}) == (False, False)
 
 
+def test_learned_yaw_source_uses_the_prior_heading_when_the_model_yaw_is_at_chance():
+    u, t = _rgb(1, 128, 128), _rgb(2, 128, 128)
+    prior = AdapterPrior(heading_rad=7.0)
+    auto = make_adapter("learned")
+    model = make_adapter("learned", yaw_source="model")
+    r_model = model.estimate(u, t, prior)
+    assert r_model.extras["yaw_source"] == "model"
+    if not auto.yaw_informative:  # the shipped model (see its card): yaw from the prior, scale from the model
+        r = auto.estimate(u, t, prior)
+        assert r.yaw_rad == pytest.approx(7.0 - 2 * math.pi) and r.extras["yaw_source"] == "prior"
+        assert r.extras["model_yaw_rad"] == pytest.approx(r_model.yaw_rad, abs=1e-6) and r.scale == pytest.approx(r_model.scale)
+    assert make_adapter("learned", yaw_source="prior").estimate(u, t).extras["yaw_source"] == "model"  # no heading given
+    with pytest.raises(ConfigError, match="yaw_source"):
+        make_adapter("learned", yaw_source="compass")
+
+
 def test_learned_batch_equals_single_and_bad_model_path(tmp_path):
     learned = make_adapter("learned")
     u, t = [_rgb(i, 128, 128) for i in range(3)], [_rgb(10 + i, 128, 128) for i in range(3)]

@@ -61,12 +61,14 @@ class LearnedAdapter(ScaleYawAdapter):
     to the prior's expected footprint first (the model was trained on scales 0.5-2 around
     the tile it is given); yaw_head: ``auto`` (the head the training validation preferred,
     read from the model's metadata), ``regression`` (the paper's (cos, sin) output) or
-    ``bins`` (the yaw-bin distribution's peak).
+    ``bins`` (the yaw-bin distribution's peak); yaw_source: ``auto`` (the model's yaw when
+    its card shows it beats chance, else the prior heading when one is given), ``model`` or
+    ``prior`` (the prior heading, as the ``none`` adapter; the model then gives scale only).
     """
 
     name = "learned"
 
-    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True, yaw_head: str = "auto") -> None:
+    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True, yaw_head: str = "auto", yaw_source: str = "auto") -> None:
         try:
             import onnxruntime as ort
         except ImportError as exc:  # onnxruntime is a core dependency; say so if it is broken
@@ -99,6 +101,8 @@ class LearnedAdapter(ScaleYawAdapter):
         if yaw_head == "bins" and "yaw_prob" not in outputs:
             raise ConfigError(f"learned adapter: {path} has no yaw_prob output for yaw_head=bins")
         self.yaw_head = yaw_head
+        if yaw_source not in ("auto", "model", "prior"):
+            raise ConfigError(f"learned adapter: yaw_source must be auto, model or prior, got {yaw_source!r}")
         self.validation = {k.removeprefix("aeromap_fg.val_"): float(v) for k, v in meta.items() if k.startswith("aeromap_fg.val_")}
         self.yaw_informative, self.scale_informative = informative(self.validation)
         if self.validation and not self.yaw_informative:
@@ -111,6 +115,8 @@ class LearnedAdapter(ScaleYawAdapter):
             log.warning("learned adapter %s: its validation median |log-scale| error %.3f is no better than chance (%.3f); "
                         "its scale output is not informative, retrain it (aeromap-fg train-adapter)", path.name,
                         self.validation.get("median_abs_log_scale", float("nan")), CHANCE_MEDIAN_ABS_LOG_SCALE)
+        # a yaw at chance would rotate the tile at random: prefer the prior heading then
+        self.prior_yaw = yaw_source == "prior" or (yaw_source == "auto" and not self.yaw_informative)
         self._outputs = [n for n in ("log_scale", "yaw_cs", "confidence", "yaw_prob") if n in outputs]
 
     def _blob(self, images: list[np.ndarray]) -> np.ndarray:
@@ -130,4 +136,9 @@ class LearnedAdapter(ScaleYawAdapter):
     def _estimate(self, uav: np.ndarray, tile: np.ndarray, prior: AdapterPrior) -> AdapterResult:
         crops = prepare_crops(uav, tile, prior, self.use_footprint)
         s, yaw, conf = self.predict_crops([crops.uav], [crops.tile])
-        return AdapterResult(float(s[0]) * crops.to_contract_scale, float(yaw[0]), float(conf[0]), {"crop_scale": float(s[0])})
+        extras = {"crop_scale": float(s[0]), "yaw_source": "model"}
+        out_yaw = float(yaw[0])
+        if self.prior_yaw and prior.heading_rad is not None:
+            out_yaw = float(np.mod(prior.heading_rad, 2 * math.pi))
+            extras.update(yaw_source="prior", model_yaw_rad=float(yaw[0]))
+        return AdapterResult(float(s[0]) * crops.to_contract_scale, out_yaw, float(conf[0]), extras)
