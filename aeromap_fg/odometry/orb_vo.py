@@ -147,6 +147,16 @@ class OrbVisualOdometry(OdometrySource):
     def _motion(self, method, x1, x2, n_expected, d_plane):
         import cv2
 
+        try:
+            return self._motion_unguarded(method, x1, x2, n_expected, d_plane)
+        except cv2.error:
+            # OpenCV's minimal solvers assert on degenerate samples (e.g. solvePoly in
+            # the five-point solver on near-collinear matches): a failed frame pair
+            return None, 0
+
+    def _motion_unguarded(self, method, x1, x2, n_expected, d_plane):
+        import cv2
+
         f = float(self.flight.camera.K[0, 0])
         thr = self.ransac_px / f
         if method == "homography":

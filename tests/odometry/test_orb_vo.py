@@ -117,3 +117,18 @@ def test_orb_vo_feeds_the_fuse_cli(tmp_path):
     assert info["flight"] == "flight" and info["estimator"] == "isam2"
     est = read_tum(out / "smoothed.tum")
     assert np.linalg.norm(est.positions - gt.positions, axis=1).max() < 20.0  # 5 m measurements every 2 frames
+
+
+def test_degenerate_matches_are_a_failed_pair_not_a_crash():
+    """OpenCV's five-point solver asserts on degenerate samples; orb-vo treats it as a failed pair."""
+    import cv2
+
+    from aeromap_fg.odometry.orb_vo import OrbVisualOdometry
+
+    vo = OrbVisualOdometry.__new__(OrbVisualOdometry)
+
+    def boom(*args, **kwargs):
+        raise cv2.error("solvePoly")
+
+    vo._motion_unguarded = boom
+    assert vo._motion("essential", None, None, None, 1.0) == (None, 0)
