@@ -170,7 +170,9 @@ class OrbVisualOdometry(OdometrySource):
             m = mask.ravel().astype(bool)
             keep = cv2.filterHomographyDecompByVisibleRefpoints(
                 Rs, ns, x1[m].reshape(-1, 1, 2).astype(np.float32), x2[m].reshape(-1, 1, 2).astype(np.float32))
-            cand = range(n_sol) if keep is None else keep.ravel().tolist()
+            cand = list(range(n_sol)) if keep is None else keep.ravel().tolist()
+            if not cand:  # no decomposition keeps the inliers in front of both cameras
+                return None, inl
             best = max(cand, key=lambda i: float(ns[i].ravel() @ n_expected))
             R, t = Rs[best], ts[best].ravel()
             T = np.eye(4)
