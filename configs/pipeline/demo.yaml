@@ -8,7 +8,7 @@ prior_sigma_m: 20.0          # coarse prior for the offline front end: gt + N(0,
 heading_sigma_deg: 5.0
 prior_seed: 0
 every: 1                     # localize every N-th map-update frame
-latency: measured            # measured (front-end wall time) or seconds from capture to arrival
+latency: 0.5                 # seconds from capture to arrival (reproducible); or measured (the front end's wall time)
 odometry:
   source: ref-odom           # the paper's stochastic odometry from the reference trajectory
   seed: 0
