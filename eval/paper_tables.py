@@ -68,7 +68,7 @@ def render_markdown(summary: dict, seconds: float) -> str:
 
     lines = [f"# Paper tables on the simulated world ({len(summary['flights'])} flights, {summary['total_km']:.1f} km)", "",
              f"This invocation took {seconds / 60:.1f} min; jobs finished by earlier invocations came from the cache "
-             "(`results/cache`), so a first run takes longer.", "", "## Single-frame localization", "",
+             "(`cache/` under the output directory), so a first run takes longer.", "", "## Single-frame localization", "",
              "| method | frames | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|---:|"]
     for label, s in summary["single_frame"].items():
         lines.append(f"| {label} | {s['frames']} | {cell(s['success_pct'])} | {cell(s['mean_m'])} | {cell(s['p95_m'])} |")
