@@ -34,21 +34,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    import numpy as np
-    from tqdm import tqdm
-
     from aeromap_fg.config import load_yaml, resolve_preset, save_resolved
     from aeromap_fg.errors import InputError
     from aeromap_fg.flight import load_flight
-    from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer, LocalizerConfig
-    from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
+    from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, LocalizerConfig
     from aeromap_fg.io.measurements import write_measurements
+    from aeromap_fg.pipeline.steps import localize_flight
     from aeromap_fg.site import load_site
 
-    if args.every < 1:
-        raise InputError("--every must be >= 1")
-    if args.prior_sigma < 0 or args.heading_sigma < 0:
-        raise InputError("--prior-sigma and --heading-sigma must be >= 0")
     data = load_yaml(resolve_preset(args.config, "frontend"))
     if args.matcher:
         data["matcher"] = args.matcher
@@ -66,26 +59,9 @@ def run(args: argparse.Namespace) -> int:
     if site_path is None:
         raise InputError(f"{args.flight}: flight.yaml names no site; pass --site")
     site = load_site(site_path)
-    if flight.gt is None or len(flight.gt) == 0:
-        raise InputError(f"{args.flight}: no reference trajectory (gt.tum) to draw the coarse priors from")
-    frames = flight.frames[:: args.every]
-    if args.limit:
-        frames = frames[: args.limit]
-    if not frames:
-        raise InputError(f"{args.flight}: no camera frames")
-
-    localizer = Localizer(site, flight.camera, config)
-    rng = np.random.default_rng(args.seed)
-    out = []
-    n_ok = 0
-    bar = tqdm(frames, desc="localize", unit="frame")
-    for frame in bar:
-        T_ref = interpolate_pose(flight.gt.timestamps, flight.gt.poses, frame.t)
-        prior = noisy_prior(T_ref, rng, args.prior_sigma, args.heading_sigma)
-        m = localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
-        out.append(m)
-        n_ok += m.status == "ok"
-        bar.set_postfix(ok=f"{n_ok}/{len(out)}")
+    out = localize_flight(site, flight, config, prior_sigma_m=args.prior_sigma, heading_sigma_deg=args.heading_sigma,
+                          seed=args.seed, every=args.every, limit=args.limit)
+    n_ok = sum(m.status == "ok" for m in out)
     path = write_measurements(args.out, out, extra_columns=EXTRA_COLUMNS)
     save_resolved(
         {"frontend": config, "flight": str(args.flight), "site": str(site_path), "prior_sigma_m": args.prior_sigma,

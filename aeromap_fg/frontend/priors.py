@@ -10,25 +10,23 @@ about the world z axis, and the height changed by N(0, height_sigma_m^2).
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from aeromap_fg.errors import InputError
-from aeromap_fg.lie import make_T
 
 
 def interpolate_pose(timestamps: np.ndarray, poses: np.ndarray, t: float) -> np.ndarray:
     """Pose at ``t`` from a trajectory (linear position, slerp rotation); InputError outside it."""
+    from aeromap_fg.backend.se3 import interpolate_poses
+
     ts = np.asarray(timestamps, float)
     if len(ts) == 0 or t < ts[0] - 1e-6 or t > ts[-1] + 1e-6:
         raise InputError(f"time {t} is outside the reference trajectory [{ts[0] if len(ts) else 'empty'}, {ts[-1] if len(ts) else ''}]")
-    i = int(np.clip(np.searchsorted(ts, t), 1, len(ts) - 1)) if len(ts) > 1 else 0
-    if len(ts) == 1 or abs(ts[i] - t) < 1e-9:
-        return np.array(poses[i if len(ts) > 1 else 0], float)
-    if abs(ts[i - 1] - t) < 1e-9:
-        return np.array(poses[i - 1], float)
-    a = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
-    rot = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([poses[i - 1][:3, :3], poses[i][:3, :3]])))([a])[0]
-    return make_T(rot.as_matrix(), (1 - a) * poses[i - 1][:3, 3] + a * poses[i][:3, 3])
+    # only the two samples around t: interpolating the whole trajectory per query is O(N)
+    lo = int(np.clip(np.searchsorted(ts, t) - 1, 0, max(len(ts) - 2, 0)))
+    window = slice(lo, lo + 2)
+    T, _ = interpolate_poses(ts[window], np.asarray(poses)[window], np.array([np.clip(t, ts[0], ts[-1])]))
+    return T[0]
 
 
 def noisy_prior(T_ref: np.ndarray, rng: np.random.Generator, sigma_m: float = 20.0, heading_sigma_deg: float = 5.0, height_sigma_m: float = 0.0) -> np.ndarray:

@@ -88,19 +88,14 @@ def retrieval_job(params: dict, out_dir: Path) -> dict:
     """Retrieval baseline over one flight -> ``measurements.csv`` (position-only poses)."""
     from aeromap_fg.baselines.retrieval import RetrievalLocalizer
     from aeromap_fg.flight import load_flight
-    from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
     from aeromap_fg.io.measurements import write_measurements
-    from aeromap_fg.pipeline.steps import with_latency
+    from aeromap_fg.pipeline.steps import localize_flight, with_latency
     from aeromap_fg.site import load_site
 
     site, flight = load_site(params["site"]), load_flight(params["flight"])
-    localizer = RetrievalLocalizer(site, flight.camera)
-    rng = np.random.default_rng(params["seed"])
-    out = []
-    for frame in flight.frames[:: params["every"]][: params.get("limit")]:
-        prior = noisy_prior(interpolate_pose(flight.gt.timestamps, flight.gt.poses, frame.t), rng,
-                            params["prior_sigma_m"], params["heading_sigma_deg"])
-        out.append(localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior))
+    out = localize_flight(site, flight, localizer=RetrievalLocalizer(site, flight.camera),
+                          prior_sigma_m=params["prior_sigma_m"], heading_sigma_deg=params["heading_sigma_deg"],
+                          seed=params["seed"], every=params["every"], limit=params.get("limit"), progress=False)
     write_measurements(out_dir / "measurements.csv", with_latency(out, 0.1))
     return single_frame_stats(out, flight.gt)
 
@@ -122,16 +117,11 @@ def fuse_job(params: dict, out_dir: Path) -> dict:
 
 def single_frame_stats(measurements, gt, success_m: float = 50.0) -> dict:
     """Success within ``success_m`` over all frames (failures count as failures), errors over successes."""
-    from aeromap_fg.frontend.priors import interpolate_pose
+    from aeromap_fg.backend.se3 import interpolate_poses
 
-    errors = []
-    for m in measurements:
-        if m.status != "ok":
-            errors.append(np.inf)
-            continue
-        T = interpolate_pose(gt.timestamps, gt.poses, m.t_capture)
-        errors.append(float(np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3])))
-    e = np.asarray(errors)
+    refs, _ = interpolate_poses(gt.timestamps, gt.poses, np.array([m.t_capture for m in measurements]))
+    e = np.array([np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) if m.status == "ok" else np.inf
+                  for m, T in zip(measurements, refs)])
     ok = e < success_m
     return {"n_frames": int(e.size), "n_success": int(ok.sum()), "errors": [x if np.isfinite(x) else None for x in e.tolist()]}
 

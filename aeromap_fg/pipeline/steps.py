@@ -81,18 +81,21 @@ def with_latency(measurements: list[PoseMeasurement], latency: str | float) -> l
     return out
 
 
-def localize_flight(site, flight, config, *, prior_sigma_m: float = 20.0, heading_sigma_deg: float = 5.0, seed: int = 0,
-                    every: int = 1, limit: int | None = None, progress: bool = True) -> list[PoseMeasurement]:
+def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, heading_sigma_deg: float = 5.0, seed: int = 0,
+                    every: int = 1, limit: int | None = None, progress: bool = True, localizer=None) -> list[PoseMeasurement]:
     """The front end over a flight's map-update frames with offline priors (reference + seeded error).
 
     As in the paper, each frame's tile is centred at the reference pose at the frame time
     plus a horizontal error N(0, prior_sigma_m^2) per axis and a heading error; failed
-    frames keep their timestamp and carry the reason in ``status``.
+    frames keep their timestamp and carry the reason in ``status``.  ``localizer``: any
+    object with the Localizer's ``localize`` (e.g. a baseline); default ``Localizer(site,
+    flight.camera, config)``.
     """
     from tqdm import tqdm
 
+    from aeromap_fg.backend.se3 import interpolate_poses
     from aeromap_fg.frontend.localizer import Localizer
-    from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
+    from aeromap_fg.frontend.priors import noisy_prior
 
     if every < 1:
         raise InputError("every must be >= 1")
@@ -103,13 +106,16 @@ def localize_flight(site, flight, config, *, prior_sigma_m: float = 20.0, headin
     frames = flight.frames[::every][:limit]
     if not frames:
         raise InputError(f"{flight.path}: no camera frames")
-    localizer = Localizer(site, flight.camera, config)
+    if localizer is None:
+        localizer = Localizer(site, flight.camera, config)
+    refs, inside = interpolate_poses(flight.gt.timestamps, flight.gt.poses, np.array([f.t for f in frames]))
+    if not inside.all():
+        raise InputError(f"{flight.path}: frame at t={frames[int(np.argmin(inside))].t} is outside the reference trajectory")
     rng = np.random.default_rng(seed)
     out: list[PoseMeasurement] = []
     n_ok = 0
     bar = tqdm(frames, desc="localize", unit="frame", disable=not progress)
-    for frame in bar:
-        T_ref = interpolate_pose(flight.gt.timestamps, flight.gt.poses, frame.t)
+    for frame, T_ref in zip(bar, refs):
         prior = noisy_prior(T_ref, rng, prior_sigma_m, heading_sigma_deg)
         m = localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
         out.append(m)

@@ -3,7 +3,7 @@ sim: default                 # simulation preset (configs/sim/) or YAML path
 seed: 0                      # world seed
 frontend: default            # front-end preset (configs/frontend/) or YAML path
 frontend_overrides:          # SIFT: needs no torch and keeps the demo within minutes on a CPU
-  matcher: sift              # (aliked-lightglue is more robust across appearance change, ~5x slower here)
+  matcher: sift              # (aliked-lightglue: 87-100% vs 23-77% NAIP registration, 4-11 s vs 0.2 s per pair on this CPU: eval/registration.py)
 prior_sigma_m: 20.0          # coarse prior for the offline front end: gt + N(0, sigma^2) per axis
 heading_sigma_deg: 5.0
 prior_seed: 0
