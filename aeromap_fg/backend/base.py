@@ -34,59 +34,36 @@ from __future__ import annotations
 import bisect
 import math
 import time
-from importlib import metadata
 from typing import Callable
 
 import numpy as np
 
 from aeromap_fg.backend import se3
 from aeromap_fg.backend.config import BackendConfig, as_config
-from aeromap_fg.errors import InputError, PluginError
+from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
+from aeromap_fg.plugins import Registry
 from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
 
 ENTRY_POINT_GROUP = "aeromap_fg.estimators"
 TIME_TOL = 1e-6
 
-_REGISTRY: dict[str, type["Estimator"]] = {}
+ESTIMATORS: Registry["Estimator"] = Registry("estimator", ENTRY_POINT_GROUP)
 
 
 def register_estimator(name: str) -> Callable[[type["Estimator"]], type["Estimator"]]:
     """Class decorator: make an Estimator subclass available to ``make_estimator(name)``."""
-
-    def deco(cls: type["Estimator"]) -> type["Estimator"]:
-        cls.name = name
-        _REGISTRY[name] = cls
-        return cls
-
-    return deco
-
-
-def _load_entry_points() -> None:
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in _REGISTRY:
-            continue
-        try:
-            cls = ep.load()
-        except Exception as exc:  # a broken third-party plug-in must not hide the built-ins
-            raise PluginError(f"estimator plug-in {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
-        cls.name = ep.name
-        _REGISTRY[ep.name] = cls
+    return ESTIMATORS.register(name)
 
 
 def available_estimators() -> list[str]:
     """Names accepted by ``make_estimator`` (built-ins and entry points)."""
-    _load_entry_points()
-    return sorted(_REGISTRY)
+    return ESTIMATORS.names()
 
 
 def make_estimator(name: str, config: BackendConfig | dict | None = None) -> "Estimator":
     """Build the estimator registered under ``name`` with ``config`` (defaults if None)."""
-    if name not in _REGISTRY:
-        _load_entry_points()
-    if name not in _REGISTRY:
-        raise PluginError(f"unknown estimator {name!r}; known: {', '.join(available_estimators())}")
-    return _REGISTRY[name](as_config(config))
+    return ESTIMATORS.get(name)(as_config(config))
 
 
 def _validate_pose(T: np.ndarray, where: str) -> np.ndarray:

@@ -24,14 +24,13 @@ and, for a separate package, declare it in that package's ``pyproject.toml``::
 
 from __future__ import annotations
 
-from importlib import metadata
 from typing import Callable
 
-from aeromap_fg.errors import ConfigError, PluginError
+from aeromap_fg.errors import ConfigError
+from aeromap_fg.plugins import Registry
 from aeromap_fg.types import OdometryStep
 
 ENTRY_POINT_GROUP = "aeromap_fg.odometry"
-_REGISTRY: dict[str, type["OdometrySource"]] = {}
 
 
 class OdometrySource:
@@ -43,39 +42,23 @@ class OdometrySource:
         raise NotImplementedError
 
 
+ODOMETRY: Registry[OdometrySource] = Registry("odometry source", ENTRY_POINT_GROUP)
+
+
 def register_odometry(name: str) -> Callable[[type[OdometrySource]], type[OdometrySource]]:
-    def deco(cls: type[OdometrySource]) -> type[OdometrySource]:
-        cls.name = name
-        _REGISTRY[name] = cls
-        return cls
-
-    return deco
-
-
-def _load_entry_points() -> None:
-    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in _REGISTRY:
-            continue
-        try:
-            cls = ep.load()
-        except Exception as exc:
-            raise PluginError(f"odometry plug-in {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
-        cls.name = ep.name
-        _REGISTRY[ep.name] = cls
+    """Class decorator: make an OdometrySource available to ``make_odometry(name)``."""
+    return ODOMETRY.register(name)
 
 
 def available_odometry() -> list[str]:
-    _load_entry_points()
-    return sorted(_REGISTRY)
+    """Names accepted by ``make_odometry`` (built-ins and entry points)."""
+    return ODOMETRY.names()
 
 
 def make_odometry(name: str, **config) -> OdometrySource:
     """Build the odometry source ``name`` with keyword configuration."""
-    if name not in _REGISTRY:
-        _load_entry_points()
-    if name not in _REGISTRY:
-        raise PluginError(f"unknown odometry source {name!r}; known: {', '.join(available_odometry())}")
+    cls = ODOMETRY.get(name)
     try:
-        return _REGISTRY[name](**config)
+        return cls(**config)
     except TypeError as exc:
         raise ConfigError(f"odometry {name!r}: {exc}") from None
