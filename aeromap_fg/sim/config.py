@@ -64,6 +64,18 @@ class AppearanceConfig:
 
 
 @dataclass
+class MapViewConfig:
+    """How the map's orthophoto was taken: off-nadir angle and sensor azimuth (see sim.orthophoto).
+
+    Real satellite orthophotos are rectified on the bare earth from an off-nadir view, so
+    buildings lean away from the sensor by height x tan(off_nadir_deg); 0 = a true orthophoto.
+    """
+
+    off_nadir_deg: float = 0.0
+    azimuth_deg: float = 0.0  # from the ground toward the sensor, clockwise from north
+
+
+@dataclass
 class SiteConfig:
     """One procedural site: location, size, grid and world content."""
 
@@ -76,6 +88,7 @@ class SiteConfig:
     layout: LayoutConfig = field(default_factory=LayoutConfig)
     osm: OsmConfig = field(default_factory=OsmConfig)
     map_appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
+    map_view: MapViewConfig = field(default_factory=MapViewConfig)
     frame_appearance: AppearanceConfig = field(
         default_factory=lambda: AppearanceConfig(
             season="autumn", sun_azimuth_deg=235.0, sun_elevation_deg=32.0, brightness=0.92, saturation=0.85,
@@ -201,6 +214,8 @@ def validate(cfg: SimConfig) -> None:
             raise ConfigError(f"site {s.name}: size_m {s.size_m} and gsd_m {s.gsd_m} give no usable grid")
         if not 0.0 <= s.osm.completeness <= 1.0:
             raise ConfigError(f"site {s.name}: osm.completeness must be in [0, 1]")
+        if not 0.0 <= s.map_view.off_nadir_deg < 45.0:
+            raise ConfigError(f"site {s.name}: map_view.off_nadir_deg must be in [0, 45)")
         lay = s.layout
         if not (0 < lay.urban_height_m[0] <= lay.urban_height_m[1] <= lay.urban_height_m[2]):
             raise ConfigError(f"site {s.name}: urban_height_m must be min <= median <= max, positive")

@@ -493,11 +493,21 @@ class BlockedRays:
 
     def __init__(self, undistorted_xy: np.ndarray, block: int = 8) -> None:
         h, w = undistorted_xy.shape[:2]
+        d = np.concatenate([undistorted_xy, np.ones((h, w, 1))], axis=-1)
+        self._layout(d / np.linalg.norm(d, axis=-1, keepdims=True), block)
+
+    @classmethod
+    def of_directions(cls, directions: np.ndarray, block: int = 8) -> "BlockedRays":
+        """Blocks of given (h, w, 3) unit directions (e.g. world rays of a non-pinhole view)."""
+        rays = cls.__new__(cls)
+        rays._layout(np.asarray(directions), block)
+        return rays
+
+    def _layout(self, d: np.ndarray, block: int) -> None:
+        h, w = d.shape[:2]
         self.shape, self.block = (h, w), block
         hb, wb = -(-h // block), -(-w // block)
         self._hb, self._wb = hb, wb
-        d = np.concatenate([undistorted_xy, np.ones((h, w, 1))], axis=-1)
-        d /= np.linalg.norm(d, axis=-1, keepdims=True)
         pad = np.pad(d, ((0, hb * block - h), (0, wb * block - w), (0, 0)), mode="edge")
         self.directions = (
             pad.reshape(hb, block, wb, block, 3).transpose(0, 2, 1, 3, 4).reshape(hb * wb, block * block, 3).astype(np.float32)

@@ -29,6 +29,82 @@ class RenderedFrame:
     kind: np.ndarray  # (h, w) int8 hit kind (raycast.MISS/TOP/FACADE_X/FACADE_Y)
 
 
+class SurfaceShader:
+    """Colour of DSM hits: the top-down texture on tops, lit wall colours on facades."""
+
+    def __init__(
+        self,
+        texture_rgb: np.ndarray,
+        grid: tuple[float, float, float],
+        dem: np.ndarray | None = None,
+        building_id: np.ndarray | None = None,
+        roof_colour: np.ndarray | None = None,
+        sun_azimuth_deg: float = 235.0,
+        sun_elevation_deg: float = 32.0,
+    ) -> None:
+        self.gsd, self.e_min, self.n_max = grid
+        self.texture = np.ascontiguousarray(texture_rgb)
+        self.dem = dem
+        self.building_id = building_id
+        self.roof_colour = roof_colour
+        self.sun = sun_vector(sun_azimuth_deg, sun_elevation_deg)
+
+    def colour(self, o: np.ndarray, dirs: np.ndarray, rng_t: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """Float32 RGB in [0, 1] (h, w, 3) of rays from ``o`` along ``dirs`` (h, w, 3) hitting at range ``rng_t``."""
+        o = np.asarray(o, dtype=np.float32)
+        t = np.where(np.isfinite(rng_t), rng_t, np.float32(0.0))
+        hit_enu = [o[..., k] + dirs[..., k] * t for k in range(3)]
+        img = self.colour_hits(*hit_enu, dirs, kind)
+        img[~np.isfinite(rng_t)] = 0.0
+        return img
+
+    def colour_hits(self, pe: np.ndarray, pn: np.ndarray, pz: np.ndarray, dirs: np.ndarray, kind: np.ndarray) -> np.ndarray:
+        """Float32 RGB in [0, 1] of surface hits at (``pe``, ``pn``, ``pz``) reached along ``dirs``."""
+        pe, pn = pe.astype(np.float32), pn.astype(np.float32)
+        # walls sample the texture a little inside the (taller) cell they belong to
+        wall = (kind == FACADE_X) | (kind == FACADE_Y)
+        rows, cols = np.nonzero(wall)  # wall pixels, in the row-major order of boolean indexing
+        if rows.size:
+            dw = np.broadcast_to(dirs, pe.shape + (3,))[rows, cols]
+            step = np.float32(0.35 * self.gsd) / np.maximum(np.hypot(dw[:, 0], dw[:, 1]), np.float32(1e-6))
+            pe[rows, cols] += dw[:, 0] * step
+            pn[rows, cols] += dw[:, 1] * step
+        u = (pe - np.float32(self.e_min)) * np.float32(1.0 / self.gsd) - np.float32(0.5)
+        v = (np.float32(self.n_max) - pn) * np.float32(1.0 / self.gsd) - np.float32(0.5)
+        img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
+        img *= np.float32(1.0 / 255.0)
+        if rows.size and self.building_id is not None:
+            self._shade_walls(img, rows, cols, kind, dw, pz, pe, pn, u, v)
+        return img
+
+    def _shade_walls(self, img, rows, cols, kind, dw, pz, pe, pn, u, v) -> None:
+        """Wall colour at the wall pixels (``rows``, ``cols``; ``dw`` their ray directions); only those are touched."""
+        ui = np.clip(np.rint(u[rows, cols]).astype(np.int64), 0, self.building_id.shape[1] - 1)
+        vi = np.clip(np.rint(v[rows, cols]).astype(np.int64), 0, self.building_id.shape[0] - 1)
+        bid = self.building_id[vi, ui]
+        is_b = bid >= 0
+        if not is_b.any():
+            return
+        r, c = rows[is_b], cols[is_b]
+        d = dw[is_b]
+        k = kind[r, c]
+        z = pz[r, c]
+        # outward wall normal opposes the ray across the wall's axis
+        normal = np.zeros((len(d), 3), dtype=np.float32)
+        xs = k == FACADE_X
+        normal[xs, 0] = -np.sign(d[xs, 0])
+        normal[~xs, 1] = -np.sign(d[~xs, 1])
+        lit = 0.45 + 0.55 * np.clip(normal @ self.sun.astype(np.float32), 0, 1)
+        colour_idx = self.roof_colour[bid[is_b]] if self.roof_colour is not None else np.zeros(is_b.sum(), int)
+        base = _WALL_LUT[colour_idx % len(_WALL_LUT)]
+        ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else z - 10.0
+        z_rel = z - ground
+        along = np.where(xs, pn[r, c], pe[r, c])
+        window = (np.mod(z_rel, 3.0) > 1.0) & (np.mod(z_rel, 3.0) < 2.2) & (np.mod(along, 2.6) > 0.6) & (np.mod(along, 2.6) < 1.9)
+        shade = lit * np.where(window, 0.45, 1.0)
+        img[r, c] = base * shade[:, None]
+
+
 class FrameRenderer:
     """Renders frames of one camera over one site (DSM + frame texture + building ids)."""
 
@@ -53,11 +129,7 @@ class FrameRenderer:
         self.camera = camera
         self.gsd, self.e_min, self.n_max = gsd, e_min, n_max
         self.tracer = HeightfieldTracer(dsm, gsd, e_min, n_max, backend=raycast_backend)
-        self.texture = np.ascontiguousarray(texture_rgb)
-        self.dem = dem
-        self.building_id = building_id
-        self.roof_colour = roof_colour
-        self.sun = sun_vector(sun_azimuth_deg, sun_elevation_deg)
+        self.shader = SurfaceShader(texture_rgb, grid, dem, building_id, roof_colour, sun_azimuth_deg, sun_elevation_deg)
         self.blur_sigma_px, self.noise_sigma = blur_sigma_px, noise_sigma
         xy = camera.undistorted_grid()
         self.rays = BlockedRays(xy, block)
@@ -79,26 +151,8 @@ class FrameRenderer:
     def render(self, T_world_camera: np.ndarray, rng: np.random.Generator | None = None) -> RenderedFrame:
         rng = rng or np.random.default_rng(0)
         rng_t, kind, dirs = self.trace(T_world_camera)
-        o = T_world_camera[:3, 3].astype(np.float32)
         hit = np.isfinite(rng_t)
-        t = np.where(hit, rng_t, np.float32(0.0))
-        pe = o[0] + dirs[..., 0] * t
-        pn = o[1] + dirs[..., 1] * t
-        # walls sample the texture a little inside the (taller) cell they belong to
-        wall = (kind == FACADE_X) | (kind == FACADE_Y)
-        rows, cols = np.nonzero(wall)  # wall pixels, in the row-major order of boolean indexing
-        if rows.size:
-            dw = dirs[rows, cols]
-            step = np.float32(0.35 * self.gsd) / np.maximum(np.hypot(dw[:, 0], dw[:, 1]), np.float32(1e-6))
-            pe[rows, cols] += dw[:, 0] * step
-            pn[rows, cols] += dw[:, 1] * step
-        u = (pe - np.float32(self.e_min)) * np.float32(1.0 / self.gsd) - np.float32(0.5)
-        v = (np.float32(self.n_max) - pn) * np.float32(1.0 / self.gsd) - np.float32(0.5)
-        img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
-        img *= np.float32(1.0 / 255.0)
-        if rows.size and self.building_id is not None:
-            self._shade_walls(img, rows, cols, kind, dirs, o, t, pe, pn, u, v)
-        img[~hit] = 0.0
+        img = self.shader.colour(T_world_camera[:3, 3], dirs, rng_t, kind)
         img *= self.vignette[..., None] * np.float32(255.0)
         if self.blur_sigma_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px)
@@ -113,29 +167,3 @@ class FrameRenderer:
         depth = np.where(hit, rng_t * self.ray_z, np.nan).astype(np.float32)
         return RenderedFrame(rgb=rgb, depth_m=depth, range_m=rng_t.astype(np.float32), kind=kind)
 
-    def _shade_walls(self, img, rows, cols, kind, dirs, o, t, pe, pn, u, v) -> None:
-        """Wall colour at the wall pixels (``rows``, ``cols``); only those pixels are touched."""
-        ui = np.clip(np.rint(u[rows, cols]).astype(np.int64), 0, self.building_id.shape[1] - 1)
-        vi = np.clip(np.rint(v[rows, cols]).astype(np.int64), 0, self.building_id.shape[0] - 1)
-        bid = self.building_id[vi, ui]
-        is_b = bid >= 0
-        if not is_b.any():
-            return
-        r, c = rows[is_b], cols[is_b]
-        d = dirs[r, c]
-        k = kind[r, c]
-        pz = o[2] + d[:, 2] * t[r, c]
-        # outward wall normal opposes the ray across the wall's axis
-        normal = np.zeros((len(d), 3), dtype=np.float32)
-        xs = k == FACADE_X
-        normal[xs, 0] = -np.sign(d[xs, 0])
-        normal[~xs, 1] = -np.sign(d[~xs, 1])
-        lit = 0.45 + 0.55 * np.clip(normal @ self.sun.astype(np.float32), 0, 1)
-        colour_idx = self.roof_colour[bid[is_b]] if self.roof_colour is not None else np.zeros(is_b.sum(), int)
-        base = _WALL_LUT[colour_idx % len(_WALL_LUT)]
-        ground = self.dem[vi[is_b], ui[is_b]] if self.dem is not None else pz - 10.0
-        z_rel = pz - ground
-        along = np.where(xs, pn[r, c], pe[r, c])
-        window = (np.mod(z_rel, 3.0) > 1.0) & (np.mod(z_rel, 3.0) < 2.2) & (np.mod(along, 2.6) > 0.6) & (np.mod(along, 2.6) < 1.9)
-        shade = lit * np.where(window, 0.45, 1.0)
-        img[r, c] = base * shade[:, None]

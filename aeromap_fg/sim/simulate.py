@@ -21,7 +21,8 @@ from aeromap_fg.flight import Camera, R_GIMBAL_CAMERA_NADIR, write_frames_csv, w
 from aeromap_fg.io.trajectory import write_tum
 from aeromap_fg.sim.appearance import render_appearance
 from aeromap_fg.sim.config import CameraConfig, FlightConfig, SimConfig, SiteConfig, load_sim_config, sim_config_from_dict
-from aeromap_fg.sim.render import FrameRenderer
+from aeromap_fg.sim.orthophoto import render_orthophoto
+from aeromap_fg.sim.render import FrameRenderer, SurfaceShader
 from aeromap_fg.sim.trajectory import FlightPath, fly
 from aeromap_fg.sim.world import World, generate_world
 
@@ -177,6 +178,10 @@ def _apply_real_dem(world: World, site: SiteConfig) -> None:
     world.dem = dem.astype(np.float32)
 
 
+def _roof_colours(world: World) -> np.ndarray:
+    return np.array([b.colour for b in world.buildings] or [0], dtype=np.int32)
+
+
 def site_frame(site: SiteConfig, world: World):
     from aeromap_fg.geo.frame import SiteFrame
 
@@ -236,6 +241,11 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
     elif real_map is not None:
         real_frame = real_map
     map_rgb = render_appearance(world, site.map_appearance, np.random.default_rng(_seed(seed, "map", site.name)), real_map)
+    if site.map_view.off_nadir_deg > 0:
+        app = site.map_appearance
+        shader = SurfaceShader(map_rgb, (world.gsd, world.e_min, world.n_max), world.dem, world.building_id, _roof_colours(world),
+                               app.sun_azimuth_deg, app.sun_elevation_deg)  # fmt: skip
+        map_rgb = render_orthophoto(world.dsm, world.dem, shader, site.map_view.off_nadir_deg, site.map_view.azimuth_deg)
     frame_rgb = render_appearance(world, site.frame_appearance, np.random.default_rng(_seed(seed, "frm", site.name)), real_frame)
     osm_mask = rasterize_footprints(world.osm_footprints, grid)
     n_b = len(world.buildings)
@@ -243,7 +253,9 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
         "generator": "aeromap_fg.sim (procedural)",
         "seed": int(seed),
         "config": _plain_cfg(site),
-        "satellite": "synthetic orthophoto (map appearance)" if real_map is None else f"{site.map_appearance.texture_geotiff} + synthetic buildings",
+        "satellite": ("synthetic orthophoto (map appearance)" if real_map is None else f"{site.map_appearance.texture_geotiff} + synthetic buildings")
+        + (f", seen {site.map_view.off_nadir_deg:g} deg off nadir from azimuth {site.map_view.azimuth_deg:g} deg (buildings lean)"
+           if site.map_view.off_nadir_deg > 0 else ", true orthophoto"),
         "dem": "synthetic bare earth" if not site.terrain.dem_geotiff else str(site.terrain.dem_geotiff),
         "buildings": f"synthetic OSM layer: {len(world.osm_footprints)} of {n_b} buildings, footprints perturbed",
     }
@@ -332,7 +344,7 @@ def render_flight(
     app = site.frame_appearance
     renderer = FrameRenderer(
         camera, world.dsm, frame_rgb, (world.gsd, world.e_min, world.n_max), dem=world.dem, building_id=world.building_id,
-        roof_colour=np.array([b.colour for b in world.buildings] or [0], dtype=np.int32),
+        roof_colour=_roof_colours(world),
         sun_azimuth_deg=app.sun_azimuth_deg, sun_elevation_deg=app.sun_elevation_deg,
         blur_sigma_px=max(0.4, app.blur_sigma_px + 0.5), noise_sigma=fcfg.sensor_noise,
     )  # fmt: skip
