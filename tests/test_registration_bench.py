@@ -1,0 +1,231 @@
+"""eval/registration.py: per-bin breakdown, the confidence gate (same test as the localizer), gate calibration."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.conftest import REPO_ROOT
+
+
+def _load_bench():
+    name = "aeromap_eval_registration"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "eval" / "registration.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # dataclasses resolve their module through sys.modules
+    spec.loader.exec_module(mod)
+    return mod
+
+
+reg = _load_bench()
+
+from aeromap_fg.frontend.adapters import AdapterResult, ScaleYawAdapter  # noqa: E402
+
+
+class FixedAdapter(ScaleYawAdapter):
+    """Returns a fixed estimate and counts its calls."""
+
+    name = "fixed"
+
+    def __init__(self, scale=1.2, yaw=0.5, confidence=0.3):
+        self.value = (scale, yaw, confidence)
+        self.calls = 0
+
+    def _estimate(self, uav, tile, prior):
+        self.calls += 1
+        return AdapterResult(*self.value)
+
+
+def _rgb(seed: int, n: int = 64) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 255, (n, n, 3), dtype=np.uint8)
+
+
+def _row(pair, abs_yaw, scale, success, **kw):
+    return {"pair": pair, "abs_yaw_deg": abs_yaw, "true_scale": scale, "success": success, "centre_error_m": 3.0 if success else None,
+            "n_inliers": 10, "ms_total": 1.0, "ms_match": 1.0, "ms_adapter": 0.0, **kw}
+
+
+# ------------------------------------------------------------------ bins
+def test_breakdown_by_yaw_and_scale_bins_counts_edges_into_the_upper_bin():
+    rows = [_row(0, 10, 0.75, True), _row(1, 45.0, 0.9, False), _row(2, 60, 1.0, True), _row(3, 89.9, 1.1, True),
+            _row(4, 90.0, 1.3, False), _row(5, 180.0, 1.39, True), _row(6, 135.0, 0.7, False)]
+    s = reg.summarize(rows, reg.naip_bin_spec())
+    assert s["n"] == 7 and s["success_rate"] == pytest.approx(4 / 7)
+    yaw = s["by_yaw"]
+    assert list(yaw) == ["0-45", "45-90", "90-135", "135-180"]
+    assert [yaw[k]["n"] for k in yaw] == [1, 3, 1, 2]
+    assert [yaw[k]["n_success"] for k in yaw] == [1, 2, 0, 1]
+    assert yaw["45-90"]["success_rate"] == pytest.approx(2 / 3)
+    sc = s["by_scale"]
+    assert list(sc) == ["<0.9", "0.9-1.1", ">1.1"]
+    assert [sc[k]["n"] for k in sc] == [2, 2, 3]  # 0.9 -> middle, 1.1 -> upper
+    assert [sc[k]["success_rate"] for k in sc] == pytest.approx([0.5, 0.5, 2 / 3])
+    assert s["median_centre_error_m_success"] == 3.0 and s["rows"] is rows
+
+
+def test_empty_bin_has_no_rate_and_agl_terciles_split_the_cases():
+    spec = reg.agl_bin_spec([100, 110, 120, 200, 210, 220, 300, 310, 320])
+    key, inner, labels = spec["agl"]
+    assert key == "agl_m" and len(labels) == 3
+    rows = [_row(i, 5.0, 1.0, i % 2 == 0, agl_m=a) for i, a in enumerate([100, 110, 120, 200, 210, 220, 300, 310, 320])]
+    s = reg.summarize(rows, spec)
+    assert [v["n"] for v in s["by_agl"].values()] == [3, 3, 3]
+    assert [v["n_success"] for v in s["by_agl"].values()] == [2, 1, 2]
+    assert s["by_yaw"]["90-135"] == {"n": 0, "n_success": 0, "success_rate": None}
+
+
+def test_wrap_and_yaw_error():
+    assert reg.wrap_deg(190.0) == pytest.approx(-170.0)
+    assert reg.wrap_deg(-180.0) == 180.0 and reg.wrap_deg(540.0) == 180.0
+    assert abs(reg.wrap_deg(359.0 - 1.0)) == pytest.approx(2.0)
+
+
+# ------------------------------------------------------------------ gating
+def test_parse_mode():
+    assert reg.parse_mode("none") == ("none", None)
+    assert reg.parse_mode("fourier-mellin@0.25") == ("fourier-mellin", 0.25)
+    for bad in ("fourier-mellin@x", "none@0.2", "true@0.1", "fourier-mellin@nan"):
+        with pytest.raises(ValueError):
+            reg.parse_mode(bad)
+
+
+def test_gated_rectifier_falls_back_to_none_below_the_confidence_and_shares_the_estimate():
+    fake = FixedAdapter(scale=1.2, yaw=0.5, confidence=0.3)
+    cache: dict = {}
+    plain = reg.Rectifier("fourier-mellin", adapter=fake, cache=cache)
+    low = reg.Rectifier("fourier-mellin@0.25", adapter=fake, cache=cache)
+    high = reg.Rectifier("fourier-mellin@0.35", adapter=fake, cache=cache)
+    args = (_rgb(0), _rgb(1), 100.0, 0.9, 0.4)
+    r0 = plain(*args, key=7)
+    r1 = low(*args, key=7)
+    r2 = high(*args, key=7)
+    assert fake.calls == 1  # one estimate per (adapter, pair), shared by its gated variants
+    assert (r0.scale, r0.yaw, r0.fallback) == (pytest.approx(1.2), pytest.approx(0.5), False)
+    assert (r1.scale, r1.yaw, r1.fallback) == (pytest.approx(1.2), pytest.approx(0.5), False)  # 0.3 >= 0.25
+    assert (r2.scale, r2.yaw, r2.fallback) == (1.0, 0.0, True)  # 0.3 < 0.35: as none (prior heading 0)
+    assert r2.adapter_scale == pytest.approx(1.2) and r2.confidence == pytest.approx(0.3)
+    none = reg.Rectifier("none")(*args)
+    assert (none.scale, none.yaw, none.fallback, none.confidence) == (1.0, 0.0, True, None)
+    true = reg.Rectifier("true")(*args)
+    assert (true.scale, true.yaw, true.fallback) == (0.9, 0.4, False)
+
+
+def test_non_finite_estimate_falls_back_even_ungated():
+    fake = FixedAdapter(scale=float("nan"), yaw=0.5, confidence=0.9)
+    r = reg.Rectifier("fourier-mellin", adapter=fake)(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
+    assert r.fallback and r.scale == 1.0
+
+
+@pytest.mark.parametrize("conf,gate", [(0.1, 0.25), (0.25, 0.25), (0.4, 0.25), (0.0, 0.0), (0.6, 0.7)])
+def test_gate_is_the_localizers_min_adapter_confidence(conf, gate):
+    """The bench's gate and Localizer.rectification fall back on exactly the same estimates."""
+    from aeromap_fg.frontend.localizer import Localizer
+    from aeromap_fg.site import MapGrid, Site, SiteFrame
+    from tests.frontend.synthetic import SimCamera, body_pose
+
+    n = 200
+    site = Site(path=None, name="t", frame=SiteFrame(47.0, -99.0, 0.0), grid=MapGrid(n, n, 1.0, -n / 2, n / 2), satellite=_rgb(3, n),
+                dem=np.zeros((n, n), np.float32), buildings=np.zeros((n, n), bool), metadata={})
+    fake = FixedAdapter(scale=0.8, yaw=1.0, confidence=conf)
+    loc = Localizer(site, SimCamera(), {"min_adapter_confidence": gate, "osm_mask": False}, matcher=object(), adapter=fake)
+    _, yaw, scale, c = loc.rectification(_rgb(4, 240), body_pose(0.0, 0.0, 100.0, 0.3), 100.0)
+    localizer_fell_back = math.isnan(scale)
+    bench = reg.Rectifier(f"fourier-mellin@{gate}", adapter=FixedAdapter(0.8, 1.0, conf))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
+    assert bench.fallback == localizer_fell_back == (conf < gate)
+    assert c == pytest.approx(conf)
+
+
+# ------------------------------------------------------------------ one pair, end to end
+def _texture_site(n=480, seed=5):
+    from aeromap_fg.site import MapGrid, Site, SiteFrame
+
+    rng = np.random.default_rng(seed)
+    base = cv2.GaussianBlur(rng.normal(0, 1, (n, n)).astype(np.float32), (0, 0), 3.0)
+    img = np.zeros((n, n, 3), np.uint8)
+    for k in range(60):  # fields and blobs: corners and blobs for SIFT
+        x, y, w, h = rng.integers(0, n - 40, 2).tolist() + rng.integers(8, 40, 2).tolist()
+        cv2.rectangle(img, (x, y), (x + w, y + h), tuple(int(v) for v in rng.integers(40, 255, 3)), -1)
+    img = np.clip(img.astype(np.float32) + 25 * base[..., None], 0, 255).astype(np.uint8)
+    return Site(path=None, name="tex", frame=SiteFrame(47.0, -99.0, 0.0), grid=MapGrid(n, n, 1.0, 0.0, float(n)), satellite=img,
+                dem=np.zeros((n, n), np.float32), buildings=np.zeros((n, n), bool), metadata={})
+
+
+class CountingMatcher:
+    def __init__(self, inner):
+        self.inner, self.calls = inner, 0
+
+    def match(self, a, b):
+        self.calls += 1
+        return self.inner.match(a, b)
+
+
+def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_none_match():
+    from aeromap_fg.frontend.matchers import make_matcher
+
+    site = _texture_site()
+    centre, view_m, view_px, s, yaw = np.array([240.0, 240.0]), 200.0, 200, 1.1, math.radians(70.0)
+    view = site.tile(centre, view_m, view_px, yaw_rad=yaw, scale=s).image
+    prior = centre + np.array([4.0, -3.0])
+    u, v = site.grid.enu_to_pixel(centre[0], centre[1])
+    truth_px = np.array([float(u), float(v)])
+    matcher = CountingMatcher(make_matcher("sift"))
+    cache: dict = {}
+    north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
+    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+    common = dict(match_cache=cache, matcher_name="sift", fallback_tile=lambda: rectified(1.0, 0.0), footprint_m=view_m)
+
+    def run(rect):
+        return reg.evaluate_pair(matcher, rect, view, north_up, rectified, view_m, s, yaw, truth_px, 1.0, 10.0, key=0, **common)
+
+    true_row = run(reg.Rectifier("true"))
+    assert true_row["success"] and true_row["centre_error_m"] < 3.0 and true_row["n_inliers"] >= 12
+    assert true_row["true_yaw_deg"] == pytest.approx(70.0) and true_row["abs_yaw_deg"] == pytest.approx(70.0)
+    assert true_row["yaw_error_deg"] == pytest.approx(0.0, abs=1e-9) and true_row["scale_ratio"] == pytest.approx(1.0)
+    none_row = run(reg.Rectifier("none"))
+    assert none_row["yaw_error_deg"] == pytest.approx(70.0) and none_row["confidence"] is None
+    assert matcher.calls == 2
+    gated = run(reg.Rectifier("fourier-mellin@0.5", adapter=FixedAdapter(0.5, 3.0, 0.2)))
+    assert matcher.calls == 2  # the fallback matched the same tile as none: reused, not re-matched
+    assert gated["fallback"] and gated["n_inliers"] == none_row["n_inliers"] and gated["success"] == none_row["success"]
+    assert gated["adapter_scale"] == pytest.approx(0.5) and gated["confidence"] == pytest.approx(0.2)
+    wrong = run(reg.Rectifier("fourier-mellin", adapter=FixedAdapter(1.1, yaw + math.pi, 0.9)))  # 180 deg off
+    assert matcher.calls == 3 and not wrong["fallback"] and wrong["yaw_error_deg"] == pytest.approx(180.0)
+
+
+# ------------------------------------------------------------------ calibration
+def _report(year, none_success, fm_conf, fm_success, matcher="sift"):
+    none_rows = [{"pair": i, "success": s} for i, s in enumerate(none_success)]
+    fm_rows = [{"pair": i, "success": s, "confidence": c, "adapter_scale": 1.0, "adapter_yaw_deg": 10.0}
+               for i, (c, s) in enumerate(zip(fm_conf, fm_success))]
+    return {"map_year": year, "results": {f"{matcher}|none": {"rows": none_rows}, f"{matcher}|fourier-mellin": {"rows": fm_rows}}}
+
+
+def test_calibrate_gate_maximises_mean_success_and_prefers_the_lowest_threshold():
+    rep = _report("2012", [True, True, False, False], [0.1, 0.5, 0.2, 0.6], [False, True, False, True])
+    # thresholds: 0 -> [0,1,0,1]; 0.15, 0.35, 0.55 -> [1,1,0,1]; above 0.6 -> none [1,1,0,0]
+    np.testing.assert_array_equal(reg.gated_success(rep["results"]["sift|none"]["rows"], rep["results"]["sift|fourier-mellin"]["rows"], 0.35),
+                                  [True, True, False, True])
+    cal = reg.calibrate_gate([rep], "fourier-mellin")
+    assert cal["threshold"] == pytest.approx(0.15) and cal["mean_success"] == pytest.approx(0.75)
+    assert cal["ungated_mean_success"] == pytest.approx(0.5) and cal["none_mean_success"] == pytest.approx(0.5)
+    # a second year where only a high gate helps moves the optimum up (mean over both groups)
+    rep2 = _report("2009", [True, True, True, False], [0.3, 0.4, 0.45, 0.7], [False, False, False, True])
+    cal2 = reg.calibrate_gate([rep, rep2], "fourier-mellin")
+    assert cal2["threshold"] == pytest.approx(0.475) and cal2["mean_success"] == pytest.approx((0.75 + 1.0) / 2)
+    with pytest.raises(ValueError, match="no report"):
+        reg.calibrate_gate([rep], "learned")
+
+
+def test_tables_show_overall_and_every_bin():
+    rows = [_row(0, 10, 0.8, True), _row(1, 100, 1.2, False)]
+    report = {"dataset": "naip", "success_m": 20.0, "results": {"sift|none": reg.summarize(rows, reg.naip_bin_spec())}}
+    md = reg.format_tables(report)
+    assert "| sift | none | **50** | 100 | - | 0 | - | 100 | - | 0 |" in md
+    assert "|yaw| 0-45 deg (n=1)" in md and "scale >1.1 (n=1)" in md
