@@ -539,6 +539,41 @@ def format_tables(report: dict) -> str:
         for mode, a in acc_rows.items():
             lines.append(f"| {mode} | {_pct(a['yaw_within_10deg'])} | {_pct(a['yaw_flipped_180'])} | {_pct(a['scale_within_10pct'])} | "
                          f"{a['median_abs_log_scale']:.3f} | {a['median_yaw_error_deg']:.1f} | {a['median_confidence']:.3f} | {_pct(a['fallback_rate'])} |")
+    return "\n".join(lines) + "\n" + format_gains_and_losses(res)
+
+
+def gains_and_losses(res: dict) -> list[dict]:
+    """Per matcher x adapter: pairs won and lost against ``none``, and what was wrong on the lost ones."""
+    out = []
+    for key, r in res.items():
+        matcher, mode = key.split("|")
+        if "adapter" not in r or f"{matcher}|none" not in res:
+            continue
+        none = {x["pair"]: x for x in res[f"{matcher}|none"]["rows"]}
+        lost = [x for x in r["rows"] if none[x["pair"]]["success"] and not x["success"]]
+        gained = [x for x in r["rows"] if x["success"] and not none[x["pair"]]["success"]]
+        used = [x for x in lost if not x["fallback"]]
+        out.append({"matcher": matcher, "rectification": mode, "gained": len(gained), "lost": len(lost),
+                    "lost_scale_off_10pct": sum(abs(math.log(x["scale_ratio"])) > math.log(1.1) for x in used),
+                    "lost_scale_under_0.75": sum(x["scale_ratio"] < 0.75 for x in used),
+                    "lost_yaw_off_10deg": sum(x["yaw_error_deg"] > 10 for x in used),
+                    "lost_yaw_flipped_180": sum(x["yaw_error_deg"] >= 170 for x in used),
+                    "lost_both_right": sum(abs(math.log(x["scale_ratio"])) <= math.log(1.1) and x["yaw_error_deg"] <= 10 for x in used),
+                    "lost_median_confidence": float(np.median([x["confidence"] for x in used])) if used else None})
+    return out
+
+
+def format_gains_and_losses(res: dict) -> str:
+    g = gains_and_losses(res)
+    if not g:
+        return ""
+    lines = ["", "Pairs an adapter wins / loses against `none` (same pairs, same matcher), and what its estimate got wrong on the lost ones:", "",
+             "| matcher | rectification | won | lost | lost: scale off > 10% | lost: scale < 0.75 x true | lost: yaw off > 10 deg | lost: yaw off ~180 deg | lost: scale and yaw right | lost: median confidence |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for x in g:
+        mc = "-" if x["lost_median_confidence"] is None else f"{x['lost_median_confidence']:.3f}"
+        lines.append(f"| {x['matcher']} | {x['rectification']} | {x['gained']} | {x['lost']} | {x['lost_scale_off_10pct']} | {x['lost_scale_under_0.75']} | "
+                     f"{x['lost_yaw_off_10deg']} | {x['lost_yaw_flipped_180']} | {x['lost_both_right']} | {mc} |")
     return "\n".join(lines) + "\n"
 
 
@@ -584,6 +619,9 @@ def main(argv=None) -> int:
     f.add_argument("--site")
     f.add_argument("--every", type=int, default=5)
     f.add_argument("--limit", type=int, default=40, help="frames per flight")
+    t = sub.add_parser("table", help="print (and --md write) the tables of an existing JSON report")
+    t.add_argument("report", type=Path)
+    t.add_argument("--md", type=Path)
     g = sub.add_parser("gate", help="choose an adapter's confidence gate on calibration reports (JSON from naip/flights)")
     g.add_argument("reports", nargs="+", type=Path)
     g.add_argument("--adapter", default="fourier-mellin")
@@ -595,6 +633,12 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 1
+    if args.dataset == "table":
+        report = json.loads(args.report.read_text())
+        print_table(report)
+        if args.md:
+            write_md(args.md, report, report.get("command", ""))
+        return 0
     if args.dataset == "gate":
         cal = calibrate_gate([json.loads(Path(r).read_text()) for r in args.reports], args.adapter)
         print(f"{args.adapter}: chosen gate {cal['threshold']:.4f}: mean success {cal['mean_success']:.1%} "
@@ -608,17 +652,22 @@ def main(argv=None) -> int:
             print(f"wrote {args.out}")
         return 0
     report = run_naip(args) if args.dataset == "naip" else run_flights(args)
+    report["command"] = "python eval/registration.py " + " ".join(sys.argv[1:] if argv is None else argv)
     print_table(report)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=1))
         print(f"wrote {args.out}")
     if args.md:
-        args.md.parent.mkdir(parents=True, exist_ok=True)
-        args.md.write_text(f"# Registration benchmark\n\n{format_header(report)}\n\nCommand: `python eval/registration.py "
-                           f"{' '.join(sys.argv[1:] if argv is None else argv)}`\n\n{format_tables(report)}")
-        print(f"wrote {args.md}")
+        write_md(args.md, report, report["command"])
     return 0
+
+
+def write_md(path: Path, report: dict, command: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f"# Registration benchmark\n\n{format_header(report)}\n\n" + (f"Command: `{command}`\n\n" if command else "")
+                    + format_tables(report))
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -229,3 +229,18 @@ def test_tables_show_overall_and_every_bin():
     md = reg.format_tables(report)
     assert "| sift | none | **50** | 100 | - | 0 | - | 100 | - | 0 |" in md
     assert "|yaw| 0-45 deg (n=1)" in md and "scale >1.1 (n=1)" in md
+
+
+def test_gains_and_losses_attribute_lost_pairs_to_scale_or_yaw():
+    def fm(pair, success, ratio, yaw_err, conf=0.1, fallback=False):
+        return {**_row(pair, 10, 1.0, success), "scale_ratio": ratio, "yaw_error_deg": yaw_err, "confidence": conf, "fallback": fallback,
+                "adapter_scale": ratio, "adapter_yaw_deg": yaw_err, "true_yaw_deg": 0.0}
+
+    none_rows = [_row(i, 10, 1.0, s) for i, s in enumerate([True, True, True, False, True])]
+    fm_rows = [fm(0, False, 0.5, 3.0), fm(1, False, 1.02, 179.0), fm(2, True, 1.0, 1.0), fm(3, True, 1.0, 2.0), fm(4, False, 1.0, 0.0, 0.05, True)]
+    res = {"sift|none": reg.summarize(none_rows), "sift|fourier-mellin": reg.summarize(fm_rows)}
+    (g,) = reg.gains_and_losses(res)
+    assert (g["gained"], g["lost"]) == (1, 3)
+    assert g["lost_scale_off_10pct"] == 1 and g["lost_scale_under_0.75"] == 1
+    assert g["lost_yaw_off_10deg"] == 1 and g["lost_yaw_flipped_180"] == 1 and g["lost_both_right"] == 0  # the fallback is not counted
+    assert "| sift | fourier-mellin | 1 | 3 | 1 | 1 | 1 | 1 | 0 | 0.100 |" in reg.format_tables({"success_m": 20.0, "results": res})
