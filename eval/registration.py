@@ -324,6 +324,22 @@ def _progress(total: int, desc: str):
         return None
 
 
+def attribute_losses(none_rows: list[dict], adapter_rows: list[dict], rerun) -> dict:
+    """Swap test on the pairs the adapter loses against ``none``: re-match with (its scale,
+    the true yaw) and with (the true scale, its yaw); ``rerun(pair, scale, yaw) -> success``."""
+    none = {r["pair"]: r for r in none_rows}
+    pairs = []
+    for r in adapter_rows:
+        if r["fallback"] or r["success"] or not none[r["pair"]]["success"]:
+            continue
+        true_yaw = math.radians(r["true_yaw_deg"])
+        pairs.append({"pair": r["pair"], "scale_ratio": r["scale_ratio"], "yaw_error_deg": r["yaw_error_deg"],
+                      "with_true_yaw": bool(rerun(r["pair"], r["scale"], true_yaw)),
+                      "with_true_scale": bool(rerun(r["pair"], r["true_scale"], math.radians(r["yaw_deg"])))})
+    return {"lost": len(pairs), "won_with_true_yaw": sum(p["with_true_yaw"] for p in pairs),
+            "won_with_true_scale": sum(p["with_true_scale"] for p in pairs), "pairs": pairs}
+
+
 def naip_match_tile(map_site, prior_en, view_m: float, view_px: int, scale: float, yaw: float, margin: float, prior_sigma_m: float):
     """The tile matched for a NAIP pair rectified by (scale, yaw) (contract w.r.t. the north-up tile of side ``view_m``).
 
@@ -378,6 +394,24 @@ def run_naip(args) -> dict:
                 bar.close()
             r = results[f"{matcher_name}|{rect.mode}"] = summarize(rows, bins)
             print(f"{matcher_name:18s} {rect.mode:20s} success {r['success_rate']:6.1%}  ms/frame {r['ms_per_frame']:7.0f}", flush=True)
+        if args.attribute:
+            for rect in rects:
+                key = f"{matcher_name}|{rect.mode}"
+                if rect.adapter is None or f"{matcher_name}|none" not in results:
+                    continue
+
+                def rerun(i, sc, yw):
+                    case, p = cases[i], cases[i]["prior"]
+                    rectified = lambda sc_, yw_, p=p: naip_match_tile(map_site, p, args.view_m, args.view_px, sc_, yw_, args.tile_margin, args.prior_sigma)  # noqa: E731
+                    north_up = lambda p=p: map_site.tile(p, args.view_m, args.view_px)  # noqa: E731
+                    # "true" rectification handed the mixed (scale, yaw): only success is read
+                    return evaluate_pair(matcher, Rectifier("true"), case["view"], north_up, rectified, args.view_m, sc, yw, case["centre_px"],
+                                         map_site.grid.gsd_m, args.success_m, key=i, match_cache=match_cache, matcher_name=matcher_name)["success"]
+
+                results[key]["attribution"] = attribute_losses(results[f"{matcher_name}|none"]["rows"], results[key]["rows"], rerun)
+                a = results[key]["attribution"]
+                print(f"{matcher_name:18s} {rect.mode:20s} lost {a['lost']}: won back with the true yaw {a['won_with_true_yaw']}, "
+                      f"with the true scale {a['won_with_true_scale']}", flush=True)
     return {"dataset": "naip", "map_year": args.map_year, "view_year": args.view_year, "pairs": args.pairs, "view_m": args.view_m,
             "view_px": args.view_px, "scale_range": [args.scale_min, args.scale_max], "prior_sigma_m": args.prior_sigma,
             "success_m": args.success_m, "seed": args.seed, "tile_margin": args.tile_margin, "bins": {k: v[2] for k, v in bins.items()},
@@ -539,6 +573,13 @@ def format_tables(report: dict) -> str:
         for mode, a in acc_rows.items():
             lines.append(f"| {mode} | {_pct(a['yaw_within_10deg'])} | {_pct(a['yaw_flipped_180'])} | {_pct(a['scale_within_10pct'])} | "
                          f"{a['median_abs_log_scale']:.3f} | {a['median_yaw_error_deg']:.1f} | {a['median_confidence']:.3f} | {_pct(a['fallback_rate'])} |")
+    att = [(k, r["attribution"]) for k, r in res.items() if "attribution" in r]
+    if att:
+        lines += ["", "Swap test on the lost pairs: re-matched with the adapter's scale and the true yaw, and with the true scale and its yaw:", "",
+                  "| matcher | rectification | lost | won back with the true yaw | won back with the true scale |", "|---|---|---:|---:|---:|"]
+        for k, a in att:
+            m, mode = k.split("|")
+            lines.append(f"| {m} | {mode} | {a['lost']} | {a['won_with_true_yaw']} | {a['won_with_true_scale']} |")
     return "\n".join(lines) + "\n" + format_gains_and_losses(res)
 
 
@@ -612,6 +653,7 @@ def main(argv=None) -> int:
     n.add_argument("--view-px", type=int, default=300)
     n.add_argument("--scale-min", type=float, default=0.7)
     n.add_argument("--scale-max", type=float, default=1.4)
+    n.add_argument("--attribute", action="store_true", help="swap test on the pairs each adapter loses against none (extra matching)")
     n.add_argument("--tile-margin", type=float, default=1.4,
                    help="matched tile side = margin x estimated footprint + 2 x prior sigma, as the localizer; 0: exactly the footprint (old protocol)")
     f = sub.add_parser("flights", parents=[common], help="simulator flights against their site")

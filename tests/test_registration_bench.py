@@ -244,3 +244,18 @@ def test_gains_and_losses_attribute_lost_pairs_to_scale_or_yaw():
     assert g["lost_scale_off_10pct"] == 1 and g["lost_scale_under_0.75"] == 1
     assert g["lost_yaw_off_10deg"] == 1 and g["lost_yaw_flipped_180"] == 1 and g["lost_both_right"] == 0  # the fallback is not counted
     assert "| sift | fourier-mellin | 1 | 3 | 1 | 1 | 1 | 1 | 0 | 0.100 |" in reg.format_tables({"success_m": 20.0, "results": res})
+
+
+def test_attribute_losses_swaps_scale_and_yaw_on_lost_pairs_only():
+    none_rows = [_row(0, 10, 1.0, True), _row(1, 10, 1.0, True), _row(2, 10, 1.0, False)]
+    fm_rows = [{**_row(i, 10, 1.0, s), "fallback": False, "true_yaw_deg": 90.0, "yaw_deg": y, "scale": sc, "scale_ratio": sc,
+                "yaw_error_deg": abs(y - 90.0)} for i, (s, sc, y) in enumerate([(False, 0.5, 92.0), (True, 1.0, 90.0), (False, 0.5, 0.0)])]
+    calls = []
+
+    def rerun(pair, scale, yaw):
+        calls.append((pair, round(scale, 6), round(math.degrees(yaw), 6)))
+        return scale > 0.9  # only the scale matters to this fake matcher
+
+    a = reg.attribute_losses(none_rows, fm_rows, rerun)
+    assert a["lost"] == 1 and a["won_with_true_yaw"] == 0 and a["won_with_true_scale"] == 1
+    assert calls == [(0, 0.5, 90.0), (0, 1.0, 92.0)]
