@@ -33,14 +33,23 @@ is reported on): run ``none`` and the adapter on the *calibration* map years 200
 the sorted observed confidences) the gated success of every pair is the adapter's row
 when its confidence reaches the threshold, else the ``none`` row (exact: the gated run
 performs the same computations); the chosen threshold maximises the success rate
-averaged over matchers and years (ties: the lowest).  That one threshold is then run,
-unchanged, on the *held-out* map year 2015::
+averaged over matchers and years (ties: the lowest).  The same choice is also made per
+matcher (mean over the years of that matcher only): a rotation- and scale-invariant
+matcher (SIFT) and a learned one need different gates, and a localizer preset fixes its
+matcher.  The calibration views use ``--seed 1``, the held-out ones ``--seed 0``: other
+map years *and* other views.  The thresholds are then used, unchanged, on the *held-out*
+map year 2015: the global one as a run of ``NAME@C``, the per-matcher ones added by
+``gate --apply`` as ``NAME@per-matcher``, composed from the held-out report's own ``none``
+and ``NAME`` rows (exactly what a gated run matches, see ``compose_gated_rows``)::
 
-    python eval/registration.py naip --map-year 2012 --adapters none,fourier-mellin --out results/frontend/registration_naip_2012_2020.json
-    python eval/registration.py naip --map-year 2009 --adapters none,fourier-mellin --out results/frontend/registration_naip_2009_2020.json
-    python eval/registration.py gate results/frontend/registration_naip_2012_2020.json results/frontend/registration_naip_2009_2020.json
+    python eval/registration.py naip --seed 1 --map-year 2012 --adapters none,fourier-mellin --out results/frontend/registration_naip_2012_2020_cal.json
+    python eval/registration.py naip --seed 1 --map-year 2009 --adapters none,fourier-mellin --out results/frontend/registration_naip_2009_2020_cal.json
+    python eval/registration.py gate results/frontend/registration_naip_2012_2020_cal.json results/frontend/registration_naip_2009_2020_cal.json \\
+        --out results/frontend/registration_gate_fourier-mellin.json
     python eval/registration.py naip --pairs 30 --adapters none,true,fourier-mellin,fourier-mellin@C,learned \\
         --out results/frontend/registration_naip_2015_2020.json --md results/frontend/registration_naip_2015_2020.md
+    python eval/registration.py gate CAL_2012.json CAL_2009.json --apply results/frontend/registration_naip_2015_2020.json \\
+        --md results/frontend/registration_naip_2015_2020.md
     python eval/registration.py flights --flight runs/tiny/flight --out results/registration_flights.json
 """
 
@@ -503,6 +512,49 @@ def gated_success(none_rows: list[dict], adapter_rows: list[dict], threshold: fl
     return np.array(out, bool)
 
 
+_MATCH_FIELDS = ("success", "centre_error_m", "n_matches", "n_inliers", "ms_match", "ms_other")
+
+
+def compose_gated_rows(none_rows: list[dict], adapter_rows: list[dict], threshold: float) -> list[dict]:
+    """The rows a run of ``adapter@threshold`` produces, from the same run's ``none`` and adapter rows.
+
+    Exact: a gated pair above the threshold matches the adapter's tile, one below matches
+    the ``none`` tile (``evaluate_pair`` re-uses those very matches in a run)."""
+    by_pair = {r["pair"]: r for r in none_rows}
+    out = []
+    for r in adapter_rows:
+        usable = adapter_estimate_usable(r["adapter_scale"] if r["adapter_scale"] is not None else float("nan"),
+                                         math.radians(r["adapter_yaw_deg"]) if r["adapter_yaw_deg"] is not None else float("nan"),
+                                         r["confidence"] if r["confidence"] is not None else -1.0, threshold)
+        row = dict(r, fallback=False)
+        if not usable:
+            n = by_pair[r["pair"]]
+            row.update({k: n[k] for k in _MATCH_FIELDS if k in n})
+            row.update(fallback=True, scale=n["scale"], yaw_deg=n["yaw_deg"], yaw_error_deg=n["yaw_error_deg"], scale_ratio=n["scale_ratio"])
+        row["ms_total"] = row.get("ms_adapter", 0.0) + row.get("ms_match", 0.0) + row.get("ms_other", 0.0)
+        out.append(row)
+    return out
+
+
+def apply_gate(report: dict, adapter: str, thresholds: dict[str, float], label: str) -> list[str]:
+    """Add ``matcher|adapter@label`` results (per-matcher ``thresholds``) composed from the report's own rows."""
+    bins = naip_bin_spec() if report.get("dataset") == "naip" else None
+    if bins is None:
+        agl = [r["agl_m"] for r in next(iter(report["results"].values()))["rows"]]
+        bins = agl_bin_spec(agl)
+    added = []
+    for matcher, t in thresholds.items():
+        nk, ak = f"{matcher}|none", f"{matcher}|{adapter}"
+        if nk not in report["results"] or ak not in report["results"]:
+            continue
+        rows = compose_gated_rows(report["results"][nk]["rows"], report["results"][ak]["rows"], t)
+        key = f"{matcher}|{adapter}@{label}"
+        report["results"][key] = summarize(rows, bins)
+        report["results"][key]["threshold"] = t
+        added.append(key)
+    return added
+
+
 def calibrate_gate(reports: list[dict], adapter: str) -> dict:
     """Choose the confidence gate of ``adapter`` on calibration reports (module docstring).
 
@@ -532,9 +584,18 @@ def calibrate_gate(reports: list[dict], adapter: str) -> dict:
     best = max(table, key=lambda r: (round(r["mean_success"], 9), -r["threshold"]))
     ungated = table[0]
     none_only = {name: float(np.mean([bool(r["success"]) for r in nr])) for name, nr, _ in groups}
+    # the same choice per matcher (mean over the calibration reports of that matcher only)
+    per_matcher = {}
+    for matcher in dict.fromkeys(name.split("|", 1)[1] for name, _, _ in groups):
+        names = [name for name, _, _ in groups if name.split("|", 1)[1] == matcher]
+        score = lambda r, names=names: float(np.mean([r["per_group"][n] for n in names]))  # noqa: E731
+        b = max(table, key=lambda r, score=score: (round(score(r), 9), -r["threshold"]))
+        per_matcher[matcher] = {"threshold": b["threshold"], "mean_success": score(b), "ungated_mean_success": score(ungated),
+                                "none_mean_success": float(np.mean([none_only[n] for n in names]))}
     return {"adapter": adapter, "threshold": best["threshold"], "mean_success": best["mean_success"], "per_group": best["per_group"],
             "ungated_mean_success": ungated["mean_success"], "ungated_per_group": ungated["per_group"],
-            "none_per_group": none_only, "none_mean_success": float(np.mean(list(none_only.values()))), "curve": table}
+            "none_per_group": none_only, "none_mean_success": float(np.mean(list(none_only.values()))), "per_matcher": per_matcher,
+            "curve": table}
 
 
 # --------------------------------------------------------------------------- tables
@@ -668,6 +729,9 @@ def main(argv=None) -> int:
     g.add_argument("reports", nargs="+", type=Path)
     g.add_argument("--adapter", default="fourier-mellin")
     g.add_argument("--out", type=Path, help="JSON with the chosen threshold and the success-vs-threshold curve")
+    g.add_argument("--apply", type=Path, help="held-out JSON report: add ADAPTER@per-matcher (the per-matcher thresholds), composed "
+                   "exactly from its none and ADAPTER rows, and rewrite it (and --md)")
+    g.add_argument("--md", type=Path, help="with --apply: rewrite this markdown table file")
     args = p.parse_args(argv)
     for mode in getattr(args, "adapters", []):
         try:
@@ -688,6 +752,20 @@ def main(argv=None) -> int:
         print("| map year, matcher | none | ungated | gated |\n|---|---:|---:|---:|")
         for name, v in cal["per_group"].items():
             print(f"| {name} | {_pct(cal['none_per_group'][name])} | {_pct(cal['ungated_per_group'][name])} | {_pct(v)} |")
+        print("\nper matcher (mean over the calibration reports):\n| matcher | gate | none | ungated | gated |\n|---|---:|---:|---:|---:|")
+        for m, v in cal["per_matcher"].items():
+            print(f"| {m} | {v['threshold']:.4f} | {_pct(v['none_mean_success'])} | {_pct(v['ungated_mean_success'])} | {_pct(v['mean_success'])} |")
+        if args.apply:
+            held = json.loads(args.apply.read_text())
+            added = apply_gate(held, args.adapter, {m: v["threshold"] for m, v in cal["per_matcher"].items()}, "per-matcher")
+            held["gate_calibration"] = {"reports": [str(r) for r in args.reports], "adapter": args.adapter, "threshold": cal["threshold"],
+                                        "per_matcher": {m: v["threshold"] for m, v in cal["per_matcher"].items()},
+                                        "note": "ADAPTER@per-matcher rows composed from this report's none and ADAPTER rows (exact)"}
+            args.apply.write_text(json.dumps(held, indent=1))
+            print(f"added {', '.join(added)} to {args.apply}")
+            print_table(held)
+            if args.md:
+                write_md(args.md, held, held.get("command", ""))
         if args.out:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(cal, indent=2))

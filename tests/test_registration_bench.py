@@ -219,6 +219,11 @@ def test_calibrate_gate_maximises_mean_success_and_prefers_the_lowest_threshold(
     rep2 = _report("2009", [True, True, True, False], [0.3, 0.4, 0.45, 0.7], [False, False, False, True])
     cal2 = reg.calibrate_gate([rep, rep2], "fourier-mellin")
     assert cal2["threshold"] == pytest.approx(0.475) and cal2["mean_success"] == pytest.approx((0.75 + 1.0) / 2)
+    # per matcher: a matcher that gains from every estimate keeps no gate
+    rep3 = _report("2012", [False] * 4, [0.1, 0.5, 0.2, 0.6], [True, True, False, False], matcher="xfeat")
+    cal3 = reg.calibrate_gate([rep, rep3], "fourier-mellin")
+    assert cal3["per_matcher"]["sift"]["threshold"] == pytest.approx(0.15) and cal3["per_matcher"]["xfeat"]["threshold"] == 0.0
+    assert cal3["per_matcher"]["xfeat"]["mean_success"] == pytest.approx(0.5) and cal3["per_matcher"]["xfeat"]["none_mean_success"] == 0.0
     with pytest.raises(ValueError, match="no report"):
         reg.calibrate_gate([rep], "learned")
 
@@ -259,3 +264,44 @@ def test_attribute_losses_swaps_scale_and_yaw_on_lost_pairs_only():
     a = reg.attribute_losses(none_rows, fm_rows, rerun)
     assert a["lost"] == 1 and a["won_with_true_yaw"] == 0 and a["won_with_true_scale"] == 1
     assert calls == [(0, 0.5, 90.0), (0, 1.0, 92.0)]
+
+
+def test_composed_gated_rows_equal_a_gated_run():
+    """compose_gated_rows (used for per-matcher gates on a finished report) gives the rows a gated run gives."""
+    from aeromap_fg.frontend.matchers import make_matcher
+
+    site = _texture_site()
+    view_m, view_px = 200.0, 200
+    matcher = make_matcher("sift")
+    cases = []
+    for k, (s, yaw_deg) in enumerate([(1.1, 70.0), (0.9, 200.0), (1.0, 20.0)]):
+        c = np.array([200.0 + 30 * k, 240.0])
+        u, v = site.grid.enu_to_pixel(c[0], c[1])
+        cases.append((site.tile(c, view_m, view_px, yaw_rad=math.radians(yaw_deg), scale=s).image, c + 3.0, s, math.radians(yaw_deg),
+                      np.array([float(u), float(v)])))
+    estimates = {0: (1.1, math.radians(70.0), 0.6), 1: (0.5, 1.0, 0.1), 2: (1.0, math.radians(20.0), 0.3)}
+
+    class PerPair(FixedAdapter):
+        def _estimate(self, uav, tile, prior):
+            return AdapterResult(*estimates[self.pair])
+
+    adapter = PerPair()
+    rows = {}
+    for mode in ("none", "fixed", "fixed@0.25"):
+        cache: dict = {}
+        rect = reg.Rectifier(mode, adapter=adapter, cache={}) if mode != "none" else reg.Rectifier("none")
+        rows[mode] = []
+        for i, (view, prior, s, yaw, truth) in enumerate(cases):
+            adapter.pair = i
+            rectified = lambda sc, yw, p=prior: reg.naip_match_tile(site, p, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+            rows[mode].append(reg.evaluate_pair(matcher, rect, view, lambda p=prior: site.tile(p, view_m, view_px), rectified, view_m, s, yaw,
+                                                truth, 1.0, 10.0, key=i, match_cache=cache, matcher_name="sift",
+                                                fallback_tile=lambda r=rectified: r(1.0, 0.0), footprint_m=view_m))
+    composed = reg.compose_gated_rows(rows["none"], rows["fixed"], 0.25)
+    assert [r["fallback"] for r in composed] == [r["fallback"] for r in rows["fixed@0.25"]] == [False, True, False]
+    for a, b in zip(composed, rows["fixed@0.25"]):
+        for k in ("success", "centre_error_m", "n_inliers", "scale", "yaw_deg", "confidence", "adapter_scale"):
+            assert a[k] == pytest.approx(b[k]), k
+    report = {"dataset": "naip", "results": {"sift|none": reg.summarize(rows["none"]), "sift|fixed": reg.summarize(rows["fixed"])}}
+    assert reg.apply_gate(report, "fixed", {"sift": 0.25, "xfeat-lighterglue": 0.1}, "per-matcher") == ["sift|fixed@per-matcher"]
+    assert report["results"]["sift|fixed@per-matcher"]["success_rate"] == pytest.approx(np.mean([r["success"] for r in rows["fixed@0.25"]]))
