@@ -13,7 +13,8 @@ Two data sets:
 Rectifications (``--adapters``): ``none`` (the north-up tile at the prior heading 0 and
 the nominal footprint), ``true`` (the true scale and yaw undone: the upper bound an
 adapter can reach), any adapter name (``fourier-mellin``, ``learned``) estimating them
-from the images, and a confidence-gated adapter spelled ``NAME@C`` (e.g.
+from the images (options as ``NAME:KEY=VALUE;KEY=VALUE``, YAML values without commas, e.g.
+``fourier-mellin:zooms=[1.0]``), and a confidence-gated adapter spelled ``NAME@C`` (e.g.
 ``fourier-mellin@0.25``): when the adapter's confidence is below ``C`` (or its estimate
 is not finite) the pair is rectified exactly as ``none`` -- the semantics of the
 localizer's ``min_adapter_confidence`` (``adapter_estimate_usable``).  An adapter's
@@ -97,6 +98,22 @@ def parse_mode(mode: str) -> tuple[str, float | None]:
     return base, value
 
 
+def split_adapter_options(base: str) -> tuple[str, dict]:
+    """``"fourier-mellin:zooms=[1.0];peaks=5"`` -> ("fourier-mellin", {"zooms": [1.0], "peaks": 5}) (YAML values, no commas)."""
+    name, _, opts = base.partition(":")
+    if not opts:
+        return name, {}
+    import yaml
+
+    out = {}
+    for item in opts.split(";"):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ValueError(f"rectification {base!r}: options are KEY=VALUE separated by ';' (e.g. fourier-mellin:zooms=[1.0])")
+        out[key.strip()] = yaml.safe_load(value)
+    return name, out
+
+
 def adapter_estimate_usable(scale: float, yaw_rad: float, confidence: float, min_confidence: float) -> bool:
     """The localizer's test (``Localizer.rectification``): an adapter estimate is used only
     when it is finite, its scale positive and its confidence at least ``min_confidence``;
@@ -137,7 +154,8 @@ class Rectifier:
 
             self.AdapterPrior = AdapterPrior
             if self.adapter is None:
-                self.adapter = make_adapter(self.base)
+                name, options = split_adapter_options(self.base)
+                self.adapter = make_adapter(name, **options)
 
     def _estimate(self, uav, tile0, size0_m, prior_yaw, agl_m, K, footprint_m, key):
         ck = (self.base, key)
@@ -698,7 +716,7 @@ def main(argv=None) -> int:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--matchers", default="sift,xfeat-lighterglue,aliked-lightglue", type=lambda s: s.split(","))
     common.add_argument("--adapters", default="none,true,fourier-mellin,learned", type=lambda s: s.split(","),
-                        help="rectifications: none, true, an adapter name, or NAME@CONFIDENCE (gated)")
+                        help="rectifications: none, true, an adapter name, NAME:KEY=VALUE;... (adapter options), NAME@CONFIDENCE (gated)")
     common.add_argument("--success-m", type=float, default=20.0)
     common.add_argument("--prior-sigma", type=float, default=20.0, help="tile centre error per axis (m)")
     common.add_argument("--seed", type=int, default=0)

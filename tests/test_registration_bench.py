@@ -305,3 +305,12 @@ def test_composed_gated_rows_equal_a_gated_run():
     report = {"dataset": "naip", "results": {"sift|none": reg.summarize(rows["none"]), "sift|fixed": reg.summarize(rows["fixed"])}}
     assert reg.apply_gate(report, "fixed", {"sift": 0.25, "xfeat-lighterglue": 0.1}, "per-matcher") == ["sift|fixed@per-matcher"]
     assert report["results"]["sift|fixed@per-matcher"]["success_rate"] == pytest.approx(np.mean([r["success"] for r in rows["fixed@0.25"]]))
+
+
+def test_adapter_options_in_the_mode_string():
+    assert reg.split_adapter_options("fourier-mellin") == ("fourier-mellin", {})
+    assert reg.split_adapter_options("fourier-mellin:zooms=[1.0];peaks=5") == ("fourier-mellin", {"zooms": [1.0], "peaks": 5})
+    rect = reg.Rectifier("fourier-mellin:zooms=[1.0]@0.2")
+    assert rect.adapter.zooms == (1.0,) and rect.min_confidence == 0.2 and rect.base == "fourier-mellin:zooms=[1.0]"
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        reg.split_adapter_options("fourier-mellin:zooms")
