@@ -126,7 +126,8 @@ def render_appearance(world: World, app: AppearanceConfig, rng: np.random.Genera
         colours = np.array([b.colour for b in world.buildings], dtype=np.int32)
         rc = _ROOFS[colours[bid[roof]] % len(_ROOFS)]
         weather = 0.97 if season == "autumn" else 1.0
-        img[roof] = rc * weather * (1.0 + 0.04 * fine[roof] + 0.03 * mid[roof])[:, None]
+        detail = world.roof_detail[roof] if world.roof_detail is not None else 1.0
+        img[roof] = rc * weather * (detail * (1.0 + 0.04 * fine[roof] + 0.03 * mid[roof]))[:, None]
         edge = roof & ~cv2.erode(roof.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         img[edge] *= 0.82
 

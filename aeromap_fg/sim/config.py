@@ -36,6 +36,9 @@ class LayoutConfig:
     building_coverage: float = 0.55  # share of an urban parcel covered by its building
     tree_density: float = 1.0  # multiplier of tree counts (gardens, streets, parks, forests)
     tree_height_m: tuple[float, float] = (5.0, 22.0)
+    # roof furniture on flat roofs (HVAC units, skylights, vents, stair houses), items per
+    # 100 m^2 of roof: the texture real matchers find on roofs (texture only, not in the DSM)
+    roof_detail_per_100m2: float = 2.0
 
 
 @dataclass

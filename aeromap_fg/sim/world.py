@@ -7,6 +7,7 @@ Everything lives on the site's north-up grid (row 0 = north edge). The true surf
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,6 +61,7 @@ class World:
     osm_footprints: list[Polygon]
     osm_source: list[int]  # index into buildings of each OSM footprint
     noise: dict[str, np.ndarray] = field(default_factory=dict)  # shared texture fields
+    roof_detail: np.ndarray | None = None  # float32 brightness factor of roof furniture (1 = plain roof)
 
     @property
     def dsm(self) -> np.ndarray:
@@ -83,6 +85,31 @@ def _rasterize(shapes, world_shape, transform, fill=-1, dtype=np.int32) -> np.nd
     if not shapes:
         return np.full(world_shape, fill, dtype=dtype)
     return rasterize(shapes, out_shape=world_shape, transform=transform, fill=fill, dtype=dtype)
+
+
+def _roof_furniture(buildings: list[Building], per_100m2: float, shape, transform, rng: np.random.Generator) -> np.ndarray:
+    """Brightness factors of small boxes on flat roofs, aligned with each building (1 elsewhere)."""
+    items = []
+    for b in buildings:
+        if b.roof != "flat" or per_100m2 <= 0:
+            continue
+        poly = b.polygon
+        n = rng.poisson(per_100m2 * poly.area / 100.0)
+        inner = poly.buffer(-0.8)
+        x0, y0, x1, y1 = poly.bounds
+        angle = math.degrees(b.ridge_angle)
+        for _ in range(n):
+            for _try in range(6):  # centres inside the roof, by rejection
+                c = (rng.uniform(x0, x1), rng.uniform(y0, y1))
+                w, h = rng.uniform(1.2, 5.0), rng.uniform(1.0, 3.5)
+                item = affinity.rotate(box(c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2), angle, origin=c)
+                if inner.contains(item):
+                    # dark vents/ducts or bright HVAC housings and skylights
+                    items.append((item, float(rng.choice([rng.uniform(0.45, 0.7), rng.uniform(1.25, 1.6)]))))
+                    break
+    if not items:
+        return np.ones(shape, dtype=np.float32)
+    return _rasterize(items, shape, transform, fill=1.0, dtype=np.float32)
 
 
 def _lognormal_clipped(rng, lo, median, hi, sigma=0.55):
@@ -362,8 +389,11 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
         "mid": fractal_noise(shape, gsd, 64.0, 4.0, rng, 0.6),
         "coarse": fractal_noise(shape, gsd, 512.0, 64.0, rng, 0.6),
     }
+    # drawn last, from its own stream, so the layers above do not depend on it
+    roof_detail = _roof_furniture(buildings, cfg.layout.roof_detail_per_100m2, shape, transform,
+                                  np.random.default_rng(rng.integers(2**63)))
     return World(
-        config=cfg, width=width, height=height, gsd=gsd, e_min=e_min, n_max=n_max, dem=dem,
+        config=cfg, width=width, height=height, gsd=gsd, e_min=e_min, n_max=n_max, dem=dem, roof_detail=roof_detail,
         building_height=building_height, building_id=building_id.astype(np.int32), tree_height=tree_height,
         tree_id=tree_id, landcover=landcover, field_id=field_id, field_crop=field_crop, field_angle=field_angle,
         road_marking=marking, buildings=buildings, osm_footprints=osm_footprints, osm_source=osm_source, noise=noise,

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.sim.config import SiteConfig, sim_config_from_dict
@@ -137,3 +138,21 @@ def test_flight_patterns_have_the_asked_length_and_stay_inside(pattern, coarse_w
     assert np.ptp(yaw) > np.pi / 2
     speed = np.linalg.norm(v, axis=1) * 30.0
     assert speed.min() > 4.0 and speed.max() < 16.0
+
+
+def test_roof_furniture_only_on_flat_roofs_at_the_asked_density():
+    w = build_world(_site(layout={"urban_fraction": 0.7, "water_fraction": 0.0, "roof_detail_per_100m2": 3.0}), 2)
+    on = w.roof_detail != 1.0
+    flat = np.isin(w.building_id, [k for k, b in enumerate(w.buildings) if b.roof == "flat"])
+    assert on.any() and not (on & ~flat).any()  # never off a flat roof
+    # items are dark (vents) or bright (HVAC, skylights), never a no-op
+    assert set(np.unique(w.roof_detail[on] < 1.0)) == {False, True}
+    assert np.all((w.roof_detail[on] <= 0.7) | (w.roof_detail[on] >= 1.25))
+    # at most the asked count (roof area x density / 100): items that do not fit a roof are
+    # dropped and touching ones merge, but most are there
+    expected = 3.0 * flat.sum() * w.gsd**2 / 100
+    n_items = ndimage.label(on)[1]
+    assert 0.3 * expected < n_items <= expected
+    # texture only: the DSM does not see it, and without furniture the rest of the world is the same
+    plain = build_world(_site(layout={"urban_fraction": 0.7, "water_fraction": 0.0, "roof_detail_per_100m2": 0.0}), 2)
+    assert np.array_equal(plain.dsm, w.dsm) and np.all(plain.roof_detail == 1.0)
