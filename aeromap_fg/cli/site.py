@@ -24,6 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--origin", type=float, nargs=2, metavar=("LAT", "LON"),
                    help="site origin (default: centre of the satellite extent)")  # fmt: skip
     b.add_argument("--name", help="site name (default: the output folder's name)")
+    b.add_argument("--satellite-view", type=float, nargs=2, metavar=("OFF_NADIR", "AZIMUTH"),
+                   help="the orthophoto's sensor: off-nadir angle and azimuth toward it (deg, clockwise from north; "
+                        "from the image metadata); roofs lean away from it, and the front end sweeps the OSM mask that way")  # fmt: skip
     b.add_argument("--out", required=True, metavar="SITE", help="output site directory")
     b.set_defaults(handler=run_build)
 
@@ -50,6 +53,7 @@ def run_build(args: argparse.Namespace) -> int:
         building_margin=args.building_margin,
         origin=tuple(args.origin) if args.origin else None,
         name=args.name,
+        satellite_view=tuple(args.satellite_view) if args.satellite_view else None,
     )
     print(f"site written to {path}")
     return 0

@@ -25,7 +25,7 @@ from aeromap_fg.config import from_dict
 from aeromap_fg.errors import ConfigError
 from aeromap_fg.frontend.baselines import BASELINES, footprint_pnp_pose, homography_pose
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
-from aeromap_fg.frontend.lifting import BuildingMask, lift_matches
+from aeromap_fg.frontend.lifting import BuildingMask, lean_px, lift_matches
 from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
 from aeromap_fg.frontend.pnp import DEFAULT_SOLVER, SOLVERS, solve_pnp
 from aeromap_fg.frontend.verification import verify
@@ -55,6 +55,9 @@ class LocalizerConfig:
     min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
+    # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
+    # up to this height; a site without satellite_view is a true orthophoto (no sweep)
+    osm_lean_height_m: float = 30.0
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
     prior_radius_m: float = 25.0
     match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)
@@ -129,7 +132,8 @@ class Localizer:
                 self.adapter = make_adapter(cfg.adapter, **cfg.adapter_config)
             self._AdapterPrior = AdapterPrior
         dilate_px = int(round(cfg.osm_dilate_m / site.grid.gsd_m))
-        self.building_mask = BuildingMask(site.buildings, dilate_px) if cfg.osm_mask else None
+        lean = lean_px(site.satellite_view, cfg.osm_lean_height_m, site.grid.gsd_m)
+        self.building_mask = BuildingMask(site.buildings, dilate_px, lean) if cfg.osm_mask else None
         self._dem_median = float(np.nanmedian(site.dem)) if np.isfinite(site.dem).any() else 0.0
 
     # --- geometry of the tile -------------------------------------------------------------

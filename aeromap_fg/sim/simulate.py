@@ -262,6 +262,7 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
     path = write_site(
         out, name=site.name, frame=frame, grid=grid, satellite=map_rgb, dem=world.dem, buildings=osm_mask,
         provenance=provenance, footprints=world.osm_footprints,
+        satellite_view=(site.map_view.off_nadir_deg, site.map_view.azimuth_deg) if site.map_view.off_nadir_deg > 0 else None,
         extra_metadata={"simulated": {"truth": "truth/", "n_buildings": n_b, "n_osm": len(world.osm_footprints),
                                       "osm_completeness": len(world.osm_footprints) / max(n_b, 1)}},
     )  # fmt: skip

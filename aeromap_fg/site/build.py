@@ -22,7 +22,7 @@ from aeromap_fg.errors import InputError
 from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame, as_crs, transformer
 from aeromap_fg.geo.raster import apply_affine, open_raster
 from aeromap_fg.geo.vertical import VerticalDatum
-from aeromap_fg.site.directory import write_site
+from aeromap_fg.site.directory import check_satellite_view, write_site
 from aeromap_fg.site.footprints import footprint_kind, load_footprints, rasterize_footprints
 from aeromap_fg.site.grid import MapGrid
 
@@ -190,10 +190,12 @@ def build_site(
     building_margin: float = 0.0,
     origin: tuple[float, float] | None = None,
     name: str | None = None,
+    satellite_view: tuple[float, float] | None = None,
     progress: bool = True,
 ) -> Path:
     """Resample real map priors onto one site grid and write the site directory; returns its path."""
     satellite, dem, out = Path(satellite), Path(dem), Path(out)
+    check_satellite_view(satellite_view, "--satellite-view")  # before any heavy work
     vertical = VerticalDatum(
         dem_vertical,
         geoid_separation_m=None if geoid_separation is None else float(geoid_separation),
@@ -306,6 +308,7 @@ def build_site(
             dem=dem_f,
             buildings=mask,
             provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov},
+            satellite_view=satellite_view,
             vertical=vertical,
             footprints=footprints,
         )

@@ -31,8 +31,27 @@ LAYER_FILES = {
 }
 _RESERVED_KEYS = {
     "format", "version", "name", "created", "software", "origin", "crs", "crs_wkt", "gsd_m", "width",
-    "height", "e_min", "n_max", "vertical", "layers", "provenance", "stats",
+    "height", "e_min", "n_max", "vertical", "layers", "provenance", "stats", "satellite_view",
 }  # fmt: skip
+
+
+def check_satellite_view(view, where: str = "satellite_view") -> dict | None:
+    """``{off_nadir_deg, azimuth_deg}`` of the orthophoto's sensor (None = a true orthophoto / unknown)."""
+    if view is None:
+        return None
+    if isinstance(view, dict):
+        values = (view.get("off_nadir_deg"), view.get("azimuth_deg"))
+    elif isinstance(view, (list, tuple)) and len(view) == 2:
+        values = tuple(view)
+    else:
+        raise InputError(f"{where} must be {{off_nadir_deg, azimuth_deg}} or a pair, got {view!r}")
+    try:
+        off, az = (float(v) for v in values)
+    except (TypeError, ValueError):
+        raise InputError(f"{where} needs numeric off_nadir_deg and azimuth_deg, got {view!r}") from None
+    if not (np.isfinite(off) and 0.0 <= off < 60.0 and np.isfinite(az)):
+        raise InputError(f"{where}: off_nadir_deg must be in [0, 60) and azimuth_deg finite, got {off}, {az}")
+    return {"off_nadir_deg": off, "azimuth_deg": az % 360.0}
 
 
 class Site:
@@ -74,6 +93,12 @@ class Site:
     @property
     def provenance(self) -> dict:
         return dict(self.metadata.get("provenance") or {})
+
+    @property
+    def satellite_view(self) -> dict | None:
+        """The orthophoto's sensor direction ``{off_nadir_deg, azimuth_deg}`` (toward the sensor,
+        clockwise from north), or None for a true orthophoto / unknown: roofs lean away from it."""
+        return check_satellite_view(self.metadata.get("satellite_view"), f"{self.path or self.name}: site.yaml satellite_view")
 
     @property
     def footprints(self) -> list:
@@ -217,6 +242,7 @@ def write_site(
     vertical: VerticalDatum | dict | None = None,
     footprints: Iterable | None = None,
     extra_metadata: dict | None = None,
+    satellite_view: dict | tuple | None = None,
 ) -> Path:
     """Write a site directory; ``dem`` is already ellipsoidal, ``footprints`` shapely polygons in site (E, N)."""
     import rasterio
@@ -229,6 +255,7 @@ def write_site(
     _check_layers(grid, satellite, dem, buildings)
     if isinstance(vertical, dict) or vertical is None:
         vertical = VerticalDatum.from_dict(vertical)
+    satellite_view = check_satellite_view(satellite_view)
     extra = dict(extra_metadata or {})
     clash = sorted(set(extra) & _RESERVED_KEYS)
     if clash:
@@ -287,6 +314,8 @@ def write_site(
         "provenance": _plain(provenance or {}),
         "stats": {**site.stats(), "bounds_wgs84": site.bounds_wgs84()},
     }
+    if satellite_view is not None:
+        meta["satellite_view"] = satellite_view
     meta.update(_plain(extra))
     with open(out / "site.yaml", "w") as fh:
         yaml.safe_dump(meta, fh, sort_keys=False, width=120)
@@ -352,6 +381,7 @@ def load_site(path: str | Path) -> Site:
     if dem_nodata is not None and np.isfinite(dem_nodata):
         dem[dem == dem_nodata] = np.nan
     bld, _ = read("buildings", "buildings")
+    check_satellite_view(meta.get("satellite_view"), f"{meta_path}: satellite_view")
     return Site(
         path=root,
         name=str(meta.get("name", root.name)),

@@ -37,8 +37,9 @@ def test_build_and_info_json(inputs, capsys):
     out = tmp / "site_ortho"
     code = main(["site", "build", "--satellite", str(sat), "--dem", str(dtm), "--buildings", str(bld),
                  "--dem-vertical", "orthometric", "--geoid-separation", "-33.5", "--building-margin", "1.0",
-                 "--out", str(out)])  # fmt: skip
+                 "--satellite-view", "12", "-160", "--out", str(out)])  # fmt: skip
     assert code == 0 and "site written" in capsys.readouterr().out
+    assert load_site(out).satellite_view == {"off_nadir_deg": 12.0, "azimuth_deg": 200.0}
     assert main(["site", "info", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     for key in ("crs", "gsd_m", "width", "height", "bounds_wgs84", "dem_min_m", "dem_max_m", "building_fraction", "bounds_enu"):
@@ -97,6 +98,7 @@ def test_bad_inputs(inputs, capsys, tmp_path):
     # missing file
     _fails(capsys, base + ["--satellite", str(tmp_path / "nope.tif"), "--dem", str(dtm)], "satellite image not found")
     _fails(capsys, base + ["--satellite", str(sat), "--dem", str(tmp_path / "nope.tif")], "DEM not found")
+    _fails(capsys, base + ["--satellite", str(sat), "--dem", str(dtm), "--satellite-view", "70", "0"], "--satellite-view")
     _fails(capsys, base + ["--satellite", str(sat), "--dem", str(dtm), "--buildings", str(tmp_path / "b.geojson")],
            "footprint file not found")  # fmt: skip
     # unreadable file
