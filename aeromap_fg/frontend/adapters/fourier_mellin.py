@@ -93,7 +93,12 @@ class FourierMellinAdapter(ScaleYawAdapter):
     expected footprint first; scale_range: estimates outside it (relative to the crops)
     are rejected; peaks: strongest log-polar peaks tried (each with its half-turn twin);
     zooms: centre-crop fractions of the tile crop to try (e.g. (1.0, 0.6) also handles a
-    UAV that sees far less ground than the prior footprint, at twice the cost).
+    UAV that sees far less ground than the prior footprint, at twice the cost).  Across
+    years the zoomed hypothesis often wins on unrelated content with a scale too small by
+    its factor (cross-year NAIP: it won 53 of 90 pairs, right once), which costs SIFT
+    overlap: with SIFT use ``zooms: [1.0]`` (held-out NAIP 2015/2020 registration 60 % ->
+    77 %); learned matchers gained as much or more with the default
+    (``results/frontend/registration.md``).
     """
 
     name = "fourier-mellin"
