@@ -5,4 +5,4 @@ spectrum: gray          # gray | gradient (spectra of gradient-magnitude images)
 use_footprint: true     # crop the tile to the prior's expected footprint first
 scale_range: [0.33, 3.0]  # crop-relative scales outside this are rejected
 peaks: 3                # strongest log-polar peaks tried, each with its half-turn twin, scored by NCC
-zooms: [1.0, 0.6]       # centre-crop fractions of the tile crop tried (0.6 recovers UAVs seeing < 0.7x the prior footprint)
+zooms: [1.0]            # centre-crop fractions of the tile crop tried ([1.0, 0.6] also tries a UAV seeing < 0.7x the prior footprint; worse across years)

@@ -203,7 +203,7 @@ def _held_out_cross_year(naip, learned, n_rep: int = 20):
 def test_learned_model_scale_beats_chance_on_held_out_cross_year_pairs(naip):
     """The shipped model's scale on 120 held-out cross-year NAIP pairs (scale 0.5-2 log-uniform):
     measured median |log s| error 0.108 (at 96 px) against 0.336 for the constant guess s = 1."""
-    learned = make_adapter("learned")
+    learned = make_adapter("learned", yaw_source="model")  # the network alone
     pairs, res = _held_out_cross_year(naip, learned)
     err = np.abs(np.log([r.scale for r in res]) - np.log([p.scale for p in pairs]))
     const = np.abs(np.log([p.scale for p in pairs]))
@@ -214,7 +214,7 @@ def test_learned_model_scale_beats_chance_on_held_out_cross_year_pairs(naip):
 @pytest.mark.xfail(strict=True, reason="the shipped model was trained for scale only (beta = 0: in the CPU budget the yaw terms "
                    "stayed at chance and slowed the scale); its yaw is at chance (see aeromap_fg/models/scale_yaw_mnv3s.yaml)")
 def test_learned_model_yaw_beats_chance_on_held_out_cross_year_pairs(naip):
-    learned = make_adapter("learned")
+    learned = make_adapter("learned", yaw_source="model")
     pairs, res = _held_out_cross_year(naip, learned)
     yaw_err = yaw_error_deg([r.yaw_rad for r in res], [p.yaw_rad for p in pairs])
     # chance: median yaw error 90 deg, 5.6 % within 10 deg
@@ -241,13 +241,34 @@ def test_learned_yaw_source_uses_the_prior_heading_when_the_model_yaw_is_at_chan
         r = auto.estimate(u, t, prior)
         assert r.yaw_rad == pytest.approx(7.0 - 2 * math.pi) and r.extras["yaw_source"] == "prior"
         assert r.extras["model_yaw_rad"] == pytest.approx(r_model.yaw_rad, abs=1e-6) and r.scale == pytest.approx(r_model.scale)
-    assert make_adapter("learned", yaw_source="prior").estimate(u, t).extras["yaw_source"] == "model"  # no heading given
+    north = make_adapter("learned", yaw_source="prior").estimate(u, t)  # no heading given: north-up, as none
+    assert north.extras["yaw_source"] == "north" and north.yaw_rad == 0.0 and north.scale == pytest.approx(r_model.scale)
     with pytest.raises(ConfigError, match="yaw_source"):
         make_adapter("learned", yaw_source="compass")
 
 
+@pytest.mark.parametrize("scale,yaw_deg", [(0.8, 37.0), (1.25, 143.0), (1.0, 251.0)])
+def test_learned_scale_then_fourier_mellin_yaw(naip, scale, yaw_deg):
+    """Without an informative yaw head or a prior heading, the model's scale sets the footprint
+    and Fourier-Mellin finds the yaw; the scale returned stays the model's."""
+    auto, model = make_adapter("learned"), make_adapter("learned", yaw_source="model")
+    assert not auto.yaw_informative  # the shipped model (see its card)
+    center, size = (2300.0, 1800.0), 700.0
+    tile = render_tile(naip, 2, center, size, 256)
+    uav = render_tile(naip, 2, center, size * scale, 256, math.radians(yaw_deg))
+    prior = AdapterPrior(tile_size_m=size)
+    r, m = auto.estimate(uav, tile, prior), model.estimate(uav, tile, prior)
+    assert r.extras["yaw_source"] == "fourier-mellin" and r.scale == pytest.approx(m.scale)
+    assert abs(math.log(r.scale / scale)) < math.log(1.3)  # the model's error (held-out median 0.11)
+    assert yaw_error_deg(r.yaw_rad, math.radians(yaw_deg)) < 3.0 and r.confidence > 0.3
+    # a prior heading still wins over the measured yaw (as before)
+    assert auto.estimate(uav, tile, AdapterPrior(tile_size_m=size, heading_rad=1.0)).extras["yaw_source"] == "prior"
+    with pytest.raises(ConfigError, match="fm_scale_tolerance"):
+        make_adapter("learned", fm_scale_tolerance=0.9)
+
+
 def test_learned_batch_equals_single_and_bad_model_path(tmp_path):
-    learned = make_adapter("learned")
+    learned = make_adapter("learned", yaw_source="model")
     u, t = [_rgb(i, 128, 128) for i in range(3)], [_rgb(10 + i, 128, 128) for i in range(3)]
     s, y, c = learned.predict_crops(u, t)
     r = learned.estimate(u[1], t[1])

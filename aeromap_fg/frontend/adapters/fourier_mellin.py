@@ -93,17 +93,17 @@ class FourierMellinAdapter(ScaleYawAdapter):
     expected footprint first; scale_range: estimates outside it (relative to the crops)
     are rejected; peaks: strongest log-polar peaks tried (each with its half-turn twin);
     zooms: centre-crop fractions of the tile crop to try (e.g. (1.0, 0.6) also handles a
-    UAV that sees far less ground than the prior footprint, at twice the cost).  Across
-    years the zoomed hypothesis often wins on unrelated content with a scale too small by
-    its factor (cross-year NAIP: it won 53 of 90 pairs, right once), which costs SIFT
-    overlap: with SIFT use ``zooms: [1.0]`` (held-out NAIP 2015/2020 registration 60 % ->
-    77 %); learned matchers gained as much or more with the default
-    (``results/frontend/registration.md``).
+    UAV that sees far less ground than the prior footprint, at twice the cost).  The
+    default is the full crop only: across years the zoomed hypothesis often wins on
+    unrelated content with a scale too small by its factor (cross-year NAIP: it won 53 of
+    90 pairs and was right once; without it the scale is within 10 % on 43 % of held-out
+    pairs instead of 37 %, and SIFT's registration rises from 60 % to 77 %; see
+    ``results/frontend/registration.md``).
     """
 
     name = "fourier-mellin"
 
-    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0), peaks: int = 3, zooms: tuple[float, ...] = (1.0, 0.6)) -> None:
+    def __init__(self, px: int = 256, n_angles: int = 360, spectrum: str = "gray", use_footprint: bool = True, scale_range: tuple[float, float] = (0.33, 3.0), peaks: int = 3, zooms: tuple[float, ...] = (1.0,)) -> None:
         if spectrum not in ("gray", "gradient"):
             raise ConfigError(f"fourier-mellin: spectrum must be 'gray' or 'gradient', got {spectrum!r}")
         if int(px) < 64 or int(n_angles) < 90:

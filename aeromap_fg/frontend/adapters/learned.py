@@ -62,13 +62,18 @@ class LearnedAdapter(ScaleYawAdapter):
     the tile it is given); yaw_head: ``auto`` (the head the training validation preferred,
     read from the model's metadata), ``regression`` (the paper's (cos, sin) output) or
     ``bins`` (the yaw-bin distribution's peak); yaw_source: ``auto`` (the model's yaw when
-    its card shows it beats chance, else the prior heading when one is given), ``model`` or
-    ``prior`` (the prior heading, as the ``none`` adapter; the model then gives scale only).
+    its card shows it beats chance, else the prior heading when one is given, else
+    ``fourier-mellin``), ``model``, ``prior`` (the prior heading, as the ``none`` adapter;
+    the model then gives scale only) or ``fourier-mellin`` (the model's scale sets the
+    footprint, then Fourier-Mellin phase correlation finds the yaw, with the scale refined
+    within ``fm_scale_tolerance`` of the model's; its correlation is the confidence).
+    fm_config: other options of that Fourier-Mellin stage (see fourier_mellin).
     """
 
     name = "learned"
 
-    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True, yaw_head: str = "auto", yaw_source: str = "auto") -> None:
+    def __init__(self, model_path: str | Path | None = None, threads: int = 1, use_footprint: bool = True, yaw_head: str = "auto",
+                 yaw_source: str = "auto", fm_scale_tolerance: float = 1.3, fm_config: dict | None = None) -> None:
         try:
             import onnxruntime as ort
         except ImportError as exc:  # onnxruntime is a core dependency; say so if it is broken
@@ -101,8 +106,10 @@ class LearnedAdapter(ScaleYawAdapter):
         if yaw_head == "bins" and "yaw_prob" not in outputs:
             raise ConfigError(f"learned adapter: {path} has no yaw_prob output for yaw_head=bins")
         self.yaw_head = yaw_head
-        if yaw_source not in ("auto", "model", "prior"):
-            raise ConfigError(f"learned adapter: yaw_source must be auto, model or prior, got {yaw_source!r}")
+        if yaw_source not in ("auto", "model", "prior", "fourier-mellin"):
+            raise ConfigError(f"learned adapter: yaw_source must be auto, model, prior or fourier-mellin, got {yaw_source!r}")
+        if not (np.isfinite(fm_scale_tolerance) and fm_scale_tolerance > 1.0):
+            raise ConfigError(f"learned adapter: fm_scale_tolerance must be > 1, got {fm_scale_tolerance}")
         self.validation = {k.removeprefix("aeromap_fg.val_"): float(v) for k, v in meta.items() if k.startswith("aeromap_fg.val_")}
         self.yaw_informative, self.scale_informative = informative(self.validation)
         if self.validation and not self.yaw_informative:
@@ -115,8 +122,16 @@ class LearnedAdapter(ScaleYawAdapter):
             log.warning("learned adapter %s: its validation median |log-scale| error %.3f is no better than chance (%.3f); "
                         "its scale output is not informative, retrain it (aeromap-fg train-adapter)", path.name,
                         self.validation.get("median_abs_log_scale", float("nan")), CHANCE_MEDIAN_ABS_LOG_SCALE)
-        # a yaw at chance would rotate the tile at random: prefer the prior heading then
-        self.prior_yaw = yaw_source == "prior" or (yaw_source == "auto" and not self.yaw_informative)
+        # a yaw at chance would rotate the tile at random: prefer the prior heading then, and
+        # without one measure it (Fourier-Mellin at the model's scale)
+        self.yaw_source = yaw_source if yaw_source != "auto" else ("model" if self.yaw_informative else "prior")
+        self.fm_fallback = yaw_source in ("auto", "fourier-mellin") and not (yaw_source == "auto" and self.yaw_informative)
+        self._fm = None
+        if self.fm_fallback:
+            from aeromap_fg.frontend.adapters.fourier_mellin import FourierMellinAdapter
+
+            options = {**(fm_config or {}), "scale_range": (1.0 / fm_scale_tolerance, fm_scale_tolerance)}
+            self._fm = FourierMellinAdapter(**options)
         self._outputs = [n for n in ("log_scale", "yaw_cs", "confidence", "yaw_prob") if n in outputs]
 
     def _blob(self, images: list[np.ndarray]) -> np.ndarray:
@@ -137,8 +152,24 @@ class LearnedAdapter(ScaleYawAdapter):
         crops = prepare_crops(uav, tile, prior, self.use_footprint)
         s, yaw, conf = self.predict_crops([crops.uav], [crops.tile])
         extras = {"crop_scale": float(s[0]), "yaw_source": "model"}
-        out_yaw = float(yaw[0])
-        if self.prior_yaw and prior.heading_rad is not None:
-            out_yaw = float(np.mod(prior.heading_rad, 2 * math.pi))
-            extras.update(yaw_source="prior", model_yaw_rad=float(yaw[0]))
-        return AdapterResult(float(s[0]) * crops.to_contract_scale, out_yaw, float(conf[0]), extras)
+        scale = float(s[0]) * crops.to_contract_scale
+        if self.yaw_source == "model":
+            return AdapterResult(scale, float(yaw[0]), float(conf[0]), extras)
+        extras["model_yaw_rad"] = float(yaw[0])
+        if self.yaw_source == "prior" and prior.heading_rad is not None:
+            extras["yaw_source"] = "prior"
+            return AdapterResult(scale, float(np.mod(prior.heading_rad, 2 * math.pi)), float(conf[0]), extras)
+        if self._fm is None:  # yaw_source prior without a prior heading: north-up, as ``none``
+            extras["yaw_source"] = "north"
+            return AdapterResult(scale, 0.0, float(conf[0]), extras)
+        if not (math.isfinite(scale) and scale > 0):  # out of the model's range: nothing to search around
+            extras["yaw_source"] = "none"
+            return AdapterResult(scale, float(prior.heading_rad or 0.0), 0.0, extras)
+        # the model's footprint, then Fourier-Mellin for the yaw
+        side = prior.tile_size_m or 1.0
+        fm = self._fm.estimate(uav, tile, AdapterPrior(tile_size_m=side, footprint_m=scale * side))
+        extras.update(yaw_source="fourier-mellin", model_scale=scale, fm=fm.extras)
+        if fm.confidence <= 0.0:  # no candidate in the tolerance: the model's scale, no yaw
+            return AdapterResult(scale, float(prior.heading_rad or 0.0), 0.0, extras)
+        # the yaw only: on held-out cross-year pairs the model's scale is the better one
+        return AdapterResult(scale, fm.yaw_rad, fm.confidence, extras)
