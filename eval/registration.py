@@ -10,8 +10,8 @@ Two data sets:
 * ``flights``: simulator flights (``aeromap-fg simulate``): the UAV frame against the
   site's orthophoto around a noisy prior; true scale/yaw from the reference pose.
 
-Rectifications (``--adapters``): ``none`` (the north-up tile at the prior heading 0 and
-the nominal footprint), ``true`` (the true scale and yaw undone: the upper bound an
+Rectifications (``--adapters``): ``none`` (the north-up tile at the nominal footprint;
+neither protocol has a heading prior, so adapters are given none), ``true`` (the true scale and yaw undone: the upper bound an
 adapter can reach), any adapter name (``fourier-mellin``, ``learned``) estimating them
 from the images (options as ``NAME:KEY=VALUE;KEY=VALUE``, YAML values without commas, e.g.
 ``fourier-mellin:zooms=[1.0]``), and a confidence-gated adapter spelled ``NAME@C`` (e.g.
@@ -70,7 +70,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from aeromap_fg.frontend.localizer import build_adapter_prior, heading_of  # noqa: E402
+from aeromap_fg.frontend.localizer import adapter_estimate_usable, build_adapter_prior, heading_of  # noqa: E402
 from aeromap_fg.frontend.matchers import make_matcher  # noqa: E402
 from aeromap_fg.frontend.verification import centre_error_m, image_center, verify  # noqa: E402
 
@@ -114,13 +114,6 @@ def split_adapter_options(base: str) -> tuple[str, dict]:
     return name, out
 
 
-def adapter_estimate_usable(scale: float, yaw_rad: float, confidence: float, min_confidence: float) -> bool:
-    """The localizer's test (``Localizer.rectification``): an adapter estimate is used only
-    when it is finite, its scale positive and its confidence at least ``min_confidence``;
-    otherwise the rectification falls back to the prior heading and footprint."""
-    return bool(np.isfinite(scale) and scale > 0 and np.isfinite(yaw_rad) and confidence >= min_confidence)
-
-
 @dataclass
 class Rectification:
     """What one rectification mode decided for one pair: the (scale, yaw) used (adapter
@@ -161,9 +154,10 @@ class Rectifier:
         ck = (self.base, key)
         if key is not None and ck in self.cache:
             return self.cache[ck]
+        # no heading prior in either protocol: adapters must find the yaw (``none`` is north-up)
         prior = build_adapter_prior(self.AdapterPrior, tile_size_m=size0_m, footprint_m=footprint_m, altitude_agl_m=agl_m,
                                     fx_px=None if K is None else float(K[0, 0]), image_width_px=float(uav.shape[1]),
-                                    heading_rad=prior_yaw)
+                                    heading_rad=None)
         t0 = time.perf_counter()
         r = self.adapter.estimate(uav, tile0, prior)
         out = (r, 1000 * (time.perf_counter() - t0))

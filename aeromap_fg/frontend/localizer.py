@@ -93,6 +93,13 @@ class LocalizerConfig:
         return from_dict(cls, data, "frontend")
 
 
+def adapter_estimate_usable(scale: float, yaw_rad: float, confidence: float, min_confidence: float) -> bool:
+    """An adapter estimate is used only when it is finite, its scale positive and its
+    confidence at least ``min_confidence``; otherwise the rectification falls back to the
+    prior heading and footprint."""
+    return bool(np.isfinite(scale) and scale > 0 and np.isfinite(yaw_rad) and confidence >= min_confidence)
+
+
 def heading_of(R_world_body: np.ndarray) -> float:
     """Heading psi (rad, clockwise from north) of the body x axis; psi = pi/2 - yaw_enu."""
     forward = np.asarray(R_world_body)[:, 0]
@@ -165,7 +172,7 @@ class Localizer:
             image_width_px=float(cam_w), heading_rad=heading_of(prior_T[:3, :3]),
         )
         result = self.adapter.estimate(image, tile0.image, prior)
-        if not (np.isfinite(result.scale) and result.scale > 0 and np.isfinite(result.yaw_rad)) or result.confidence < cfg.min_adapter_confidence:
+        if not adapter_estimate_usable(result.scale, result.yaw_rad, result.confidence, cfg.min_adapter_confidence):
             return width_m, psi_prior, float("nan"), float(result.confidence)
         # Adapter contract: tile(centre, size0, ., yaw, scale) covers the UAV image's ground.
         return float(result.scale) * size0, float(result.yaw_rad), float(result.scale), float(result.confidence)
