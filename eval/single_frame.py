@@ -3,7 +3,8 @@
 Methods (one ``Localizer`` config each, same frames, same seeded priors):
 ``homography`` (flat-map homography decomposed with K), ``footprint-pnp`` (four lifted
 footprint corners), ``dem-pnp`` (dense DEM-PnP without the OSM mask) and ``ours`` (dense
-DEM-PnP with the OSM mask).  A frame counts as a success when it is localized and its
+DEM-PnP with the OSM mask, swept along the map's building lean when the site declares its
+``satellite_view``; ``ours-no-lean-sweep``: the footprints alone).  A frame counts as a success when it is localized and its
 3D position error is at most ``success_m``; mean / median / p95 are over localized frames.
 
     python eval/single_frame.py flights --flight runs/terra3d/flight_* --every 5 --out results/single_frame.json
@@ -38,6 +39,8 @@ METHODS = {
     "footprint-pnp": {"baseline": "footprint-pnp"},
     "dem-pnp": {"osm_mask": False},
     "ours": {"osm_mask": True},
+    # the OSM footprints alone, not swept along the orthophoto's building lean (site satellite_view)
+    "ours-no-lean-sweep": {"osm_mask": True, "osm_lean_height_m": 0.0},
 }
 
 
@@ -62,12 +65,17 @@ def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, 
     return groups
 
 
+#: tighter success radii reported next to ``success_m``: a pose 40 m off still "succeeds" at 50 m
+SUCCESS_RADII_M = (5.0, 10.0, 20.0)
+
+
 def stats(errors: np.ndarray, n_frames: int, success_m: float) -> dict:
     ok = errors[np.isfinite(errors)]
     return {
         "frames": n_frames,
         "localized": int(len(ok)),
         "success_rate": float(np.sum(ok <= success_m) / max(n_frames, 1)),
+        "success_rate_at_m": {f"{r:g}": float(np.sum(ok <= r) / max(n_frames, 1)) for r in (*SUCCESS_RADII_M, success_m)},
         "mean_m": float(np.mean(ok)) if len(ok) else None,
         "median_m": float(np.median(ok)) if len(ok) else None,
         "p95_m": float(np.percentile(ok, 95)) if len(ok) else None,
@@ -196,11 +204,13 @@ def print_table(report: dict) -> None:
             print(f"| {r['solver']} | {r['outlier_ratio']:.0%} | {r['failures']}/{r['trials']} | {f(r['mean_position_error_m'])} | "
                   f"{f(r['mean_nees'], 2)} | {r['ms_per_solve']:.1f} |")
         return
-    print(f"\n| method | success (<= {report['success_m']:g} m) | localized | mean 3D error (m) | p95 (m) | median NEES | ms/frame |")
-    print("|---|---|---|---|---|---|---|")
+    radii = " | ".join(f"<= {r:g} m" for r in SUCCESS_RADII_M)
+    print(f"\n| method | success (<= {report['success_m']:g} m) | {radii} | localized | mean 3D error (m) | p95 (m) | median NEES | ms/frame |")
+    print("|---|---|" + "---|" * len(SUCCESS_RADII_M) + "---|---|---|---|---|")
     for name, r in report["results"].items():
         f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
-        print(f"| {name} | {r['success_rate']:.2%} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | "
+        at = " | ".join(f"{r['success_rate_at_m'][f'{x:g}']:.1%}" for x in SUCCESS_RADII_M) if "success_rate_at_m" in r else " | ".join("-" for _ in SUCCESS_RADII_M)
+        print(f"| {name} | {r['success_rate']:.2%} | {at} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | "
               f"{f(r.get('median_nees'))} | {r['ms_per_frame']:.0f} |")
 
 

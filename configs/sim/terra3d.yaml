@@ -1,7 +1,9 @@
 # UAV-Terra3D-like benchmark: 8 sites (dense urban core to sparse countryside, flat to hilly,
 # other seasons and sun between map and frames), 20 flights, 55 km in total, 60-300 m above
 # ground, 5-15 m/s, splines, loops and lawnmower patterns, nadir and forward-tilted cameras.
-# Map-update frames at 1 Hz (~5,000 frames at 640x480).
+# Map-update frames at 1 Hz (~5,000 frames at 640x480). The maps are satellite orthophotos as sold:
+# rectified on the bare earth from 6-18 deg off nadir, so buildings lean away from the sensor
+# (height x tan(off-nadir): a 30 m building by 4-10 m) off their OSM footprints.
 name: terra3d
 seed: 2024
 camera:
@@ -26,6 +28,7 @@ sites:
     block_size_m: [60.0, 120.0]
   osm: {completeness: 0.8}
   frame_appearance: {season: autumn, sun_azimuth_deg: 235.0, sun_elevation_deg: 32.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 18.0, azimuth_deg: 200.0}
 - name: t3d_old_town
   origin_lat: 50.1109
   origin_lon: 8.6821
@@ -40,6 +43,7 @@ sites:
     block_size_m: [50.0, 100.0]
   osm: {completeness: 0.75}
   frame_appearance: {season: spring, sun_azimuth_deg: 110.0, sun_elevation_deg: 40.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 12.0, azimuth_deg: 140.0}
 - name: t3d_mixed_river
   origin_lat: 48.1351
   origin_lon: 11.582
@@ -49,6 +53,7 @@ sites:
   layout: {urban_fraction: 0.4, suburban_fraction: 0.35, water_fraction: 0.05}
   osm: {completeness: 0.85}
   frame_appearance: {season: winter, sun_azimuth_deg: 200.0, sun_elevation_deg: 22.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 10.0, azimuth_deg: 250.0}
 - name: t3d_hills_town
   origin_lat: 46.948
   origin_lon: 7.4474
@@ -62,6 +67,7 @@ sites:
     urban_height_m: [6.0, 14.0, 45.0]
   osm: {completeness: 0.85}
   frame_appearance: {season: autumn, sun_azimuth_deg: 260.0, sun_elevation_deg: 28.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 15.0, azimuth_deg: 100.0}
 - name: t3d_suburb_north
   origin_lat: 52.52
   origin_lon: 13.405
@@ -75,6 +81,7 @@ sites:
     suburban_height_m: [3.5, 11.0]
   osm: {completeness: 0.9}
   frame_appearance: {season: spring, sun_azimuth_deg: 80.0, sun_elevation_deg: 35.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 8.0, azimuth_deg: 170.0}
 - name: t3d_suburb_lakes
   origin_lat: 47.0502
   origin_lon: 8.3093
@@ -84,6 +91,7 @@ sites:
   layout: {urban_fraction: 0.1, suburban_fraction: 0.5, water_fraction: 0.08}
   osm: {completeness: 0.9}
   frame_appearance: {season: summer, sun_azimuth_deg: 280.0, sun_elevation_deg: 45.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 12.0, azimuth_deg: 300.0}
 - name: t3d_industrial
   origin_lat: 51.2277
   origin_lon: 6.7735
@@ -99,6 +107,7 @@ sites:
     block_size_m: [90.0, 180.0]
   osm: {completeness: 0.8}
   frame_appearance: {season: winter, sun_azimuth_deg: 170.0, sun_elevation_deg: 25.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 10.0, azimuth_deg: 20.0}
 - name: t3d_sparse_rural
   origin_lat: 48.7758
   origin_lon: 9.1829
@@ -113,6 +122,7 @@ sites:
     block_size_m: [100.0, 220.0]
   osm: {completeness: 0.95}
   frame_appearance: {season: autumn, sun_azimuth_deg: 240.0, sun_elevation_deg: 30.0, brightness: 0.92, saturation: 0.85}
+  map_view: {off_nadir_deg: 6.0, azimuth_deg: 220.0}
 flights:
 - name: t3d_f01
   site: t3d_dense_core
