@@ -512,16 +512,17 @@ def run_flights(args) -> dict:
 
 
 # --------------------------------------------------------------------------- gate calibration
+def _row_usable(r: dict, threshold: float) -> bool:
+    """Whether a report row's adapter estimate passes ``threshold`` (the localizer's test)."""
+    return adapter_estimate_usable(r["adapter_scale"] if r["adapter_scale"] is not None else float("nan"),
+                                   math.radians(r["adapter_yaw_deg"]) if r["adapter_yaw_deg"] is not None else float("nan"),
+                                   r["confidence"] if r["confidence"] is not None else -1.0, threshold)
+
+
 def gated_success(none_rows: list[dict], adapter_rows: list[dict], threshold: float) -> np.ndarray:
     """Per-pair success of ``adapter@threshold`` composed from the ``none`` and adapter rows of the same pairs."""
     by_pair = {r["pair"]: r for r in none_rows}
-    out = []
-    for r in adapter_rows:
-        usable = adapter_estimate_usable(r["adapter_scale"] if r["adapter_scale"] is not None else float("nan"),
-                                         math.radians(r["adapter_yaw_deg"]) if r["adapter_yaw_deg"] is not None else float("nan"),
-                                         r["confidence"] if r["confidence"] is not None else -1.0, threshold)
-        out.append(bool(r["success"]) if usable else bool(by_pair[r["pair"]]["success"]))
-    return np.array(out, bool)
+    return np.array([bool(r["success"]) if _row_usable(r, threshold) else bool(by_pair[r["pair"]]["success"]) for r in adapter_rows], bool)
 
 
 _MATCH_FIELDS = ("success", "centre_error_m", "n_matches", "n_inliers", "ms_match", "ms_other")
@@ -535,11 +536,8 @@ def compose_gated_rows(none_rows: list[dict], adapter_rows: list[dict], threshol
     by_pair = {r["pair"]: r for r in none_rows}
     out = []
     for r in adapter_rows:
-        usable = adapter_estimate_usable(r["adapter_scale"] if r["adapter_scale"] is not None else float("nan"),
-                                         math.radians(r["adapter_yaw_deg"]) if r["adapter_yaw_deg"] is not None else float("nan"),
-                                         r["confidence"] if r["confidence"] is not None else -1.0, threshold)
         row = dict(r, fallback=False)
-        if not usable:
+        if not _row_usable(r, threshold):
             n = by_pair[r["pair"]]
             row.update({k: n[k] for k in _MATCH_FIELDS if k in n})
             row.update(fallback=True, scale=n["scale"], yaw_deg=n["yaw_deg"], yaw_error_deg=n["yaw_error_deg"], scale_ratio=n["scale_ratio"])
