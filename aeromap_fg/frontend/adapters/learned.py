@@ -65,8 +65,9 @@ class LearnedAdapter(ScaleYawAdapter):
     its card shows it beats chance, else the prior heading when one is given, else
     ``fourier-mellin``), ``model``, ``prior`` (the prior heading, as the ``none`` adapter;
     the model then gives scale only) or ``fourier-mellin`` (the model's scale sets the
-    footprint, then Fourier-Mellin phase correlation finds the yaw, with the scale refined
-    within ``fm_scale_tolerance`` of the model's; its correlation is the confidence).
+    footprint, then Fourier-Mellin phase correlation finds the yaw, searching scales within
+    ``fm_scale_tolerance`` of the model's; the model's scale is kept and the correlation is
+    the confidence).
     fm_config: other options of that Fourier-Mellin stage (see fourier_mellin).
     """
 
