@@ -3,8 +3,8 @@
 Methods (one ``Localizer`` config each, same frames, same seeded priors):
 ``homography`` (flat-map homography decomposed with K), ``footprint-pnp`` (four lifted
 footprint corners), ``dem-pnp`` (dense DEM-PnP without the OSM mask) and ``ours`` (dense
-DEM-PnP with the OSM mask, swept along the map's building lean when the site declares its
-``satellite_view``; ``ours-no-lean-sweep``: the footprints alone).  A frame counts as a success when it is localized and its
+DEM-PnP with the OSM mask; ``ours+lean-sweep``: the mask also swept along the map's
+building lean for 30 m roofs, for sites that declare their ``satellite_view``).  A frame counts as a success when it is localized and its
 3D position error is at most ``success_m``; mean / median / p95 are over localized frames.
 
     python eval/single_frame.py flights --flight runs/terra3d/flight_* --every 5 --out results/single_frame.json
@@ -39,8 +39,8 @@ METHODS = {
     "footprint-pnp": {"baseline": "footprint-pnp"},
     "dem-pnp": {"osm_mask": False},
     "ours": {"osm_mask": True},
-    # the OSM footprints alone, not swept along the orthophoto's building lean (site satellite_view)
-    "ours-no-lean-sweep": {"osm_mask": True, "osm_lean_height_m": 0.0},
+    # the OSM mask swept along the orthophoto's building lean (site satellite_view) for 30 m roofs
+    "ours+lean-sweep": {"osm_mask": True, "osm_lean_height_m": 30.0},
 }
 
 

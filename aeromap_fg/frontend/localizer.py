@@ -56,8 +56,10 @@ class LocalizerConfig:
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
-    # up to this height; a site without satellite_view is a true orthophoto (no sweep)
-    osm_lean_height_m: float = 30.0
+    # up to this height (0 = footprints only; a site without satellite_view has no lean). Off by
+    # default: on the terra3d subset a 30 m sweep dropped more ground matches than roof ones
+    # (eval/single_frame.py, results/frontend/single_frame.md)
+    osm_lean_height_m: float = 0.0
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
     prior_radius_m: float = 25.0
     match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)

@@ -6,7 +6,7 @@ adapter_config: {}
 use_prior_heading: true
 osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
-osm_lean_height_m: 30.0    # sweep it along the map's building lean (site satellite_view) for roofs up to this height
+osm_lean_height_m: 0.0     # > 0: sweep it along the map's building lean (site satellite_view) for roofs this tall (measured: no gain)
 footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x prior_radius_m
 prior_radius_m: 25.0
 match_scale: 1.0          # match at this fraction of the UAV resolution (faster below 1)
