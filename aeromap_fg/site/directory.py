@@ -209,6 +209,7 @@ class Site:
             "extent_m": [e1 - e0, n1 - n0],
             "satellite_bands": int(self.satellite.shape[2]),
             "vertical": self.vertical.to_dict(),
+            "satellite_view": self.satellite_view,
         }
         d.update(self.stats())
         d["n_footprints"] = len(self.footprints)

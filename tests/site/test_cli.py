@@ -40,6 +40,7 @@ def test_build_and_info_json(inputs, capsys):
                  "--satellite-view", "12", "-160", "--out", str(out)])  # fmt: skip
     assert code == 0 and "site written" in capsys.readouterr().out
     assert load_site(out).satellite_view == {"off_nadir_deg": 12.0, "azimuth_deg": 200.0}
+    assert load_site(out).info()["satellite_view"] == {"off_nadir_deg": 12.0, "azimuth_deg": 200.0}
     assert main(["site", "info", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     for key in ("crs", "gsd_m", "width", "height", "bounds_wgs84", "dem_min_m", "dem_max_m", "building_fraction", "bounds_enu"):
