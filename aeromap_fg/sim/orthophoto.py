@@ -57,7 +57,7 @@ def render_orthophoto(
     view_dir /= np.linalg.norm(view_dir)
     step = 0.5 * gsd
     # hits lie within the tallest object's lean (+ a margin for ground rising toward the sensor)
-    r_max = (float(np.max(dsm - dem)) + 5.0) * tan_t
+    r_max = (float(np.nanmax(dsm - dem)) + 5.0) * tan_t  # NaN: DEM nodata
     n_steps = int(math.ceil(r_max / step))
     dcol, drow = to_sensor[0] / gsd, -to_sensor[1] / gsd  # grid cells per metre toward the sensor
     cols = np.arange(W, dtype=np.float32) + 0.5
@@ -89,10 +89,11 @@ def render_orthophoto(
                 hit_r[new] = np.where(top, (h - z0) * np.float32(tan_t), r)[new]
                 kind[new] = np.where(top, TOP, wall_kind)[new]
             prev_ci = ci
-        # r = 0 always hits (DSM >= DEM), so every pixel has a surface
+        # r = 0 always hits where the DEM has data (DSM >= DEM); on nodata, the pixel's own ground
+        hit_r[hit_r < 0] = 0.0
         e = shader.e_min + cols[None, :] * gsd + hit_r * to_sensor[0]
         n = shader.n_max - rows * gsd + hit_r * to_sensor[1]
-        z = z0 + hit_r * cot_t
+        z = np.where(np.isfinite(z0), z0, dsm[r0:r1]) + hit_r * cot_t
         img = shader.colour_hits(e, n, z, view_dir, kind)
         out[r0:r1] = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
     return out

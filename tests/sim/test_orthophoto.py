@@ -101,3 +101,12 @@ def test_simulated_map_leans_only_where_things_stand(tmp_path):
     changed = np.abs(true_map.astype(int) - lean_map.astype(int)).sum(-1) > 30
     assert changed[tall_roof].mean() > 0.2
     assert "off nadir" in load_site(lean_path).metadata["provenance"]["satellite"]
+
+
+def test_dem_nodata_keeps_the_top_down_texture_there():
+    dsm, dem, shader = box_world()
+    dem[:30, :30] = np.nan
+    shader.dem = dem
+    img = render_orthophoto(dsm, dem, shader, 20.0, 90.0)
+    assert (img[:30, :30] == GROUND).all()
+    assert roof_pixels(img).sum() == roof_pixels(render_orthophoto(*box_world(), 20.0, 90.0)).sum()
