@@ -81,7 +81,9 @@ def run_info(args: argparse.Namespace) -> int:
         f"DEM         {fmt(info['dem_min_m'])} .. {fmt(info['dem_max_m'])} m ellipsoidal  (valid {100 * info['dem_valid_fraction']:.1f}%)",
         f"vertical    {info['vertical']}",
         f"buildings   {100 * info['building_fraction']:.2f}% of the map, {info['n_footprints']} footprints",
-        f"satellite   {info['satellite_bands']} bands",
+        f"satellite   {info['satellite_bands']} bands, "
+        + ("true orthophoto (no satellite_view)" if not info["satellite_view"] else
+           f"seen {info['satellite_view']['off_nadir_deg']:g} deg off nadir from azimuth {info['satellite_view']['azimuth_deg']:g} deg"),
     ]
     print("\n".join(lines))
     return 0

@@ -63,6 +63,7 @@ def test_build_and_info_json(inputs, capsys):
     assert main(["site", "info", str(out)]) == 0
     text = capsys.readouterr().out
     assert "2 m/px" in text and "ellipsoidal" in text and "buildings" in text
+    assert "seen 12 deg off nadir from azimuth 200 deg" in text
 
 
 def test_build_with_gsd_and_pbf_without_buildings_warns(inputs, capsys, caplog):
