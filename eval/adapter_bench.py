@@ -11,7 +11,8 @@ Latency: median ms per ``estimate`` call (one pair, single thread) after warm-up
     python3 eval/adapter_bench.py --n 240 --out results/adapter_bench.json
 
 An adapter is named as for ``make_adapter``, optionally with options:
-``learned:yaw_head=regression``, ``fourier-mellin:spectrum=gradient,peaks=5``.
+``learned:yaw_head=regression``, ``fourier-mellin:spectrum=gradient;peaks=5`` (the syntax of
+``eval/registration.py``).
 """
 
 from __future__ import annotations
@@ -36,20 +37,11 @@ from aeromap_fg.training.data import build_sources, fixed_pairs  # noqa: E402
 from aeromap_fg.training.metrics import scale_yaw_errors, yaw_error_deg  # noqa: E402
 from aeromap_fg.training.pairs import PairSpec, sample_pair  # noqa: E402
 
+sys.path.insert(0, str(REPO / "eval"))
+from registration import split_adapter_options  # noqa: E402  (one NAME:KEY=VALUE;... parser for the benches)
+
 YAW_BINS = [(0, 90), (90, 180), (180, 270), (270, 360)]
 SCALE_BINS = [(0.5, 0.71), (0.71, 1.0), (1.0, 1.41), (1.41, 2.0)]
-
-
-def parse_adapter(spec: str) -> tuple[str, dict]:
-    """``name[:key=value,...]`` -> (name, options); values parsed as YAML scalars."""
-    import yaml
-
-    name, _, opts = spec.partition(":")
-    cfg = {}
-    for item in filter(None, opts.split(",")):
-        key, _, value = item.partition("=")
-        cfg[key] = yaml.safe_load(value)
-    return name, cfg
 
 
 def make_sets(naip: Path, n: int, px: int, seed: int) -> dict[str, list]:
@@ -112,13 +104,13 @@ def main(argv: list[str] | None = None) -> int:
     sets = make_sets(Path(args.naip), args.n, args.px, args.seed)
     results = {"n_per_set": args.n, "px": args.px, "seed": args.seed, "adapters": {}}
     for name in args.adapters:
-        base, cfg = parse_adapter(name)
+        base, cfg = split_adapter_options(name)
         adapter = make_adapter(base, **cfg)
         res = {k: run_adapter(adapter, v) for k, v in sets.items()}
         res["latency_ms"] = latency(adapter, sets["naip-xyear"][0], args.latency_reps)
         results["adapters"][name] = res
     print(f"\nScale-yaw adapters, {args.n} pairs per set, scale 0.5-2 log-uniform, yaw uniform 0-360 deg (chance: median yaw error 90 deg, 5.6 % within 10 deg)")
-    print(f"| adapter | set | median abs log-scale | median yaw err (deg) | yaw <= 10 deg (%) | scale <= 10 % (%) | both (%) |")
+    print("| adapter | set | median abs log-scale | median yaw err (deg) | yaw <= 10 deg (%) | scale <= 10 % (%) | both (%) |")
     print("|---|---|---|---|---|---|---|")
     for name, res in results["adapters"].items():
         for k in sets:

@@ -150,14 +150,13 @@ class Rectifier:
                 name, options = split_adapter_options(self.base)
                 self.adapter = make_adapter(name, **options)
 
-    def _estimate(self, uav, tile0, size0_m, prior_yaw, agl_m, K, footprint_m, key):
+    def _estimate(self, uav, tile0, size0_m, agl_m, K, footprint_m, key):
         ck = (self.base, key)
         if key is not None and ck in self.cache:
             return self.cache[ck]
         # no heading prior in either protocol: adapters must find the yaw (``none`` is north-up)
         prior = build_adapter_prior(self.AdapterPrior, tile_size_m=size0_m, footprint_m=footprint_m, altitude_agl_m=agl_m,
-                                    fx_px=None if K is None else float(K[0, 0]), image_width_px=float(uav.shape[1]),
-                                    heading_rad=None)
+                                    fx_px=None if K is None else float(K[0, 0]), image_width_px=float(uav.shape[1]))
         t0 = time.perf_counter()
         r = self.adapter.estimate(uav, tile0, prior)
         out = (r, 1000 * (time.perf_counter() - t0))
@@ -170,7 +169,7 @@ class Rectifier:
             return Rectification(1.0, prior_yaw, None, True)
         if self.base == "true":
             return Rectification(float(true_scale), float(true_yaw), None, False)
-        r, ms = self._estimate(uav, tile0, size0_m, prior_yaw, agl_m, K, footprint_m, key)
+        r, ms = self._estimate(uav, tile0, size0_m, agl_m, K, footprint_m, key)
         scale, yaw, conf = float(r.scale), float(r.yaw_rad), float(r.confidence)
         usable = adapter_estimate_usable(scale, yaw, conf, self.min_confidence or 0.0)
         extras = {k: v for k, v in r.extras.items() if isinstance(v, (int, float, str, bool, list, tuple))}

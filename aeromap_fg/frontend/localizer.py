@@ -57,8 +57,8 @@ class LocalizerConfig:
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
     # up to this height (0 = footprints only; a site without satellite_view has no lean). Off by
-    # default: on the terra3d subset a 30 m sweep dropped more ground matches than roof ones
-    # (eval/single_frame.py, results/frontend/single_frame.md)
+    # default: on the terra3d subset a 30 m sweep gave 74.4 % / 2.18 m against 75.2 % / 2.05 m
+    # without (SIFT; eval/single_frame.py, results/frontend/single_frame.md)
     osm_lean_height_m: float = 0.0
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
     prior_radius_m: float = 25.0

@@ -126,9 +126,8 @@ class LearnedAdapter(ScaleYawAdapter):
         # a yaw at chance would rotate the tile at random: prefer the prior heading then, and
         # without one measure it (Fourier-Mellin at the model's scale)
         self.yaw_source = yaw_source if yaw_source != "auto" else ("model" if self.yaw_informative else "prior")
-        self.fm_fallback = yaw_source in ("auto", "fourier-mellin") and not (yaw_source == "auto" and self.yaw_informative)
         self._fm = None
-        if self.fm_fallback:
+        if yaw_source == "fourier-mellin" or (yaw_source == "auto" and not self.yaw_informative):
             from aeromap_fg.frontend.adapters.fourier_mellin import FourierMellinAdapter
 
             options = {**(fm_config or {}), "scale_range": (1.0 / fm_scale_tolerance, fm_scale_tolerance)}
