@@ -17,7 +17,10 @@ from the images (options as ``NAME:KEY=VALUE;KEY=VALUE``, YAML values without co
 ``fourier-mellin:zooms=[1.0]``), and a confidence-gated adapter spelled ``NAME@C`` (e.g.
 ``fourier-mellin@0.25``): when the adapter's confidence is below ``C`` (or its estimate
 is not finite) the pair is rectified exactly as ``none`` -- the semantics of the
-localizer's ``min_adapter_confidence`` (``adapter_estimate_usable``).  An adapter's
+localizer's ``min_adapter_confidence`` (``adapter_estimate_usable``); ``NAME+flip`` (also
+``NAME+flip@C``) adds the localizer's flip check: when the adapter's rectified tile
+verifies with fewer than ``LocalizerConfig.flip_check_inliers`` homography inliers, the
+tile turned by 180 deg (an adapter's yaw ambiguity) is matched too and the better kept.  An adapter's
 estimate of a pair is computed once and shared by its gated variants and all matchers;
 a (pair, tile) matched once is not matched again, so ``NAME@C`` costs no extra matching.
 
@@ -70,7 +73,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from aeromap_fg.frontend.localizer import adapter_estimate_usable, build_adapter_prior, heading_of  # noqa: E402
+from aeromap_fg.frontend.localizer import LocalizerConfig, adapter_estimate_usable, build_adapter_prior, heading_of  # noqa: E402
 from aeromap_fg.frontend.matchers import make_matcher  # noqa: E402
 from aeromap_fg.frontend.verification import centre_error_m, image_center, verify  # noqa: E402
 
@@ -81,6 +84,8 @@ NAIP_YEARS = {"2009": "m_4709963_se_14_1_20090818.tif", "2012": "m_4709963_se_14
 YAW_EDGES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0)
 #: NAIP true-scale bin edges: < 0.9, 0.9-1.1, > 1.1.
 SCALE_EDGES = (0.9, 1.1)
+#: ``NAME+flip``: the adapter with the localizer's 180-degree flip check
+FLIP_SUFFIX = "+flip"
 
 
 # --------------------------------------------------------------------------- rectification
@@ -127,6 +132,7 @@ class Rectification:
     adapter_yaw: float | None = None
     ms_adapter: float = 0.0
     extras: dict = field(default_factory=dict)
+    flip_check_inliers: int = 0  # > 0: below this many inliers the 180-deg flipped tile is tried too
 
 
 class Rectifier:
@@ -139,6 +145,12 @@ class Rectifier:
     def __init__(self, mode: str, adapter=None, cache: dict | None = None):
         self.mode = mode
         self.base, self.min_confidence = parse_mode(mode)
+        self.flip_check_inliers = 0
+        if self.base.endswith(FLIP_SUFFIX):
+            self.base = self.base[: -len(FLIP_SUFFIX)]
+            if self.base in ("none", "true"):
+                raise ValueError(f"rectification {mode!r}: only an adapter's yaw has a flip to check")
+            self.flip_check_inliers = LocalizerConfig().flip_check_inliers
         self.adapter = adapter
         self.AdapterPrior = None
         self.cache = cache if cache is not None else {}
@@ -175,7 +187,7 @@ class Rectifier:
         extras = {k: v for k, v in r.extras.items() if isinstance(v, (int, float, str, bool, list, tuple))}
         if not usable:
             return Rectification(1.0, prior_yaw, conf, True, scale, yaw, ms, extras)
-        return Rectification(scale, yaw, conf, False, scale, yaw, ms, extras)
+        return Rectification(scale, yaw, conf, False, scale, yaw, ms, extras, self.flip_check_inliers)
 
 
 # --------------------------------------------------------------------------- one pair
@@ -202,13 +214,13 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
     """
     tile0 = north_up_tile()
     rc = rect(uav, tile0.image, size0_m, true_scale, true_yaw, 0.0, key=key, **kw)
-    tile_id = ("north-up",) if rc.fallback else (round(rc.scale, 12), round(rc.yaw, 12))
-    mk = (matcher_name, key, tile_id)
-    if match_cache is not None and key is not None and mk in match_cache:
-        out = dict(match_cache[mk])
-    else:
+
+    def attempt(tile_id, render) -> dict:
+        mk = (matcher_name, key, tile_id)
+        if match_cache is not None and key is not None and mk in match_cache:
+            return dict(match_cache[mk])
         ta = time.perf_counter()
-        tile = (tile0 if fallback_tile is None else fallback_tile()) if rc.fallback else rectified_tile(rc.scale, rc.yaw)
+        tile = render()
         tm = time.perf_counter()
         m = matcher.match(uav, tile.image)
         t_match = time.perf_counter() - tm
@@ -218,14 +230,31 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
         v = verify(m.kpts_uav, m.kpts_tile, "homography", 4.0)
         err = centre_error_m(tile.tile_to_map @ v.matrix, (uav.shape[1], uav.shape[0]), true_centre_map_px, gsd_map) if v.ok else float("inf")
         out = {"success": bool(err <= success_m), "centre_error_m": _finite_or_none(err), "n_matches": int(len(m)),
-               "n_inliers": int(v.n_inliers), "ms_match": 1000 * t_match, "ms_other": 1000 * (time.perf_counter() - ta - t_match)}
+               "n_inliers": int(v.n_inliers), "verified": bool(v.ok), "ms_match": 1000 * t_match,
+               "ms_other": 1000 * (time.perf_counter() - ta - t_match)}
         if match_cache is not None and key is not None:
             match_cache[mk] = dict(out)
+        return out
+
+    if rc.fallback:
+        out = attempt(("north-up",), lambda: tile0 if fallback_tile is None else fallback_tile())
+    else:
+        out = attempt((round(rc.scale, 12), round(rc.yaw, 12)), lambda: rectified_tile(rc.scale, rc.yaw))
+    yaw_used, hypotheses = rc.yaw, 1
+    if rc.flip_check_inliers and not rc.fallback and out["n_inliers"] < rc.flip_check_inliers:
+        # the localizer's flip check (LocalizerConfig.flip_check_inliers), scored by homography inliers
+        flipped = attempt((round(rc.scale, 12), round(rc.yaw + math.pi, 12)), lambda: rectified_tile(rc.scale, rc.yaw + math.pi))
+        hypotheses = 2
+        spent = {k: out[k] + flipped[k] for k in ("ms_match", "ms_other")}
+        if (flipped["verified"], flipped["n_inliers"]) > (out["verified"], out["n_inliers"]):
+            out, yaw_used = flipped, rc.yaw + math.pi
+        out = {**out, **spent}
     true_yaw_deg = math.degrees(true_yaw) % 360.0
-    yaw_err = abs(wrap_deg(math.degrees(rc.yaw) - true_yaw_deg))
+    yaw_err = abs(wrap_deg(math.degrees(yaw_used) - true_yaw_deg))
     row = {"pair": key, "true_scale": float(true_scale), "true_yaw_deg": true_yaw_deg, "abs_yaw_deg": abs(wrap_deg(true_yaw_deg)),
            "adapter_scale": _finite_or_none(rc.adapter_scale), "adapter_yaw_deg": None if rc.adapter_yaw is None or not math.isfinite(rc.adapter_yaw) else math.degrees(rc.adapter_yaw) % 360.0,
-           "confidence": rc.confidence, "fallback": rc.fallback, "scale": float(rc.scale), "yaw_deg": math.degrees(rc.yaw) % 360.0,
+           "confidence": rc.confidence, "fallback": rc.fallback, "scale": float(rc.scale), "yaw_deg": math.degrees(yaw_used) % 360.0,
+           "yaw_hypotheses": hypotheses, "yaw_flipped": bool(yaw_used != rc.yaw),
            "yaw_error_deg": yaw_err, "scale_ratio": float(rc.scale / true_scale), **out, "ms_adapter": rc.ms_adapter}
     if rc.extras:
         row["adapter_extras"] = rc.extras

@@ -96,7 +96,7 @@ def run_flights(args) -> dict:
 
     results = {}
     for name, cfg in methods.items():
-        errors, statuses, ms, nees_values = [], {}, [], []
+        errors, statuses, ms, nees_values, per_frame = [], {}, [], [], []
         for flight, site, items in groups:
             base = {"matcher": args.matcher, "adapter": args.adapter}
             if args.osm_dilate_m is not None:
@@ -107,12 +107,15 @@ def run_flights(args) -> dict:
                 statuses[m.status] = statuses.get(m.status, 0) + 1
                 ms.append(m.extras.get("ms_total", 0.0))
                 errors.append(np.linalg.norm(m.T_world_body[:3, 3] - T_true[:3, 3]) if m.status == "ok" else np.inf)
+                per_frame.append({"flight": flight.name, "t": float(frame.t), "status": m.status,
+                                  "error_m": float(errors[-1]) if np.isfinite(errors[-1]) else None,
+                                  **{k: int(m.extras.get(k, 0)) for k in ("n_raw", "n_masked", "n_inliers")}})
                 if m.status == "ok":
                     nees_values.append(nees(m.T_world_body, T_true, m.cov_xi))
         r = stats(np.array(errors), len(errors), args.success_m)
         # NEES of the raw covariance (6 = consistent): the factor the back end has to calibrate
         r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)),
-                 median_nees=float(np.median(nees_values)) if nees_values else None)
+                 median_nees=float(np.median(nees_values)) if nees_values else None, per_frame=per_frame)
         results[name] = r
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)

@@ -199,6 +199,37 @@ def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_non
     assert matcher.calls == 3 and not wrong["fallback"] and wrong["yaw_error_deg"] == pytest.approx(180.0)
 
 
+def test_flip_check_matches_the_turned_tile_when_the_adapter_yaw_is_180_degrees_off():
+    from tests.frontend.synthetic import UprightOnlyMatcher
+
+    site = _texture_site()
+    centre, view_m, view_px, s, yaw = np.array([240.0, 240.0]), 200.0, 200, 1.1, math.radians(70.0)
+    view = site.tile(centre, view_m, view_px, yaw_rad=yaw, scale=s).image
+    prior = centre + np.array([4.0, -3.0])
+    u, v = site.grid.enu_to_pixel(centre[0], centre[1])
+    truth_px = np.array([float(u), float(v)])
+    north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
+    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+
+    def run(mode, adapter_yaw):
+        matcher = UprightOnlyMatcher()
+        rect = reg.Rectifier(mode, adapter=FixedAdapter(s, adapter_yaw, 0.9))
+        row = reg.evaluate_pair(matcher, rect, view, north_up, rectified, view_m, s, yaw, truth_px, 1.0, 10.0, key=0, footprint_m=view_m)
+        return row, matcher.calls
+
+    plain, calls = run("fixed", yaw + math.pi)
+    assert not plain["success"] and calls == 1 and plain["yaw_hypotheses"] == 1
+    checked, calls = run("fixed+flip", yaw + math.pi)
+    assert checked["success"] and calls == 2 and checked["yaw_flipped"] and checked["yaw_hypotheses"] == 2
+    assert checked["yaw_error_deg"] == pytest.approx(0.0, abs=1e-6) and checked["centre_error_m"] < 3.0
+    assert checked["ms_total"] >= checked["ms_adapter"] + checked["ms_match"] and checked["ms_match"] > 0
+    right, calls = run("fixed+flip", yaw)  # weak (< flip_check_inliers) but right: the worse flip does not replace it
+    assert right["n_inliers"] < reg.LocalizerConfig().flip_check_inliers and calls == 2
+    assert right["success"] and not right["yaw_flipped"] and right["n_inliers"] == run("fixed", yaw)[0]["n_inliers"]
+    with pytest.raises(ValueError, match="flip"):
+        reg.Rectifier("none+flip")
+
+
 # ------------------------------------------------------------------ calibration
 def _report(year, none_success, fm_conf, fm_success, matcher="sift"):
     none_rows = [{"pair": i, "success": s} for i, s in enumerate(none_success)]

@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 #: Extras columns every measurement carries (``docs/formats.md``, measurements CSV).
 EXTRA_COLUMNS = [
     "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
-    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total",
+    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total", "yaw_hypotheses", "yaw_flipped",
 ]  # fmt: skip
 
 
@@ -53,6 +53,9 @@ class LocalizerConfig:
     adapter_tile_px: int = 256  # north-up tile handed to the adapter
     adapter_tile_margin: float = 1.5  # its side = margin x footprint diagonal
     min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
+    # an adapter's rectification with fewer PnP inliers than this is also tried flipped by
+    # 180 deg (its yaw ambiguity) and the better kept; 0 = never (eval/registration.py NAME+flip)
+    flip_check_inliers: int = 30
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
@@ -93,6 +96,19 @@ class LocalizerConfig:
     @classmethod
     def from_mapping(cls, data: dict | None) -> "LocalizerConfig":
         return from_dict(cls, data, "frontend")
+
+
+@dataclass
+class RegistrationAttempt:
+    """One rectification hypothesis matched and solved: its status, pose (or None) and extras."""
+
+    status: str
+    result: object  # PnPResult | None (baselines return the same record)
+    extras: dict
+
+    @property
+    def n_inliers(self) -> int:
+        return 0 if self.result is None else int(self.result.n_inliers)
 
 
 def adapter_estimate_usable(scale: float, yaw_rad: float, confidence: float, min_confidence: float) -> bool:
@@ -179,39 +195,24 @@ class Localizer:
         # Adapter contract: tile(centre, size0, ., yaw, scale) covers the UAV image's ground.
         return float(result.scale) * size0, float(result.yaw_rad), float(result.scale), float(result.confidence)
 
-    # --- the measurement ----------------------------------------------------------------------
-    def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
-        """One frame's body pose in site ENU, or a failed measurement with its reason."""
+    # --- one registration: tile, matches, mask + lifting, PnP -----------------------------------
+    def _register(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float) -> "RegistrationAttempt":
+        """Match the tile rectified to heading ``yaw`` (footprint ``width_m``) and solve the camera pose."""
         cfg = self.config
-        t0 = time.perf_counter()
-        extras: dict = {"n_raw": 0, "n_masked": 0, "n_inliers": 0}
-        prior_T = np.asarray(prior_T_world_body, np.float64)
+        extras: dict = {"n_raw": 0, "n_masked": 0}
 
-        def failed(reason: str) -> PoseMeasurement:
-            extras["ms_total"] = 1000 * (time.perf_counter() - t0)
-            return PoseMeasurement(float(t_capture), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, reason, extras)
+        def failed(reason: str) -> RegistrationAttempt:
+            return RegistrationAttempt(reason, None, extras)
 
-        e0, n0, u0 = (float(x) for x in prior_T[:3, 3])
-        if not self.site.grid.contains(e0, n0):
-            return failed("prior_outside_map")
-        agl = u0 - self.ground_height(e0, n0)
-        if not (agl >= cfg.min_agl_m):
-            return failed("prior_below_ground")
-
-        ta = time.perf_counter()
-        width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
-        extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
-        extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
         side = cfg.footprint_margin * width_m + 2 * cfg.prior_radius_m
         full_px = side / (width_m / int(self.camera.width))  # tile pixels at the UAV's ground resolution
         # one scale for both images keeps their ground resolutions equal (learned matchers need it)
         match_scale = min(cfg.match_scale, cfg.max_tile_px / full_px)
         px = int(max(cfg.min_tile_px, round(full_px * match_scale)))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
-        extras.update(tile_size_m=side, tile_px=px)
+        extras.update(tile_size_m=side, tile_px=px, match_scale=match_scale)
 
         tm = time.perf_counter()
-        extras["match_scale"] = match_scale
         if abs(match_scale - 1.0) > 1e-3:
             size = (max(8, round(image.shape[1] * match_scale)), max(8, round(image.shape[0] * match_scale)))
             small = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
@@ -263,8 +264,46 @@ class Localizer:
                 max_iters=cfg.pnp_max_iters, min_inliers=cfg.min_inliers, min_sigma_px=cfg.min_sigma_px, seed=cfg.seed,
             )
         extras["ms_pnp"] = 1000 * (time.perf_counter() - tp)
-        if result is None:
-            return failed("pnp_failed")
+        return RegistrationAttempt("ok" if result is not None else "pnp_failed", result, extras)
+
+    # --- the measurement ----------------------------------------------------------------------
+    def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
+        """One frame's body pose in site ENU, or a failed measurement with its reason."""
+        cfg = self.config
+        t0 = time.perf_counter()
+        extras: dict = {"n_raw": 0, "n_masked": 0, "n_inliers": 0}
+        prior_T = np.asarray(prior_T_world_body, np.float64)
+
+        def failed(reason: str) -> PoseMeasurement:
+            extras["ms_total"] = 1000 * (time.perf_counter() - t0)
+            return PoseMeasurement(float(t_capture), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, reason, extras)
+
+        e0, n0, u0 = (float(x) for x in prior_T[:3, 3])
+        if not self.site.grid.contains(e0, n0):
+            return failed("prior_outside_map")
+        agl = u0 - self.ground_height(e0, n0)
+        if not (agl >= cfg.min_agl_m):
+            return failed("prior_below_ground")
+
+        ta = time.perf_counter()
+        width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
+        extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
+        extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
+        # An adapter's yaw is 180-degree ambiguous (a log-polar spectrum is symmetric): when its
+        # rectification registers weakly, the flipped one is tried too and the better kept.
+        flip = self.adapter is not None and math.isfinite(scale) and cfg.flip_check_inliers > 0
+        attempts = [self._register(image, e0, n0, width_m, yaw)]
+        if flip and attempts[0].n_inliers < cfg.flip_check_inliers:
+            attempts.append(self._register(image, e0, n0, width_m, yaw + math.pi))
+        best = max(attempts, key=lambda a: (a.result is not None, a.n_inliers))
+        for key in ("ms_matching", "ms_pnp"):
+            extras[key] = sum(a.extras.get(key, 0.0) for a in attempts)
+        extras.update({k: v for k, v in best.extras.items() if k not in ("ms_matching", "ms_pnp")})
+        extras["yaw_hypotheses"] = len(attempts)
+        extras["yaw_flipped"] = int(best is not attempts[0])
+        if best.result is None:
+            return failed(best.status)
+        result, side = best.result, best.extras["tile_size_m"]
         extras.update(n_inliers=result.n_inliers, reproj_rmse_px=result.rmse_px, sigma_px=result.sigma_px)
         if result.n_inliers < cfg.min_inliers:
             return failed("too_few_inliers")

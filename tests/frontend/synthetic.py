@@ -106,3 +106,26 @@ def read_naip(path, crop=None) -> np.ndarray:
         r0, r1, c0, c1 = crop
         rgb = rgb[r0:r1, c0:c1]
     return np.ascontiguousarray(rgb)
+
+
+class UprightOnlyMatcher:
+    """Test double of a yaw-sensitive (learned) matcher: SIFT's matches, returned only when
+    the tile is within 90 deg of upright relative to the UAV image, else none."""
+
+    name = "upright-sift"
+
+    def __init__(self):
+        from aeromap_fg.frontend.matchers import make_matcher
+
+        self.inner, self.calls = make_matcher("sift"), 0
+
+    def match(self, uav_rgb, tile_rgb):
+        from aeromap_fg.frontend.matchers import Matches
+
+        self.calls += 1
+        m = self.inner.match(uav_rgb, tile_rgb)
+        if len(m) < 3:
+            return m
+        A, _ = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC, ransacReprojThreshold=8.0)
+        upright = A is not None and abs(math.atan2(A[1, 0], A[0, 0])) < math.pi / 2
+        return m if upright else Matches.empty()

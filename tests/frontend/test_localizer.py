@@ -11,7 +11,7 @@ from aeromap_fg.errors import ConfigError
 from aeromap_fg.frontend.covariance import pose_error_xi
 from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer, LocalizerConfig, heading_of
 from aeromap_fg.io.measurements import check_covariance
-from tests.frontend.synthetic import body_pose, render
+from tests.frontend.synthetic import UprightOnlyMatcher, body_pose, render
 
 
 def make_frames(world, camera, n=4, seed=0):
@@ -129,6 +129,29 @@ def test_adapter_rectification_replaces_the_prior_heading(relief_world, camera, 
     assert m.status == "ok" and len(oracle.calls) == 1
     assert abs(m.extras["adapter_yaw_deg"] - math.degrees(heading_of(T[:3, :3]))) < 1e-6
     assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+
+
+def test_flip_check_recovers_an_adapter_yaw_off_by_180_degrees(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
+    width_m = agl / camera.K[0, 0] * camera.width
+    truth = heading_of(T[:3, :3])
+
+    def localize(adapter_yaw, flip_check_inliers):
+        matcher = UprightOnlyMatcher()
+        config = {"adapter": "oracle", "flip_check_inliers": flip_check_inliers}
+        loc = Localizer(site, camera, config, matcher=matcher, adapter=OracleAdapter(adapter_yaw, width_m))
+        return loc.localize(img, 0.0, g, prior), matcher.calls
+
+    flipped, calls = localize(truth + math.pi, 30)
+    assert flipped.status == "ok" and calls == 2
+    assert flipped.extras["yaw_hypotheses"] == 2 and flipped.extras["yaw_flipped"] == 1
+    assert np.linalg.norm(flipped.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+    unchecked, calls = localize(truth + math.pi, 0)
+    assert unchecked.status != "ok" and calls == 1 and unchecked.extras["yaw_hypotheses"] == 1
+    right, calls = localize(truth, 30)  # a strong registration is not matched twice
+    assert right.status == "ok" and right.extras["n_inliers"] >= 30 and calls == 1 and right.extras["yaw_flipped"] == 0
 
 
 def test_config_is_validated():
