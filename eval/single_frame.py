@@ -67,6 +67,8 @@ def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, 
 
 #: tighter success radii reported next to ``success_m``: a pose 40 m off still "succeeds" at 50 m
 SUCCESS_RADII_M = (5.0, 10.0, 20.0)
+#: a localized frame further off than this is a wrong answer
+WRONG_RADII_M = (20.0,)
 
 
 def stats(errors: np.ndarray, n_frames: int, success_m: float) -> dict:
@@ -76,6 +78,8 @@ def stats(errors: np.ndarray, n_frames: int, success_m: float) -> dict:
         "localized": int(len(ok)),
         "success_rate": float(np.sum(ok <= success_m) / max(n_frames, 1)),
         "success_rate_at_m": {f"{r:g}": float(np.sum(ok <= r) / max(n_frames, 1)) for r in (*SUCCESS_RADII_M, success_m)},
+        # wrong answers: poses handed to the back end although they are this far off (a refusal would be better)
+        "wrong_rate_beyond_m": {f"{r:g}": float(np.sum(ok > r) / max(n_frames, 1)) for r in WRONG_RADII_M},
         "mean_m": float(np.mean(ok)) if len(ok) else None,
         "median_m": float(np.median(ok)) if len(ok) else None,
         "p95_m": float(np.percentile(ok, 95)) if len(ok) else None,
@@ -208,12 +212,14 @@ def print_table(report: dict) -> None:
                   f"{f(r['mean_nees'], 2)} | {r['ms_per_solve']:.1f} |")
         return
     radii = " | ".join(f"<= {r:g} m" for r in SUCCESS_RADII_M)
-    print(f"\n| method | success (<= {report['success_m']:g} m) | {radii} | localized | mean 3D error (m) | p95 (m) | median NEES | ms/frame |")
-    print("|---|---|" + "---|" * len(SUCCESS_RADII_M) + "---|---|---|---|---|")
+    wrong = " | ".join(f"localized, > {r:g} m off" for r in WRONG_RADII_M)
+    print(f"\n| method | success (<= {report['success_m']:g} m) | {radii} | localized | {wrong} | mean 3D error (m) | p95 (m) | median NEES | ms/frame |")
+    print("|---|---|" + "---|" * (len(SUCCESS_RADII_M) + len(WRONG_RADII_M)) + "---|---|---|---|---|")
     for name, r in report["results"].items():
         f = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
         at = " | ".join(f"{r['success_rate_at_m'][f'{x:g}']:.1%}" for x in SUCCESS_RADII_M) if "success_rate_at_m" in r else " | ".join("-" for _ in SUCCESS_RADII_M)
-        print(f"| {name} | {r['success_rate']:.2%} | {at} | {r['localized']}/{r['frames']} | {f(r['mean_m'])} | {f(r['p95_m'])} | "
+        off = " | ".join(f"{r['wrong_rate_beyond_m'][f'{x:g}']:.1%}" if "wrong_rate_beyond_m" in r else "-" for x in WRONG_RADII_M)
+        print(f"| {name} | {r['success_rate']:.2%} | {at} | {r['localized']}/{r['frames']} | {off} | {f(r['mean_m'])} | {f(r['p95_m'])} | "
               f"{f(r.get('median_nees'))} | {r['ms_per_frame']:.0f} |")
 
 

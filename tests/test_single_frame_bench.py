@@ -1,0 +1,33 @@
+"""eval/single_frame.py: the per-method statistics (success radii, wrong answers) over all frames."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+import numpy as np
+import pytest
+
+from tests.conftest import REPO_ROOT
+
+
+def _load_bench():
+    name = "aeromap_eval_single_frame"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "eval" / "single_frame.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+def test_success_counts_every_frame_and_wrong_answers_are_localized_frames_beyond_the_radius():
+    bench = _load_bench()
+    errors = np.array([1.0, 4.0, 12.0, 30.0, 49.0, 60.0, np.inf, np.inf])  # two frames not localized
+    r = bench.stats(errors, len(errors), 50.0)
+    assert r["localized"] == 6
+    assert r["success_rate"] == pytest.approx(5 / 8)
+    assert r["success_rate_at_m"] == pytest.approx({"5": 2 / 8, "10": 2 / 8, "20": 3 / 8, "50": 5 / 8})
+    assert r["wrong_rate_beyond_m"] == pytest.approx({"20": 3 / 8})
+    assert r["mean_m"] == pytest.approx(np.mean([1, 4, 12, 30, 49, 60]))
+    assert r["mean_success_m"] == pytest.approx(np.mean([1, 4, 12, 30, 49]))
