@@ -32,6 +32,9 @@ SINGLE_FRAME_METHODS = {
     "ours (OSM mask)": {},
 }
 OURS = "ours (OSM mask)"
+RETRIEVAL = "retrieval"
+#: label suffix of the stage-1 jobs run at the trajectory rows' frame rate (when it is not the single-frame rows')
+TRAJECTORY = " [trajectory frames]"
 
 
 def subset_sim_config(preset: str = "terra3d", n_flights: int = 2, max_length_m: float | None = 600.0):
@@ -136,6 +139,29 @@ def _flights(world: dict, max_flights: int | None) -> list[tuple[str, Path, Path
     return out
 
 
+def _stage1_jobs(config: PaperConfig, common: dict, name: str, flight: Path, site: Path) -> list[Job]:
+    """One flight's front-end jobs: every single-frame method and retrieval on the same frames
+    (``single_frame_every``, same seeded priors), and ours and retrieval again at the trajectory
+    rows' ``every`` when that differs."""
+
+    def job(label: str, every: int, suffix: str = "") -> Job:
+        params = {**common, "site": str(site), "flight": str(flight), "every": every}
+        if label == RETRIEVAL:
+            return Job("aeromap_fg.pipeline.paper:retrieval_job", params, inputs=("site", "flight"), label=f"{name}/{label}{suffix}")
+        params["overrides"] = {**config.frontend_overrides, **SINGLE_FRAME_METHODS[label]}
+        return Job("aeromap_fg.pipeline.paper:localize_job", params, inputs=("site", "flight"), label=f"{name}/{label}{suffix}")
+
+    jobs = [job(label, config.single_frame_every) for label in [*SINGLE_FRAME_METHODS, RETRIEVAL]]
+    if config.every != config.single_frame_every:
+        jobs += [job(label, config.every, TRAJECTORY) for label in (OURS, RETRIEVAL)]
+    return jobs
+
+
+def _trajectory_job(by_label: dict, name: str, label: str):
+    """The stage-1 result the trajectory rows fuse for ``label`` on flight ``name``."""
+    return by_label.get(f"{name}/{label}{TRAJECTORY}") or by_label[f"{name}/{label}"]
+
+
 def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | None = None, workers: int | None = None,
                      progress: bool = True) -> dict:
     """Simulate (cached), localize, fuse and evaluate; write ``results/`` tables and figures."""
@@ -150,14 +176,7 @@ def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | 
 
     stage1: list[Job] = []
     for name, flight, site in flights:
-        for label, overrides in SINGLE_FRAME_METHODS.items():
-            every = config.every if label == OURS else config.single_frame_every
-            params = {**common, "site": str(site), "flight": str(flight), "every": every,
-                      "overrides": {**config.frontend_overrides, **overrides}}
-            stage1.append(Job("aeromap_fg.pipeline.paper:localize_job", params, inputs=("site", "flight"), label=f"{name}/{label}"))
-        stage1.append(Job("aeromap_fg.pipeline.paper:retrieval_job",
-                          {**common, "site": str(site), "flight": str(flight), "every": config.every},
-                          inputs=("site", "flight"), label=f"{name}/retrieval"))
+        stage1 += _stage1_jobs(config, common, name, flight, site)
     s1 = run_sweep(stage1, cache, scheduler=scheduler, workers=workers, progress=progress)
     _raise_failures(s1)
     by_label = {r.job.label: r for r in s1.results}
@@ -166,8 +185,7 @@ def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | 
     for name, flight, site in flights:
         base = {"gt": str(flight / "gt.tum"), "flight": str(flight), "flight_name": name, "site": str(site),
                 "backend": config.backend, "odometry_seed": config.odometry_seed}
-        ours = str(by_label[f"{name}/{OURS}"].out_dir / "measurements.csv")
-        retrieval = str(by_label[f"{name}/retrieval"].out_dir / "measurements.csv")
+        ours, retrieval = (str(_trajectory_job(by_label, name, label).out_dir / "measurements.csv") for label in (OURS, RETRIEVAL))
         specs = [("Ref-Odom", "ekf", None, "ref-odom", None)]
         if config.vo:
             specs.append(("ORB-VO", "ekf", None, "orb-vo", None))
@@ -208,7 +226,7 @@ def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
     # single-frame rows: pooled over every frame of every flight
     rows = []
     single = {}
-    for label in [*SINGLE_FRAME_METHODS, "retrieval"]:
+    for label in [*SINGLE_FRAME_METHODS, RETRIEVAL]:
         errors = []
         for r in s1.results:
             if r.job.label.split("/", 1)[1] == label:

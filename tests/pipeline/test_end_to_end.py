@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
+from aeromap_fg.io.measurements import read_measurements
 from aeromap_fg.pipeline.steps import simulate_world
 
 
@@ -118,6 +119,10 @@ def test_paper_tables_quick_on_tiny(world, tmp_path):
     summary = run_paper_tables(config, tmp_path, workers=1, progress=False)
     assert set(summary["single_frame"]) == {"homography (2D map)", "footprint DEM-PnP", "dense DEM-PnP, no OSM mask",
                                             "ours (OSM mask)", "retrieval"}
+    # every single-frame row is on the same frames; the trajectory rows fuse ours at every frame
+    assert len({s["frames"] for s in summary["single_frame"].values()}) == 1
+    fused = read_measurements(tmp_path / "runs" / "tiny_flight" / "ours-ekf" / "measurements.csv", include_failed=True)
+    assert len(fused) > summary["single_frame"]["ours (OSM mask)"]["frames"]
     rows = summary["trajectory"]
     assert {"Ref-Odom/causal", "ours + EKF/causal", "ours + iSAM2/smoothed", "ours + fixed-lag 2 s/smoothed",
             "retrieval + EKF/causal"} <= set(rows)
