@@ -18,9 +18,11 @@ from the images (options as ``NAME:KEY=VALUE;KEY=VALUE``, YAML values without co
 ``fourier-mellin@0.25``): when the adapter's confidence is below ``C`` (or its estimate
 is not finite) the pair is rectified exactly as ``none`` -- the semantics of the
 localizer's ``min_adapter_confidence`` (``adapter_estimate_usable``); ``NAME+flip`` (also
-``NAME+flip@C``) adds the localizer's flip check: when the adapter's rectified tile
-verifies with fewer than ``LocalizerConfig.flip_check_inliers`` homography inliers, the
-tile turned by 180 deg (an adapter's yaw ambiguity) is matched too and the better kept.  An adapter's
+``NAME+flip@C``) adds the localizer's yaw check with its default offsets: when the
+adapter's rectified tile verifies with fewer than ``LocalizerConfig.yaw_check_inliers``
+homography inliers, the tile turned by 180 deg (an adapter's yaw ambiguity) is matched too
+and the best kept; ``NAME+turns`` also tries 90 and 270 deg (street grids), in the order
+90, 180, 270, stopping at the first that reaches the threshold.  An adapter's
 estimate of a pair is computed once and shared by its gated variants and all matchers;
 a (pair, tile) matched once is not matched again, so ``NAME@C`` costs no extra matching.
 
@@ -84,8 +86,9 @@ NAIP_YEARS = {"2009": "m_4709963_se_14_1_20090818.tif", "2012": "m_4709963_se_14
 YAW_EDGES_DEG = (0.0, 45.0, 90.0, 135.0, 180.0)
 #: NAIP true-scale bin edges: < 0.9, 0.9-1.1, > 1.1.
 SCALE_EDGES = (0.9, 1.1)
-#: ``NAME+flip``: the adapter with the localizer's 180-degree flip check
-FLIP_SUFFIX = "+flip"
+#: ``NAME+flip`` / ``NAME+turns``: the adapter with the localizer's yaw check, turning a weak
+#: rectification by these offsets (deg): its 180-degree ambiguity / also the street grids' 90
+YAW_CHECKS = {"+flip": (180.0,), "+turns": (90.0, 180.0, 270.0)}
 
 
 # --------------------------------------------------------------------------- rectification
@@ -132,7 +135,7 @@ class Rectification:
     adapter_yaw: float | None = None
     ms_adapter: float = 0.0
     extras: dict = field(default_factory=dict)
-    flip_check_inliers: int = 0  # > 0: below this many inliers the 180-deg flipped tile is tried too
+    yaw_check_offsets: tuple = ()  # below LocalizerConfig.yaw_check_inliers inliers, the tile turned by these (deg) is tried too
 
 
 class Rectifier:
@@ -145,12 +148,13 @@ class Rectifier:
     def __init__(self, mode: str, adapter=None, cache: dict | None = None):
         self.mode = mode
         self.base, self.min_confidence = parse_mode(mode)
-        self.flip_check_inliers = 0
-        if self.base.endswith(FLIP_SUFFIX):
-            self.base = self.base[: -len(FLIP_SUFFIX)]
-            if self.base in ("none", "true"):
-                raise ValueError(f"rectification {mode!r}: only an adapter's yaw has a flip to check")
-            self.flip_check_inliers = LocalizerConfig().flip_check_inliers
+        self.yaw_check_offsets: tuple = ()
+        for suffix, offsets in YAW_CHECKS.items():
+            if self.base.endswith(suffix):
+                self.base = self.base[: -len(suffix)]
+                if self.base in ("none", "true"):
+                    raise ValueError(f"rectification {mode!r}: only an adapter's yaw has ambiguities to check")
+                self.yaw_check_offsets = offsets
         self.adapter = adapter
         self.AdapterPrior = None
         self.cache = cache if cache is not None else {}
@@ -187,7 +191,7 @@ class Rectifier:
         extras = {k: v for k, v in r.extras.items() if isinstance(v, (int, float, str, bool, list, tuple))}
         if not usable:
             return Rectification(1.0, prior_yaw, conf, True, scale, yaw, ms, extras)
-        return Rectification(scale, yaw, conf, False, scale, yaw, ms, extras, self.flip_check_inliers)
+        return Rectification(scale, yaw, conf, False, scale, yaw, ms, extras, self.yaw_check_offsets)
 
 
 # --------------------------------------------------------------------------- one pair
@@ -240,21 +244,23 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
         out = attempt(("north-up",), lambda: tile0 if fallback_tile is None else fallback_tile())
     else:
         out = attempt((round(rc.scale, 12), round(rc.yaw, 12)), lambda: rectified_tile(rc.scale, rc.yaw))
-    yaw_used, hypotheses = rc.yaw, 1
-    if rc.flip_check_inliers and not rc.fallback and out["n_inliers"] < rc.flip_check_inliers:
-        # the localizer's flip check (LocalizerConfig.flip_check_inliers), scored by homography inliers
-        flipped = attempt((round(rc.scale, 12), round(rc.yaw + math.pi, 12)), lambda: rectified_tile(rc.scale, rc.yaw + math.pi))
-        hypotheses = 2
-        spent = {k: out[k] + flipped[k] for k in ("ms_match", "ms_other")}
-        if (flipped["verified"], flipped["n_inliers"]) > (out["verified"], out["n_inliers"]):
-            out, yaw_used = flipped, rc.yaw + math.pi
-        out = {**out, **spent}
+    # the localizer's yaw check (LocalizerConfig.yaw_check_inliers), scored by homography inliers
+    tried = [(0.0, out)]
+    for offset in rc.yaw_check_offsets if not rc.fallback else ():
+        if tried[-1][1]["n_inliers"] >= LocalizerConfig().yaw_check_inliers:
+            break
+        yw = rc.yaw + math.radians(offset)
+        tried.append((offset, attempt((round(rc.scale, 12), round(yw, 12)), lambda yw=yw: rectified_tile(rc.scale, yw))))
+    offset_used, out = max(tried, key=lambda t: (t[1]["verified"], t[1]["n_inliers"]))
+    out = {**out, **{k: sum(t[1][k] for t in tried) for k in ("ms_match", "ms_other")}}
+    hypotheses = len(tried)
+    yaw_used = rc.yaw + math.radians(offset_used)
     true_yaw_deg = math.degrees(true_yaw) % 360.0
     yaw_err = abs(wrap_deg(math.degrees(yaw_used) - true_yaw_deg))
     row = {"pair": key, "true_scale": float(true_scale), "true_yaw_deg": true_yaw_deg, "abs_yaw_deg": abs(wrap_deg(true_yaw_deg)),
            "adapter_scale": _finite_or_none(rc.adapter_scale), "adapter_yaw_deg": None if rc.adapter_yaw is None or not math.isfinite(rc.adapter_yaw) else math.degrees(rc.adapter_yaw) % 360.0,
            "confidence": rc.confidence, "fallback": rc.fallback, "scale": float(rc.scale), "yaw_deg": math.degrees(yaw_used) % 360.0,
-           "yaw_hypotheses": hypotheses, "yaw_flipped": bool(yaw_used != rc.yaw),
+           "yaw_hypotheses": hypotheses, "yaw_offset_deg": offset_used,
            "yaw_error_deg": yaw_err, "scale_ratio": float(rc.scale / true_scale), **out, "ms_adapter": rc.ms_adapter}
     if rc.extras:
         row["adapter_extras"] = rc.extras

@@ -199,7 +199,7 @@ def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_non
     assert matcher.calls == 3 and not wrong["fallback"] and wrong["yaw_error_deg"] == pytest.approx(180.0)
 
 
-def test_flip_check_matches_the_turned_tile_when_the_adapter_yaw_is_180_degrees_off():
+def test_yaw_check_matches_the_turned_tile_when_the_adapter_yaw_is_off_by_a_half_or_quarter_turn():
     from tests.frontend.synthetic import UprightOnlyMatcher
 
     site = _texture_site()
@@ -220,13 +220,18 @@ def test_flip_check_matches_the_turned_tile_when_the_adapter_yaw_is_180_degrees_
     plain, calls = run("fixed", yaw + math.pi)
     assert not plain["success"] and calls == 1 and plain["yaw_hypotheses"] == 1
     checked, calls = run("fixed+flip", yaw + math.pi)
-    assert checked["success"] and calls == 2 and checked["yaw_flipped"] and checked["yaw_hypotheses"] == 2
+    assert checked["success"] and calls == 2 and checked["yaw_offset_deg"] == 180.0 and checked["yaw_hypotheses"] == 2
     assert checked["yaw_error_deg"] == pytest.approx(0.0, abs=1e-6) and checked["centre_error_m"] < 3.0
     assert checked["ms_total"] >= checked["ms_adapter"] + checked["ms_match"] and checked["ms_match"] > 0
-    right, calls = run("fixed+flip", yaw)  # weak (< flip_check_inliers) but right: the worse flip does not replace it
-    assert right["n_inliers"] < reg.LocalizerConfig().flip_check_inliers and calls == 2
-    assert right["success"] and not right["yaw_flipped"] and right["n_inliers"] == run("fixed", yaw)[0]["n_inliers"]
-    with pytest.raises(ValueError, match="flip"):
+    right, calls = run("fixed+flip", yaw)  # weak (< yaw_check_inliers) but right: the worse flip does not replace it
+    assert right["n_inliers"] < reg.LocalizerConfig().yaw_check_inliers and calls == 2
+    assert right["success"] and right["yaw_offset_deg"] == 0.0 and right["n_inliers"] == run("fixed", yaw)[0]["n_inliers"]
+    # +turns: 90, 180, 270 in turn; an adapter 100 deg off is recovered (to 10 deg) by the first turn ...
+    quarter, calls = run("fixed+turns", yaw - math.radians(100.0))
+    assert quarter["success"] and quarter["yaw_offset_deg"] == 90.0 and quarter["yaw_error_deg"] == pytest.approx(10.0, abs=1e-6)
+    # ... and, the right tile being weak here, the other two are tried as well and lose to it
+    assert calls == 4 and quarter["yaw_hypotheses"] == 4
+    with pytest.raises(ValueError, match="ambiguities"):
         reg.Rectifier("none+flip")
 
 

@@ -37,7 +37,7 @@ log = logging.getLogger(__name__)
 #: Extras columns every measurement carries (``docs/formats.md``, measurements CSV).
 EXTRA_COLUMNS = [
     "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
-    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total", "yaw_hypotheses", "yaw_flipped",
+    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total", "yaw_hypotheses", "yaw_offset_deg",
 ]  # fmt: skip
 
 
@@ -53,9 +53,11 @@ class LocalizerConfig:
     adapter_tile_px: int = 256  # north-up tile handed to the adapter
     adapter_tile_margin: float = 1.5  # its side = margin x footprint diagonal
     min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
-    # an adapter's rectification with fewer PnP inliers than this is also tried flipped by
-    # 180 deg (its yaw ambiguity) and the better kept; 0 = never (eval/registration.py NAME+flip)
-    flip_check_inliers: int = 30
+    # an adapter's rectification with fewer PnP inliers than this is also tried turned by each
+    # of yaw_check_offsets_deg (its yaw ambiguities), in order until one reaches it, and the
+    # best kept; 0 = never (eval/registration.py NAME+flip, NAME+turns)
+    yaw_check_inliers: int = 30
+    yaw_check_offsets_deg: tuple = (180.0,)
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
@@ -92,6 +94,13 @@ class LocalizerConfig:
             raise ConfigError(f"frontend.match_scale must be in [0.05, 2], got {self.match_scale}")
         if not (self.footprint_margin >= 1.0 and self.adapter_tile_margin >= 1.0):
             raise ConfigError("frontend margins must be >= 1")
+        offsets = self.yaw_check_offsets_deg
+        try:
+            self.yaw_check_offsets_deg = tuple(float(o) for o in (offsets if isinstance(offsets, (list, tuple)) else [offsets]))
+        except (TypeError, ValueError):
+            raise ConfigError(f"frontend.yaw_check_offsets_deg must be a list of degrees, got {offsets!r}") from None
+        if not all(math.isfinite(o) for o in self.yaw_check_offsets_deg) or self.yaw_check_inliers < 0:
+            raise ConfigError("frontend.yaw_check_offsets_deg must be finite degrees and yaw_check_inliers >= 0")
 
     @classmethod
     def from_mapping(cls, data: dict | None) -> "LocalizerConfig":
@@ -289,18 +298,23 @@ class Localizer:
         width_m, yaw, scale, conf = self.rectification(image, prior_T, agl)
         extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
         extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
-        # An adapter's yaw is 180-degree ambiguous (a log-polar spectrum is symmetric): when its
-        # rectification registers weakly, the flipped one is tried too and the better kept.
-        flip = self.adapter is not None and math.isfinite(scale) and cfg.flip_check_inliers > 0
-        attempts = [self._register(image, e0, n0, width_m, yaw)]
-        if flip and attempts[0].n_inliers < cfg.flip_check_inliers:
-            attempts.append(self._register(image, e0, n0, width_m, yaw + math.pi))
-        best = max(attempts, key=lambda a: (a.result is not None, a.n_inliers))
+        # An adapter's yaw is 180-degree ambiguous (a log-polar spectrum is point-symmetric), and
+        # street grids add 90-degree ones: when its rectification registers weakly, the turned
+        # ones are tried too and the best kept.
+        offsets = [0.0]
+        if self.adapter is not None and math.isfinite(scale) and cfg.yaw_check_inliers > 0:
+            offsets += [float(o) for o in cfg.yaw_check_offsets_deg]
+        attempts = []
+        for offset in offsets:
+            attempts.append(self._register(image, e0, n0, width_m, yaw + math.radians(offset)))
+            if attempts[-1].n_inliers >= cfg.yaw_check_inliers:
+                break
+        k_best = max(range(len(attempts)), key=lambda k: (attempts[k].result is not None, attempts[k].n_inliers))
+        best = attempts[k_best]
         for key in ("ms_matching", "ms_pnp"):
             extras[key] = sum(a.extras.get(key, 0.0) for a in attempts)
         extras.update({k: v for k, v in best.extras.items() if k not in ("ms_matching", "ms_pnp")})
-        extras["yaw_hypotheses"] = len(attempts)
-        extras["yaw_flipped"] = int(best is not attempts[0])
+        extras.update(yaw_hypotheses=len(attempts), yaw_offset_deg=offsets[k_best])
         if best.result is None:
             return failed(best.status)
         result, side = best.result, best.extras["tile_size_m"]

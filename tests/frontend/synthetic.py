@@ -110,7 +110,7 @@ def read_naip(path, crop=None) -> np.ndarray:
 
 class UprightOnlyMatcher:
     """Test double of a yaw-sensitive (learned) matcher: SIFT's matches, returned only when
-    the tile is within 90 deg of upright relative to the UAV image, else none."""
+    the tile is within 45 deg of upright relative to the UAV image, else none."""
 
     name = "upright-sift"
 
@@ -127,5 +127,5 @@ class UprightOnlyMatcher:
         if len(m) < 3:
             return m
         A, _ = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC, ransacReprojThreshold=8.0)
-        upright = A is not None and abs(math.atan2(A[1, 0], A[0, 0])) < math.pi / 2
+        upright = A is not None and abs(math.atan2(A[1, 0], A[0, 0])) < math.pi / 4
         return m if upright else Matches.empty()

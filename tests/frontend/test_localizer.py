@@ -131,27 +131,31 @@ def test_adapter_rectification_replaces_the_prior_heading(relief_world, camera, 
     assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
 
 
-def test_flip_check_recovers_an_adapter_yaw_off_by_180_degrees(relief_world, camera, relief_frames):
+def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_world, camera, relief_frames):
     site = relief_world[0]
     T, g, prior, img = relief_frames[1]
     agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
     width_m = agl / camera.K[0, 0] * camera.width
     truth = heading_of(T[:3, :3])
 
-    def localize(adapter_yaw, flip_check_inliers):
+    def localize(adapter_yaw, **config):
         matcher = UprightOnlyMatcher()
-        config = {"adapter": "oracle", "flip_check_inliers": flip_check_inliers}
-        loc = Localizer(site, camera, config, matcher=matcher, adapter=OracleAdapter(adapter_yaw, width_m))
+        loc = Localizer(site, camera, {"adapter": "oracle", **config}, matcher=matcher, adapter=OracleAdapter(adapter_yaw, width_m))
         return loc.localize(img, 0.0, g, prior), matcher.calls
 
-    flipped, calls = localize(truth + math.pi, 30)
+    flipped, calls = localize(truth + math.pi)  # default: the 180-degree check
     assert flipped.status == "ok" and calls == 2
-    assert flipped.extras["yaw_hypotheses"] == 2 and flipped.extras["yaw_flipped"] == 1
+    assert flipped.extras["yaw_hypotheses"] == 2 and flipped.extras["yaw_offset_deg"] == 180.0
     assert np.linalg.norm(flipped.T_world_body[:3, 3] - T[:3, 3]) < 2.0
-    unchecked, calls = localize(truth + math.pi, 0)
+    unchecked, calls = localize(truth + math.pi, yaw_check_inliers=0)
     assert unchecked.status != "ok" and calls == 1 and unchecked.extras["yaw_hypotheses"] == 1
-    right, calls = localize(truth, 30)  # a strong registration is not matched twice
-    assert right.status == "ok" and right.extras["n_inliers"] >= 30 and calls == 1 and right.extras["yaw_flipped"] == 0
+    quarter, calls = localize(truth - math.radians(95.0), yaw_check_offsets_deg=[90, 180, 270])
+    assert quarter.status == "ok" and quarter.extras["yaw_offset_deg"] == 90.0 and calls == 2  # stops at the first strong one
+    assert np.linalg.norm(quarter.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+    right, calls = localize(truth)  # a strong registration is not matched twice
+    assert right.status == "ok" and right.extras["n_inliers"] >= 30 and calls == 1 and right.extras["yaw_offset_deg"] == 0.0
+    with pytest.raises(ConfigError, match="yaw_check_offsets_deg"):
+        LocalizerConfig(yaw_check_offsets_deg=["half"])
 
 
 def test_config_is_validated():
