@@ -66,9 +66,13 @@ def render_markdown(summary: dict, seconds: float) -> str:
     def cell(v, nd=2):
         return "–" if v is None else f"{v:.{nd}f}"
 
+    command = " ".join(["python eval/paper_tables.py", *sys.argv[1:]])
     lines = [f"# Paper tables on the simulated world ({len(summary['flights'])} flights, {summary['total_km']:.1f} km)", "",
-             f"This invocation took {seconds / 60:.1f} min; jobs finished by earlier invocations came from the cache "
-             "(`cache/` under the output directory), so a first run takes longer.", "", "## Single-frame localization", "",
+             f"Run: `{command}`. This invocation took {seconds / 60:.1f} min; jobs finished by earlier invocations came "
+             "from the cache (`cache/` under the output directory), so a first run takes longer.", "",
+             "Every single-frame row is on the same frames with the same seeded priors. The causal rows depend on the "
+             "front end's measured latency (arrival = capture + its wall time), so they vary a little with the machine's load.",
+             "", "## Single-frame localization", "",
              "| method | frames | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|---:|"]
     for label, s in summary["single_frame"].items():
         lines.append(f"| {label} | {s['frames']} | {cell(s['success_pct'])} | {cell(s['mean_m'])} | {cell(s['p95_m'])} |")
