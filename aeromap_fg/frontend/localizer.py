@@ -57,7 +57,9 @@ class LocalizerConfig:
     # of yaw_check_offsets_deg (its yaw ambiguities), in order until one reaches it, and the
     # best kept; 0 = never (eval/registration.py NAME+flip, NAME+turns)
     yaw_check_inliers: int = 30
-    yaw_check_offsets_deg: tuple = (180.0,)
+    # 180: the log-polar spectrum's point symmetry; 90 / 270: street grids and field patterns
+    # (measured: eval/registration.py NAME+turns against NAME+flip, results/frontend/registration.md)
+    yaw_check_offsets_deg: tuple = (90.0, 180.0, 270.0)
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs

@@ -6,7 +6,7 @@ adapter_config: {}
 use_prior_heading: true
 min_adapter_confidence: 0.0
 yaw_check_inliers: 30      # adapter rectification with fewer PnP inliers: also match it turned by each offset, keep the best
-yaw_check_offsets_deg: [180.0]   # the adapter yaw ambiguities tried (in order); [90, 180, 270] adds the street-grid ones
+yaw_check_offsets_deg: [90.0, 180.0, 270.0]   # the adapter yaw ambiguities tried, in order ([180.0]: the spectrum's only)
 osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
 osm_lean_height_m: 0.0     # > 0: sweep it along the map's building lean (site satellite_view) for roofs this tall (measured: no gain)

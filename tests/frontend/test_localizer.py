@@ -143,15 +143,17 @@ def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_
         loc = Localizer(site, camera, {"adapter": "oracle", **config}, matcher=matcher, adapter=OracleAdapter(adapter_yaw, width_m))
         return loc.localize(img, 0.0, g, prior), matcher.calls
 
-    flipped, calls = localize(truth + math.pi)  # default: the 180-degree check
+    flipped, calls = localize(truth + math.pi, yaw_check_offsets_deg=[180])
     assert flipped.status == "ok" and calls == 2
     assert flipped.extras["yaw_hypotheses"] == 2 and flipped.extras["yaw_offset_deg"] == 180.0
     assert np.linalg.norm(flipped.T_world_body[:3, 3] - T[:3, 3]) < 2.0
     unchecked, calls = localize(truth + math.pi, yaw_check_inliers=0)
     assert unchecked.status != "ok" and calls == 1 and unchecked.extras["yaw_hypotheses"] == 1
-    quarter, calls = localize(truth - math.radians(95.0), yaw_check_offsets_deg=[90, 180, 270])
-    assert quarter.status == "ok" and quarter.extras["yaw_offset_deg"] == 90.0 and calls == 2  # stops at the first strong one
+    quarter, calls = localize(truth - math.radians(95.0))  # default turns 90, 180, 270: stops at the first strong one
+    assert quarter.status == "ok" and quarter.extras["yaw_offset_deg"] == 90.0 and calls == 2
     assert np.linalg.norm(quarter.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+    half, calls = localize(truth + math.pi)  # 90 is tried first, then 180 wins
+    assert half.status == "ok" and half.extras["yaw_offset_deg"] == 180.0 and calls == 3 and half.extras["yaw_hypotheses"] == 3
     right, calls = localize(truth)  # a strong registration is not matched twice
     assert right.status == "ok" and right.extras["n_inliers"] >= 30 and calls == 1 and right.extras["yaw_offset_deg"] == 0.0
     with pytest.raises(ConfigError, match="yaw_check_offsets_deg"):
