@@ -102,7 +102,7 @@ def run_flights(args) -> dict:
     for name, cfg in methods.items():
         errors, statuses, ms, nees_values, per_frame = [], {}, [], [], []
         for flight, site, items in groups:
-            base = {"matcher": args.matcher, "adapter": args.adapter}
+            base = {"matcher": args.matcher, "adapter": args.adapter, **dict(args.set or [])}
             if args.osm_dilate_m is not None:
                 base["osm_dilate_m"] = args.osm_dilate_m
             loc = Localizer(site, flight.camera, {**base, **cfg}, matcher=matcher)
@@ -124,7 +124,7 @@ def run_flights(args) -> dict:
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
     return {"dataset": "flights", "flights": [str(f) for f in args.flight], "every": args.every, "limit": args.limit,
-            "matcher": args.matcher, "adapter": args.adapter, "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
+            "matcher": args.matcher, "adapter": args.adapter, "settings": dict(args.set or []), "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
             "heading_sigma_deg": args.heading_sigma, "success_m": args.success_m, "seed": args.seed, "results": results}
 
 
@@ -223,6 +223,16 @@ def print_table(report: dict) -> None:
               f"{f(r.get('median_nees'))} | {r['ms_per_frame']:.0f} |")
 
 
+def frontend_setting(text: str) -> tuple[str, object]:
+    """``"KEY=VALUE"`` -> (key, YAML-parsed value), for ``--set``."""
+    import yaml
+
+    key, eq, value = text.partition("=")
+    if not eq or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    return key.strip(), yaml.safe_load(value)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -239,6 +249,8 @@ def main(argv=None) -> int:
     f.add_argument("--heading-sigma", type=float, default=5.0)
     f.add_argument("--success-m", type=float, default=50.0)
     f.add_argument("--osm-dilate-m", type=float, help="building-mask dilation (default: the localizer's)")
+    f.add_argument("--set", action="append", type=frontend_setting, metavar="KEY=VALUE",
+                   help="a front-end setting for every method (LocalizerConfig key, YAML value), e.g. yaw_check_inliers=0")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
     f.add_argument("--out", type=Path)

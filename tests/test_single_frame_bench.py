@@ -31,3 +31,13 @@ def test_success_counts_every_frame_and_wrong_answers_are_localized_frames_beyon
     assert r["wrong_rate_beyond_m"] == pytest.approx({"20": 3 / 8})
     assert r["mean_m"] == pytest.approx(np.mean([1, 4, 12, 30, 49, 60]))
     assert r["mean_success_m"] == pytest.approx(np.mean([1, 4, 12, 30, 49]))
+
+
+def test_frontend_settings_parse_yaml_values_and_reject_a_missing_value():
+    import argparse
+
+    bench = _load_bench()
+    assert bench.frontend_setting("yaw_check_inliers=0") == ("yaw_check_inliers", 0)
+    assert bench.frontend_setting("yaw_check_offsets_deg=[180]") == ("yaw_check_offsets_deg", [180])
+    with pytest.raises(argparse.ArgumentTypeError):
+        bench.frontend_setting("yaw_check_inliers")
