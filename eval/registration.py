@@ -22,7 +22,8 @@ localizer's ``min_adapter_confidence`` (``adapter_estimate_usable``); ``NAME+fli
 adapter's rectified tile verifies with fewer than ``LocalizerConfig.yaw_check_inliers``
 homography inliers, the tile turned by 180 deg (an adapter's yaw ambiguity) is matched too
 and the best kept; ``NAME+turns`` also tries 90 and 270 deg (street grids), in the order
-90, 180, 270, stopping at the first that reaches the threshold.  An adapter's
+90, 180, 270, stopping at the first that reaches the threshold.  The bench applies the check to
+every matcher (the localizer skips it for rotation-invariant ones such as SIFT).  An adapter's
 estimate of a pair is computed once and shared by its gated variants and all matchers;
 a (pair, tile) matched once is not matched again, so ``NAME@C`` costs no extra matching.
 

@@ -55,7 +55,8 @@ class LocalizerConfig:
     min_adapter_confidence: float = 0.0  # below: fall back to the prior heading / scale
     # an adapter's rectification with fewer PnP inliers than this is also tried turned by each
     # of yaw_check_offsets_deg (its yaw ambiguities), in order until one reaches it, and the
-    # best kept; 0 = never (eval/registration.py NAME+flip, NAME+turns)
+    # best kept; 0 = never; skipped for rotation-invariant matchers (sift)
+    # (eval/registration.py NAME+flip, NAME+turns)
     yaw_check_inliers: int = 30
     # 180: the log-polar spectrum's point symmetry; 90 / 270: street grids and field patterns
     # (measured: eval/registration.py NAME+turns against NAME+flip, results/frontend/registration.md)
@@ -302,9 +303,10 @@ class Localizer:
         extras.update(adapter_scale=scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=conf)
         # An adapter's yaw is 180-degree ambiguous (a log-polar spectrum is point-symmetric), and
         # street grids add 90-degree ones: when its rectification registers weakly, the turned
-        # ones are tried too and the best kept.
+        # ones are tried too and the best kept (pointless for a rotation-invariant matcher).
         offsets = [0.0]
-        if self.adapter is not None and math.isfinite(scale) and cfg.yaw_check_inliers > 0:
+        check = cfg.yaw_check_inliers > 0 and not getattr(self.matcher, "rotation_invariant", False)
+        if self.adapter is not None and math.isfinite(scale) and check:
             offsets += [float(o) for o in cfg.yaw_check_offsets_deg]
         attempts = []
         for offset in offsets:

@@ -160,6 +160,27 @@ def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_
         LocalizerConfig(yaw_check_offsets_deg=["half"])
 
 
+def test_yaw_check_is_skipped_for_a_rotation_invariant_matcher(relief_world, camera, relief_frames):
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+
+    class CountingSift(SiftMatcher):
+        calls = 0
+
+        def match(self, uav_rgb, tile_rgb):
+            self.calls += 1
+            return super().match(uav_rgb, tile_rgb)
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
+    matcher = CountingSift()
+    adapter = OracleAdapter(heading_of(T[:3, :3]) + math.pi, agl / camera.K[0, 0] * camera.width)
+    loc = Localizer(site, camera, {"adapter": "oracle", "yaw_check_inliers": 10**6}, matcher=matcher, adapter=adapter)
+    m = loc.localize(img, 0.0, g, prior)  # SIFT registers the upside-down tile as well
+    assert m.status == "ok" and matcher.calls == 1 and m.extras["yaw_hypotheses"] == 1
+    assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError):
         LocalizerConfig.from_mapping({"baseline": "nope"})

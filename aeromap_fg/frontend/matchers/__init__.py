@@ -3,8 +3,9 @@
 Built-ins: ``sift`` (OpenCV RootSIFT), ``aliked-lightglue`` and ``xfeat-lighterglue``
 (the ``[learned]`` extra), ``roma`` (RoMa v2, the ``[roma]`` extra and local weights),
 ``auto``.  Third-party packages add matchers through the entry-point group
-``aeromap_fg.matchers`` (a subclass of :class:`Matcher`, or a factory returning one).
-Learned matchers import torch only when built.
+``aeromap_fg.matchers`` (a subclass of :class:`Matcher`, or a factory returning one; set
+``rotation_invariant = True`` on one whose matches do not depend on the images' relative
+rotation, and the localizer skips its yaw check).  Learned matchers import torch only when built.
 """
 
 from __future__ import annotations

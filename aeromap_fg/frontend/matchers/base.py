@@ -39,6 +39,9 @@ class Matcher(ABC):
     """Base class: ``match(uav_rgb, tile_rgb) -> Matches`` on (H, W, 3) uint8 images."""
 
     name: str = "matcher"
+    #: True when the matches do not depend on how the two images are rotated relative to each
+    #: other (the localizer then skips its yaw check: turning the tile would find the same)
+    rotation_invariant: bool = False
 
     @abstractmethod
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:

@@ -25,6 +25,7 @@ class SiftMatcher(Matcher):
     """RootSIFT matches kept when they pass the ratio test both ways and are mutual."""
 
     name = "sift"
+    rotation_invariant = True  # descriptors in the keypoint's dominant orientation
 
     def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02):
         self.ratio = float(ratio)
