@@ -76,7 +76,13 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from aeromap_fg.frontend.localizer import LocalizerConfig, adapter_estimate_usable, build_adapter_prior, heading_of  # noqa: E402
+from aeromap_fg.frontend.localizer import (  # noqa: E402
+    LocalizerConfig,
+    adapter_estimate_usable,
+    build_adapter_prior,
+    heading_of,
+    yaw_check_attempts,
+)
 from aeromap_fg.frontend.matchers import make_matcher  # noqa: E402
 from aeromap_fg.frontend.verification import centre_error_m, image_center, verify  # noqa: E402
 
@@ -241,17 +247,15 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
             match_cache[mk] = dict(out)
         return out
 
-    if rc.fallback:
-        out = attempt(("north-up",), lambda: tile0 if fallback_tile is None else fallback_tile())
-    else:
-        out = attempt((round(rc.scale, 12), round(rc.yaw, 12)), lambda: rectified_tile(rc.scale, rc.yaw))
-    # the localizer's yaw check (LocalizerConfig.yaw_check_inliers), scored by homography inliers
-    tried = [(0.0, out)]
-    for offset in rc.yaw_check_offsets if not rc.fallback else ():
-        if tried[-1][1]["n_inliers"] >= LocalizerConfig().yaw_check_inliers:
-            break
+    def rectified(offset: float) -> dict:
+        if rc.fallback:
+            return attempt(("north-up",), lambda: tile0 if fallback_tile is None else fallback_tile())
         yw = rc.yaw + math.radians(offset)
-        tried.append((offset, attempt((round(rc.scale, 12), round(yw, 12)), lambda yw=yw: rectified_tile(rc.scale, yw))))
+        return attempt((round(rc.scale, 12), round(yw, 12)), lambda: rectified_tile(rc.scale, yw))
+
+    # the localizer's yaw check, scored by homography inliers
+    offsets = rc.yaw_check_offsets if not rc.fallback else ()
+    tried = yaw_check_attempts(rectified, offsets, lambda r: r["n_inliers"], LocalizerConfig().yaw_check_inliers)
     offset_used, out = max(tried, key=lambda t: (t[1]["verified"], t[1]["n_inliers"]))
     out = {**out, **{k: sum(t[1][k] for t in tried) for k in ("ms_match", "ms_other")}}
     hypotheses = len(tried)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import sys
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -157,6 +158,20 @@ def _texture_site(n=480, seed=5):
                 dem=np.zeros((n, n), np.float32), buildings=np.zeros((n, n), bool), metadata={})
 
 
+def _one_pair():
+    """A view of the texture site at scale 1.1 and yaw 70 deg, its prior, its true centre and
+    the tile renderers (north-up and rectified) evaluate_pair takes."""
+    site = _texture_site()
+    centre, view_m, view_px, s, yaw = np.array([240.0, 240.0]), 200.0, 200, 1.1, math.radians(70.0)
+    view = site.tile(centre, view_m, view_px, yaw_rad=yaw, scale=s).image
+    prior = centre + np.array([4.0, -3.0])
+    u, v = site.grid.enu_to_pixel(centre[0], centre[1])
+    north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
+    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+    return SimpleNamespace(view=view, view_m=view_m, s=s, yaw=yaw, truth_px=np.array([float(u), float(v)]),
+                           north_up=north_up, rectified=rectified)
+
+
 class CountingMatcher:
     def __init__(self, inner):
         self.inner, self.calls = inner, 0
@@ -169,20 +184,15 @@ class CountingMatcher:
 def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_none_match():
     from aeromap_fg.frontend.matchers import make_matcher
 
-    site = _texture_site()
-    centre, view_m, view_px, s, yaw = np.array([240.0, 240.0]), 200.0, 200, 1.1, math.radians(70.0)
-    view = site.tile(centre, view_m, view_px, yaw_rad=yaw, scale=s).image
-    prior = centre + np.array([4.0, -3.0])
-    u, v = site.grid.enu_to_pixel(centre[0], centre[1])
-    truth_px = np.array([float(u), float(v)])
+    p = _one_pair()
+    yaw = p.yaw
     matcher = CountingMatcher(make_matcher("sift"))
     cache: dict = {}
-    north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
-    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
-    common = dict(match_cache=cache, matcher_name="sift", fallback_tile=lambda: rectified(1.0, 0.0), footprint_m=view_m)
+    common = dict(match_cache=cache, matcher_name="sift", fallback_tile=lambda: p.rectified(1.0, 0.0), footprint_m=p.view_m)
 
     def run(rect):
-        return reg.evaluate_pair(matcher, rect, view, north_up, rectified, view_m, s, yaw, truth_px, 1.0, 10.0, key=0, **common)
+        return reg.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
+                                 key=0, **common)
 
     true_row = run(reg.Rectifier("true"))
     assert true_row["success"] and true_row["centre_error_m"] < 3.0 and true_row["n_inliers"] >= 12
@@ -202,19 +212,14 @@ def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_non
 def test_yaw_check_matches_the_turned_tile_when_the_adapter_yaw_is_off_by_a_half_or_quarter_turn():
     from tests.frontend.synthetic import UprightOnlyMatcher
 
-    site = _texture_site()
-    centre, view_m, view_px, s, yaw = np.array([240.0, 240.0]), 200.0, 200, 1.1, math.radians(70.0)
-    view = site.tile(centre, view_m, view_px, yaw_rad=yaw, scale=s).image
-    prior = centre + np.array([4.0, -3.0])
-    u, v = site.grid.enu_to_pixel(centre[0], centre[1])
-    truth_px = np.array([float(u), float(v)])
-    north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
-    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+    p = _one_pair()
+    yaw = p.yaw
 
     def run(mode, adapter_yaw):
         matcher = UprightOnlyMatcher()
-        rect = reg.Rectifier(mode, adapter=FixedAdapter(s, adapter_yaw, 0.9))
-        row = reg.evaluate_pair(matcher, rect, view, north_up, rectified, view_m, s, yaw, truth_px, 1.0, 10.0, key=0, footprint_m=view_m)
+        rect = reg.Rectifier(mode, adapter=FixedAdapter(p.s, adapter_yaw, 0.9))
+        row = reg.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
+                                key=0, footprint_m=p.view_m)
         return row, matcher.calls
 
     plain, calls = run("fixed", yaw + math.pi)

@@ -130,6 +130,19 @@ def adapter_estimate_usable(scale: float, yaw_rad: float, confidence: float, min
     return bool(np.isfinite(scale) and scale > 0 and np.isfinite(yaw_rad) and confidence >= min_confidence)
 
 
+def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tuple[float, object]]:
+    """The yaw check's order of work: ``attempt(0)``, then ``attempt(offset)`` for each of
+    ``offsets_deg`` until the latest one has ``n_inliers(result) >= enough``; returns every
+    (offset, result) tried.  The caller keeps the best (the localizer by PnP inliers,
+    ``eval/registration.py`` by homography inliers)."""
+    tried = [(0.0, attempt(0.0))]
+    for offset in offsets_deg:
+        if n_inliers(tried[-1][1]) >= enough:
+            break
+        tried.append((float(offset), attempt(float(offset))))
+    return tried
+
+
 def heading_of(R_world_body: np.ndarray) -> float:
     """Heading psi (rad, clockwise from north) of the body x axis; psi = pi/2 - yaw_enu."""
     forward = np.asarray(R_world_body)[:, 0]
@@ -304,21 +317,15 @@ class Localizer:
         # An adapter's yaw is 180-degree ambiguous (a log-polar spectrum is point-symmetric), and
         # street grids add 90-degree ones: when its rectification registers weakly, the turned
         # ones are tried too and the best kept (pointless for a rotation-invariant matcher).
-        offsets = [0.0]
         check = cfg.yaw_check_inliers > 0 and not getattr(self.matcher, "rotation_invariant", False)
-        if self.adapter is not None and math.isfinite(scale) and check:
-            offsets += [float(o) for o in cfg.yaw_check_offsets_deg]
-        attempts = []
-        for offset in offsets:
-            attempts.append(self._register(image, e0, n0, width_m, yaw + math.radians(offset)))
-            if attempts[-1].n_inliers >= cfg.yaw_check_inliers:
-                break
-        k_best = max(range(len(attempts)), key=lambda k: (attempts[k].result is not None, attempts[k].n_inliers))
-        best = attempts[k_best]
+        offsets = cfg.yaw_check_offsets_deg if self.adapter is not None and math.isfinite(scale) and check else ()
+        tried = yaw_check_attempts(lambda offset: self._register(image, e0, n0, width_m, yaw + math.radians(offset)),
+                                   offsets, lambda a: a.n_inliers, cfg.yaw_check_inliers)
+        offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))
         for key in ("ms_matching", "ms_pnp"):
-            extras[key] = sum(a.extras.get(key, 0.0) for a in attempts)
+            extras[key] = sum(a.extras.get(key, 0.0) for _, a in tried)
         extras.update({k: v for k, v in best.extras.items() if k not in ("ms_matching", "ms_pnp")})
-        extras.update(yaw_hypotheses=len(attempts), yaw_offset_deg=offsets[k_best])
+        extras.update(yaw_hypotheses=len(tried), yaw_offset_deg=offset_used)
         if best.result is None:
             return failed(best.status)
         result, side = best.result, best.extras["tile_size_m"]
