@@ -13,12 +13,12 @@ from aeromap_fg.errors import ConfigError
 
 T = TypeVar("T")
 
-#: Root of the YAML presets shipped in the source tree (``configs/``).
-CONFIG_ROOT = Path(__file__).resolve().parent.parent / "configs"
+#: Root of the YAML presets, package data (``aeromap_fg/configs/``), so a wheel has them too.
+CONFIG_ROOT = Path(__file__).resolve().parent / "configs"
 
 
 def resolve_preset(name_or_path: str | Path, family: str) -> Path:
-    """A preset name (``tiny``) in ``configs/<family>/`` or a path to a YAML file."""
+    """A preset name (``tiny``) in ``aeromap_fg/configs/<family>/`` or a path to a YAML file."""
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml"):
         if not path.is_file():

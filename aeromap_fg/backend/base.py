@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.backend.config import BackendConfig, as_config
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
@@ -74,7 +74,7 @@ def _validate_pose(T: np.ndarray, where: str) -> np.ndarray:
     err = float(np.abs(R.T @ R - _I3).max())
     if err > 1e-5 or np.linalg.det(R) < 0 or float(np.abs(T[3] - _LAST_ROW).max()) > 1e-9:
         raise InputError(f"{where}: pose is not a rigid transform (rotation not orthonormal)")
-    return T if err < 1e-12 else se3.orthonormalize(T)
+    return T if err < 1e-12 else lie.orthonormalize(T)
 
 
 def _validate_cov(cov: np.ndarray, where: str, allow_psd: bool = False) -> np.ndarray:
@@ -330,19 +330,19 @@ class Estimator:
             return k, Z, R
         if dt > 0:  # capture inside step k (t_{k-1} -> t_k): move forward by the rest of it
             s = dt / (times[k] - times[k - 1])
-            D = se3.expmap(s * se3.logmap(self.increments[k]))
+            D = lie.exp_se3(s * lie.log_se3(self.increments[k]))
             Q = s * self.inc_covs[k]
-            return k, Z @ D, se3.propagate_cov(R, D, Q)
+            return k, Z @ D, lie.propagate_cov(R, D, Q)
         if k + 1 >= len(times):  # cannot happen: capture after the newest time is deferred
             return k, Z, R
         s = -dt / (times[k + 1] - times[k])  # capture inside step k+1: move back
-        D_inv = se3.inv(se3.expmap(s * se3.logmap(self.increments[k + 1])))
+        D_inv = lie.inv_T(lie.exp_se3(s * lie.log_se3(self.increments[k + 1])))
         Q = s * self.inc_covs[k + 1]
-        return k, Z @ D_inv, se3.propagate_cov(R, D_inv, Q)
+        return k, Z @ D_inv, lie.propagate_cov(R, D_inv, Q)
 
     @staticmethod
     def _gate_stat(T: np.ndarray, P: np.ndarray, Z: np.ndarray, R: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        e, H = se3.logmap_with_jacobian(se3.inv(Z) @ T)
+        e, H = lie.logmap_with_jacobian(lie.inv_T(Z) @ T)
         S = H @ P @ H.T + R
         try:
             gamma = float(e @ np.linalg.solve(S, e))
@@ -431,9 +431,9 @@ class Estimator:
         C = np.zeros((6, 6))
         for i in range(a + 1, b + 1):
             inc = self.increments[i]
-            C = se3.propagate_cov(C, inc, self.inc_covs[i])
+            C = lie.propagate_cov(C, inc, self.inc_covs[i])
             D = D @ inc
-        return se3.orthonormalize(D), C
+        return lie.orthonormalize(D), C
 
     # ------------------------------------------------------------------ hooks
     def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:

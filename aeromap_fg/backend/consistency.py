@@ -9,7 +9,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.stats import chi2
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
 from aeromap_fg.types import PoseMeasurement
@@ -17,7 +17,7 @@ from aeromap_fg.types import PoseMeasurement
 
 def pose_errors(T_est: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
     """Right-perturbation errors ``xi = Log(T_est^-1 T_ref)`` (N, 6), [rot, trans]."""
-    return np.asarray([se3.logmap(se3.inv(a) @ b) for a, b in zip(T_est, T_ref)]).reshape(-1, 6)
+    return np.asarray([lie.log_se3(lie.inv_T(a) @ b) for a, b in zip(T_est, T_ref)]).reshape(-1, 6)
 
 
 def nees(errors: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -29,7 +29,7 @@ def nees(errors: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def nees_summary(times: np.ndarray, poses: np.ndarray, covs: np.ndarray, gt: Trajectory) -> dict | None:
     """ANEES (mean NEES / dof) of estimates with covariances against ``gt`` (SLERP-interpolated)."""
-    ref, inside = se3.interpolate_poses(gt.timestamps, gt.poses, times)
+    ref, inside = lie.interpolate_poses(gt.timestamps, gt.poses, times)
     if not np.any(inside):
         return None
     e = pose_errors(poses[inside], ref[inside])
@@ -57,7 +57,7 @@ def fit_covariance_scale(measurements: Sequence[PoseMeasurement], gt: Trajectory
     if len(ok) < 3:
         raise InputError(f"calibration needs at least 3 successful measurements, got {len(ok)}")
     t = np.asarray([m.t_capture for m in ok])
-    ref, inside = se3.interpolate_poses(gt.timestamps, gt.poses, t)
+    ref, inside = lie.interpolate_poses(gt.timestamps, gt.poses, t)
     if inside.sum() < 3:
         raise InputError("fewer than 3 measurements lie within the reference trajectory's time range")
     Z = np.asarray([m.T_world_body for m in ok])[inside]

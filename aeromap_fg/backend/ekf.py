@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, register_estimator
 
 
@@ -39,7 +39,7 @@ class DelayedStateEKF(Estimator):
     def _on_odometry(self, n: int) -> None:
         inc, Q = self.increments[n], self.inc_covs[n]
         self._T.append(self._T[-1] @ inc)
-        self._P.append(se3.propagate_cov(self._P[-1], inc, Q))
+        self._P.append(lie.propagate_cov(self._P[-1], inc, Q))
         t_oldest = self.times[n] - self.config.ekf.buffer_s
         # trim in blocks so that the amortised cost stays O(1) per step
         if self.times[self._first] >= t_oldest:
@@ -64,10 +64,10 @@ class DelayedStateEKF(Estimator):
 
     def _update(self, i: int, Z: np.ndarray, R: np.ndarray) -> None:
         T, P = self._T[i], self._P[i]
-        e, H = se3.logmap_with_jacobian(se3.inv(Z) @ T)
+        e, H = lie.logmap_with_jacobian(lie.inv_T(Z) @ T)
         S = H @ P @ H.T + R
         K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 (S, P symmetric)
-        self._T[i] = se3.orthonormalize(T @ se3.expmap(-K @ e))
+        self._T[i] = lie.orthonormalize(T @ lie.exp_se3(-K @ e))
         A = np.eye(6) - K @ H
         P_new = A @ P @ A.T + K @ R @ K.T
         self._P[i] = 0.5 * (P_new + P_new.T)
@@ -78,7 +78,7 @@ class DelayedStateEKF(Estimator):
             i = idx - self._first
             inc = self.increments[idx]
             self._T[i] = self._T[i - 1] @ inc
-            self._P[i] = se3.propagate_cov(self._P[i - 1], inc, self.inc_covs[idx])
+            self._P[i] = lie.propagate_cov(self._P[i - 1], inc, self.inc_covs[idx])
             if idx in self._inflated:
                 self._P[i] = self._P[i] * self._inflated[idx]
             for Z, R, _ in self._applied.get(idx, ()):

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.io.trajectory import Trajectory
 from aeromap_fg.lie import make_T
 from aeromap_fg.types import PoseMeasurement
@@ -45,7 +45,7 @@ def simulate_measurements(reference: Trajectory, rate_hz: float = 1.0, sigma_pos
             delay = rng.uniform(*delay_s)
         else:
             delay = float(delay_s)
-        out.append(PoseMeasurement(float(t[i]), reference.poses[i] @ se3.expmap(nu), cov,
+        out.append(PoseMeasurement(float(t[i]), reference.poses[i] @ lie.exp_se3(nu), cov,
                                    float(t[i]) + delay if delay > 0 else None, "ok", {"outlier": float(outlier)}))
     return out
 

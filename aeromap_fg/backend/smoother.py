@@ -30,7 +30,7 @@ from collections import deque
 import gtsam
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, register_estimator
 
 
@@ -101,7 +101,7 @@ class GraphSmoother(Estimator):
 
     def _on_odometry(self, n: int) -> None:
         inc = self.increments[n]
-        self._pend_Q = se3.propagate_cov(self._pend_Q, inc, self.inc_covs[n])
+        self._pend_Q = lie.propagate_cov(self._pend_Q, inc, self.inc_covs[n])
         self._pend_T = self._pend_T @ inc
         if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
             self._extend(n)
@@ -113,7 +113,7 @@ class GraphSmoother(Estimator):
             return
         n = self.times.n - 1
         if k == n:
-            D, Q = se3.orthonormalize(self._pend_T), self._pend_Q
+            D, Q = lie.orthonormalize(self._pend_T), self._pend_Q
         else:
             D, Q = self._segment(L, k)
         g = gtsam.NonlinearFactorGraph()
@@ -198,7 +198,7 @@ class GraphSmoother(Estimator):
             return T, None
         if self._L_P is None:
             self._L_P = self._marginal(self._keys[-1])
-        return T, se3.propagate_cov(self._L_P, self._pend_T, self._pend_Q)
+        return T, lie.propagate_cov(self._L_P, self._pend_T, self._pend_Q)
 
     # -- smoothed output ------------------------------------------------------
     def _key_estimates(self) -> dict[int, np.ndarray]:
@@ -233,8 +233,8 @@ class GraphSmoother(Estimator):
         for j in range(1, m + 1):
             inc = self.increments[a + j]
             F[j] = F[j - 1] @ inc
-            C[j] = se3.propagate_cov(C[j - 1], inc, self.inc_covs[a + j])
-        err = se3.logmap(se3.inv(F[m]) @ T_b)
+            C[j] = lie.propagate_cov(C[j - 1], inc, self.inc_covs[a + j])
+        err = lie.log_se3(lie.inv_T(F[m]) @ T_b)
         try:
             w = np.linalg.solve(C[m] + _EPS_COV, err)
         except np.linalg.LinAlgError:
@@ -244,7 +244,7 @@ class GraphSmoother(Estimator):
         D_ib = np.eye(4)
         for j in range(m - 1, 0, -1):
             D_ib = self.increments[a + j + 1] @ D_ib
-            out[j] = F[j] @ se3.expmap(C[j] @ (se3.adjoint_inv(D_ib).T @ w))
+            out[j] = F[j] @ lie.exp_se3(C[j] @ (lie.adjoint_inv(D_ib).T @ w))
         return out
 
     def _extra_stats(self) -> dict:

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     from aeromap_fg.backend import fuse, make_estimator
     from aeromap_fg.backend.config import load_backend_config, to_dict
-    from aeromap_fg.backend.se3 import interpolate_poses
+    from aeromap_fg.lie import interpolate_poses
     from aeromap_fg.errors import InputError
     from aeromap_fg.io.measurements import read_measurements
     from aeromap_fg.io.trajectory import read_tum

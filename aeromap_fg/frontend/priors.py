@@ -17,7 +17,7 @@ from aeromap_fg.errors import InputError
 
 def interpolate_pose(timestamps: np.ndarray, poses: np.ndarray, t: float) -> np.ndarray:
     """Pose at ``t`` from a trajectory (linear position, slerp rotation); InputError outside it."""
-    from aeromap_fg.backend.se3 import interpolate_poses
+    from aeromap_fg.lie import interpolate_poses
 
     ts = np.asarray(timestamps, float)
     if len(ts) == 0 or t < ts[0] - 1e-6 or t > ts[-1] + 1e-6:

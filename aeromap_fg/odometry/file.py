@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.trajectory import Trajectory
 from aeromap_fg.odometry.base import OdometrySource, register_odometry
@@ -64,7 +64,7 @@ def read_trajectory_any(path: str | Path, fmt: str = "auto", times: str | Path |
         raise InputError(f"{path}: need at least 2 poses with strictly increasing times")
     if not np.all(np.isfinite(poses)):
         raise InputError(f"{path}: non-finite pose values")
-    return Trajectory(t, np.asarray([se3.orthonormalize(T) for T in poses]))
+    return Trajectory(t, np.asarray([lie.orthonormalize(T) for T in poses]))
 
 
 @register_odometry("file")
@@ -101,7 +101,7 @@ class FileOdometry(OdometrySource):
         out = []
         fixed = np.diag(np.r_[[math.radians(self.sigma_rot_deg) ** 2] * 3, [self.sigma_pos_m**2] * 3])
         for i in range(len(t) - 1):
-            dT = se3.orthonormalize(se3.inv(P[i]) @ P[i + 1])
+            dT = lie.orthonormalize(lie.inv_T(P[i]) @ P[i + 1])
             if self.sidecar is not None:
                 C = covs[i]
             elif self.noise == "fixed":

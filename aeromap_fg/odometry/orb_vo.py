@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.odometry.base import OdometrySource, register_odometry
 from aeromap_fg.odometry.ref_odom import PAPER_ALPHA, PAPER_BETA_P, PAPER_BETA_R_DEG, increment_sigmas
@@ -94,7 +94,7 @@ class OrbVisualOdometry(OdometrySource):
 
     def _gt_pose(self, t: float) -> np.ndarray:
         gt = self.flight.gt
-        T, inside = se3.interpolate_poses(gt.timestamps, gt.poses, np.array([t]))
+        T, inside = lie.interpolate_poses(gt.timestamps, gt.poses, np.array([t]))
         if not inside[0]:
             raise InputError(f"frame time {t} outside the flight's gt.tum")
         return T[0]
@@ -231,7 +231,7 @@ class OrbVisualOdometry(OdometrySource):
                 failures += 1
                 inc, cov = last_inc, last_cov * self.failure_inflation
             else:
-                inc = se3.orthonormalize(T_b1_c1 @ se3.inv(T_c2_c1) @ se3.inv(T_b2_c2))
+                inc = lie.orthonormalize(T_b1_c1 @ lie.inv_T(T_c2_c1) @ lie.inv_T(T_b2_c2))
                 sp, sr = increment_sigmas(inc, self.alpha, self.beta_p, self.beta_R_deg)
                 q2 = max(1.0, self.good_inliers / max(n_inl, 1))
                 cov = np.diag([sr**2] * 3 + [sp**2] * 3) * q2

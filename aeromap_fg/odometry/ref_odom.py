@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.trajectory import Trajectory, read_tum
 from aeromap_fg.odometry.base import OdometrySource, register_odometry
@@ -34,7 +34,7 @@ def increment_sigmas(dT: np.ndarray, alpha=PAPER_ALPHA, beta_p: float = PAPER_BE
     """(sigma_p [m], sigma_R [rad]) of the paper's model for one true increment."""
     a1, a2, a3, a4 = alpha
     dp = float(np.linalg.norm(dT[:3, 3]))
-    dr = float(np.linalg.norm(se3.logmap(dT)[:3]))
+    dr = float(np.linalg.norm(lie.log_se3(dT)[:3]))
     return a3 * dp + a4 * dr + beta_p, a1 * dr + a2 * dp + math.radians(beta_R_deg)
 
 
@@ -43,7 +43,7 @@ def resample(traj: Trajectory, rate_hz: float) -> Trajectory:
     if rate_hz <= 0:
         raise ConfigError("rate must be positive")
     t = np.arange(traj.timestamps[0], traj.timestamps[-1] + 1e-9, 1.0 / rate_hz)
-    poses, _ = se3.interpolate_poses(traj.timestamps, traj.poses, t)
+    poses, _ = lie.interpolate_poses(traj.timestamps, traj.poses, t)
     return Trajectory(t, poses)
 
 
@@ -60,11 +60,11 @@ def ref_odometry(reference: Trajectory, seed: int = 0, alpha=PAPER_ALPHA, beta_p
     t, P = traj.timestamps, traj.poses
     noise = rng.standard_normal((len(t) - 1, 6))
     for i in range(len(t) - 1):
-        dT = se3.inv(P[i]) @ P[i + 1]
+        dT = lie.inv_T(P[i]) @ P[i + 1]
         sp, sr = increment_sigmas(dT, alpha, beta_p, beta_R_deg)
         sig = np.array([sr, sr, sr, sp, sp, sp])
         xi = noise[i] * sig
-        steps.append(OdometryStep(float(t[i]), float(t[i + 1]), dT @ se3.expmap(xi), np.diag(sig**2)))
+        steps.append(OdometryStep(float(t[i]), float(t[i + 1]), dT @ lie.exp_se3(xi), np.diag(sig**2)))
     return steps
 
 

@@ -120,7 +120,7 @@ def fuse_job(params: dict, out_dir: Path) -> dict:
 
 def single_frame_stats(measurements, gt, success_m: float = 50.0) -> dict:
     """Success within ``success_m`` over all frames (failures count as failures), errors over successes."""
-    from aeromap_fg.backend.se3 import interpolate_poses
+    from aeromap_fg.lie import interpolate_poses
 
     refs, _ = interpolate_poses(gt.timestamps, gt.poses, np.array([m.t_capture for m in measurements]))
     e = np.array([np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) if m.status == "ok" else np.inf

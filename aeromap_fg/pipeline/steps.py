@@ -93,7 +93,7 @@ def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, h
     """
     from tqdm import tqdm
 
-    from aeromap_fg.backend.se3 import interpolate_poses
+    from aeromap_fg.lie import interpolate_poses
     from aeromap_fg.frontend.localizer import Localizer
     from aeromap_fg.frontend.priors import noisy_prior
 

@@ -129,13 +129,11 @@ def build_world(site: SiteConfig, seed: int) -> World:
 
 def resolve_data_path(path: str) -> Path:
     """A data path from a config: as given (absolute or relative to the working directory),
-    else relative to the repository root (where ``../shared/data`` lives)."""
-    from aeromap_fg.config import CONFIG_ROOT
-
+    else relative to the source checkout's root (where ``../shared/data`` lives)."""
     p = Path(path).expanduser()
     if p.is_file() or p.is_absolute():
         return p
-    alt = CONFIG_ROOT.parent / p
+    alt = Path(__file__).resolve().parents[2] / p
     return alt if alt.is_file() else p
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.backend.simulate import survey_flight
 from aeromap_fg.errors import ConfigError, InputError, PluginError
 from aeromap_fg.io.trajectory import Trajectory, write_tum
@@ -31,12 +31,12 @@ def _constant_turn(n=8001, rate=10.0, speed=8.0, yaw_rate=0.1):
 def test_ref_odom_noise_matches_the_paper_formula():
     gt = _constant_turn()
     steps = ref_odometry(gt, seed=7)
-    dT = se3.inv(gt.poses[0]) @ gt.poses[1]
+    dT = lie.inv_T(gt.poses[0]) @ gt.poses[1]
     dp, dr = np.linalg.norm(dT[:3, 3]), 0.01  # per step: ~0.8 m chord, 0.01 rad
     sp = 0.05 * dp + 0.10 * dr + 0.05
     sr = 0.05 * dr + 0.01 * dp + math.radians(0.5)
     assert np.allclose(increment_sigmas(dT), (sp, sr), rtol=1e-6)
-    xi = np.asarray([se3.logmap(se3.inv(se3.inv(gt.poses[i]) @ gt.poses[i + 1]) @ s.T_from_to)
+    xi = np.asarray([lie.log_se3(lie.inv_T(lie.inv_T(gt.poses[i]) @ gt.poses[i + 1]) @ s.T_from_to)
                      for i, s in enumerate(steps)])
     cov = np.cov(xi.T)
     expected = np.diag([sr**2] * 3 + [sp**2] * 3)

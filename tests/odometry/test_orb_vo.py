@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from aeromap_fg.backend import se3
+from aeromap_fg import lie
 from aeromap_fg.lie import make_T
 from tests.conftest import shared_path
 
@@ -73,8 +73,8 @@ def test_orb_vo_recovers_metric_increments(tmp_path):
     assert len(steps) == len(poses) - 1
     t_err, r_err = [], []
     for i, s in enumerate(steps):
-        true = se3.inv(poses[i]) @ poses[i + 1]
-        xi = se3.logmap(se3.inv(true) @ s.T_from_to)
+        true = lie.inv_T(poses[i]) @ poses[i + 1]
+        xi = lie.log_se3(lie.inv_T(true) @ s.T_from_to)
         t_err.append(np.linalg.norm(xi[3:]) / np.linalg.norm(true[:3, 3]))
         r_err.append(math.degrees(np.linalg.norm(xi[:3])))
         assert np.all(np.linalg.eigvalsh(s.cov_xi) > 0)

@@ -1,5 +1,5 @@
 # Training run of the shipped learned scale-yaw adapter (aeromap_fg/models/scale_yaw_mnv3s.onnx).
-# aeromap-fg train-adapter --config configs/adapter/train.yaml
+# aeromap-fg train-adapter --config aeromap_fg/configs/adapter/train.yaml
 # Paths are relative to the directory you run from (the repository root).
 seed: 0
 steps: 2400
