@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from aeromap_fg.config import from_dict
-from aeromap_fg.errors import ConfigError
+from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.frontend.baselines import BASELINES, footprint_pnp_pose, homography_pose
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
 from aeromap_fg.frontend.lifting import BuildingMask, lean_px, lift_matches
@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 EXTRA_COLUMNS = [
     "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
     "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total", "yaw_hypotheses", "yaw_offset_deg",
+    "search_radius_m",
 ]  # fmt: skip
 
 
@@ -69,7 +70,13 @@ class LocalizerConfig:
     # without (SIFT; eval/single_frame.py, results/frontend/single_frame.md)
     osm_lean_height_m: float = 0.0
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x prior_radius_m
-    prior_radius_m: float = 25.0
+    prior_radius_m: float = 25.0  # search radius when localize() gets no prior covariance
+    # with a prior covariance: the search radius is search_sigma_k x the horizontal 1-sigma
+    # semi-major axis (sqrt of the largest eigenvalue of R Sigma_t R^T, upper-left 2x2),
+    # clipped to [min_search_radius_m, max_search_radius_m]
+    search_sigma_k: float = 3.0
+    min_search_radius_m: float = 5.0
+    max_search_radius_m: float = 150.0
     match_scale: float = 1.0  # match at this fraction of the UAV resolution (both images; < 1 is faster)
     min_tile_px: int = 128
     max_tile_px: int = 1024  # larger tiles lower the matching resolution of both images together
@@ -141,6 +148,32 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
             break
         tried.append((float(offset), attempt(float(offset))))
     return tried
+
+
+def prior_horizontal_cov(prior_T_world_body: np.ndarray, prior_cov: np.ndarray) -> np.ndarray:
+    """World E/N covariance (2x2, m^2) of a prior pose whose 6x6 covariance is in the body
+    frame's right-perturbation tangent [rx, ry, rz, tx, ty, tz]: ``R Sigma_t R^T``, upper-left 2x2."""
+    R = np.asarray(prior_T_world_body, np.float64)[:3, :3]
+    cov_t = np.asarray(prior_cov, np.float64)[3:, 3:]
+    return (R @ cov_t @ R.T)[:2, :2]
+
+
+def prior_heading_sigma(prior_T_world_body: np.ndarray, prior_cov: np.ndarray) -> float:
+    """1-sigma heading uncertainty (rad) of the prior: the body rotation perturbation w
+    turns the world z axis by (R w)_z, so var = r3 Sigma_r r3^T with r3 the third row of R."""
+    R = np.asarray(prior_T_world_body, np.float64)[:3, :3]
+    r3 = R[2, :]
+    return float(math.sqrt(max(0.0, float(r3 @ np.asarray(prior_cov, np.float64)[:3, :3] @ r3))))
+
+
+def check_prior_cov(prior_cov) -> np.ndarray | None:
+    """``prior_cov`` as a 6x6 float array (None passes); InputError when it is not a finite 6x6."""
+    if prior_cov is None:
+        return None
+    cov = np.asarray(prior_cov, np.float64)
+    if cov.shape != (6, 6) or not np.isfinite(cov).all():
+        raise InputError(f"prior_cov must be a finite 6x6 covariance [rx, ry, rz, tx, ty, tz], got shape {cov.shape}")
+    return 0.5 * (cov + cov.T)
 
 
 def heading_of(R_world_body: np.ndarray) -> float:
@@ -221,7 +254,17 @@ class Localizer:
         return float(result.scale) * size0, float(result.yaw_rad), float(result.scale), float(result.confidence)
 
     # --- one registration: tile, matches, mask + lifting, PnP -----------------------------------
-    def _register(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float) -> "RegistrationAttempt":
+    def search_radius_m(self, prior_T: np.ndarray, prior_cov: np.ndarray | None) -> float:
+        """Horizontal search radius around the prior: ``prior_radius_m`` without a covariance,
+        else ``search_sigma_k`` x the 1-sigma semi-major axis, clipped to the configured band."""
+        cfg = self.config
+        if prior_cov is None:
+            return float(cfg.prior_radius_m)
+        sigma_major = math.sqrt(max(0.0, float(np.linalg.eigvalsh(prior_horizontal_cov(prior_T, prior_cov))[-1])))
+        return float(np.clip(cfg.search_sigma_k * sigma_major, cfg.min_search_radius_m, cfg.max_search_radius_m))
+
+    def _register(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float,
+                  radius_m: float | None = None) -> "RegistrationAttempt":
         """Match the tile rectified to heading ``yaw`` (footprint ``width_m``) and solve the camera pose."""
         cfg = self.config
         extras: dict = {"n_raw": 0, "n_masked": 0}
@@ -229,7 +272,8 @@ class Localizer:
         def failed(reason: str) -> RegistrationAttempt:
             return RegistrationAttempt(reason, None, extras)
 
-        side = cfg.footprint_margin * width_m + 2 * cfg.prior_radius_m
+        radius_m = cfg.prior_radius_m if radius_m is None else radius_m
+        side = cfg.footprint_margin * width_m + 2 * radius_m
         full_px = side / (width_m / int(self.camera.width))  # tile pixels at the UAV's ground resolution
         # one scale for both images keeps their ground resolutions equal (learned matchers need it)
         match_scale = min(cfg.match_scale, cfg.max_tile_px / full_px)
@@ -292,9 +336,14 @@ class Localizer:
         return RegistrationAttempt("ok" if result is not None else "pnp_failed", result, extras)
 
     # --- the measurement ----------------------------------------------------------------------
-    def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
-        """One frame's body pose in site ENU, or a failed measurement with its reason."""
+    def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray,
+                 prior_cov: np.ndarray | None = None) -> PoseMeasurement:
+        """One frame's body pose in site ENU, or a failed measurement with its reason.
+
+        ``prior_cov``: the prior's 6x6 covariance (tangent order of ``aeromap_fg.types``); it
+        sizes the search region (``search_radius_m``); None: ``prior_radius_m``."""
         cfg = self.config
+        prior_cov = check_prior_cov(prior_cov)
         t0 = time.perf_counter()
         extras: dict = {"n_raw": 0, "n_masked": 0, "n_inliers": 0}
         prior_T = np.asarray(prior_T_world_body, np.float64)
@@ -319,7 +368,9 @@ class Localizer:
         # ones are tried too and the best kept (pointless for a rotation-invariant matcher).
         check = cfg.yaw_check_inliers > 0 and not getattr(self.matcher, "rotation_invariant", False)
         offsets = cfg.yaw_check_offsets_deg if self.adapter is not None and math.isfinite(scale) and check else ()
-        tried = yaw_check_attempts(lambda offset: self._register(image, e0, n0, width_m, yaw + math.radians(offset)),
+        radius = self.search_radius_m(prior_T, prior_cov)
+        extras["search_radius_m"] = radius
+        tried = yaw_check_attempts(lambda offset: self._register(image, e0, n0, width_m, yaw + math.radians(offset), radius),
                                    offsets, lambda a: a.n_inliers, cfg.yaw_check_inliers)
         offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))
         for key in ("ms_matching", "ms_pnp"):

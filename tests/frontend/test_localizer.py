@@ -192,3 +192,25 @@ def test_config_is_validated():
 
 def test_heading_convention():
     assert abs(heading_of(body_pose(0, 0, 0, 0.3)[:3, :3]) % (2 * np.pi) - 0.3) < 1e-9
+
+
+def test_prior_covariance_sizes_the_search_region(relief_world, camera, relief_frames):
+    from aeromap_fg.errors import InputError
+    from aeromap_fg.frontend.localizer import prior_heading_sigma, prior_horizontal_cov
+
+    loc = Localizer(relief_world[0], camera, {"matcher": "sift", "search_sigma_k": 3.0, "max_search_radius_m": 100.0})
+    T = body_pose(0.0, 0.0, 800.0, 0.7, 0.0, 0.0)
+    assert loc.search_radius_m(T, None) == loc.config.prior_radius_m
+    cov = np.diag([1e-4, 1e-4, np.radians(10) ** 2, 10.0**2, 4.0**2, 1.0])
+    # the body's x axis (sigma 10 m) is horizontal: the semi-major axis is 10 m whatever the heading
+    assert loc.search_radius_m(T, cov) == pytest.approx(30.0)
+    H = prior_horizontal_cov(T, cov)
+    assert np.trace(H) == pytest.approx(116.0) and np.linalg.eigvalsh(H)[0] == pytest.approx(16.0)
+    assert prior_heading_sigma(T, cov) == pytest.approx(np.radians(10))
+    assert loc.search_radius_m(T, np.diag([0, 0, 0, 1e4, 1e4, 1.0])) == 100.0  # capped
+    assert loc.search_radius_m(T, np.zeros((6, 6))) == loc.config.min_search_radius_m
+    Tt, g, prior, img = relief_frames[0]
+    m = loc.localize(img, 0.0, g, prior, prior_cov=np.diag([1e-4, 1e-4, 1e-3, 225.0, 225.0, 1.0]))
+    assert m.status == "ok" and m.extras["search_radius_m"] == pytest.approx(45.0)
+    with pytest.raises(InputError):
+        loc.localize(img, 0.0, g, prior, prior_cov=np.eye(3))
