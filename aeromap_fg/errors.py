@@ -15,5 +15,6 @@ class ConfigError(AeromapError):
     """A configuration file or preset is invalid."""
 
 
-class PluginError(AeromapError):
-    """A plug-in (matcher, adapter, odometry source, estimator) is unknown or cannot load."""
+class PluginError(ConfigError):
+    """A plug-in (matcher, adapter, odometry source, estimator) is unknown, cannot load, or got
+    an option it does not take (a configuration error, so ``except ConfigError`` catches it)."""

@@ -26,11 +26,10 @@ from __future__ import annotations
 
 from typing import Callable
 
-from aeromap_fg.errors import ConfigError
-from aeromap_fg.plugins import Registry
+from aeromap_fg.plugins import ODOMETRY
 from aeromap_fg.types import OdometryStep
 
-ENTRY_POINT_GROUP = "aeromap_fg.odometry"
+ENTRY_POINT_GROUP = ODOMETRY.group
 
 
 class OdometrySource:
@@ -40,9 +39,6 @@ class OdometrySource:
 
     def steps(self) -> list[OdometryStep]:
         raise NotImplementedError
-
-
-ODOMETRY: Registry[OdometrySource] = Registry("odometry source", ENTRY_POINT_GROUP)
 
 
 def register_odometry(name: str) -> Callable[[type[OdometrySource]], type[OdometrySource]]:
@@ -57,8 +53,4 @@ def available_odometry() -> list[str]:
 
 def make_odometry(name: str, **config) -> OdometrySource:
     """Build the odometry source ``name`` with keyword configuration."""
-    cls = ODOMETRY.get(name)
-    try:
-        return cls(**config)
-    except TypeError as exc:
-        raise ConfigError(f"odometry {name!r}: {exc}") from None
+    return ODOMETRY.create(name, **config)

@@ -50,8 +50,8 @@ def test_entry_point_plugin_is_loaded_and_checked(monkeypatch):
         def _estimate(self, uav, tile, prior):
             return AdapterResult(1.5, self.yaw + 2 * math.pi, 2.0)
 
-    eps = [SimpleNamespace(name="fixed", load=lambda: Fixed), SimpleNamespace(name="broken", load=lambda: int)]
-    monkeypatch.setattr(adapters_pkg, "entry_points", lambda group: eps if group == "aeromap_fg.adapters" else [])
+    eps = [SimpleNamespace(name="fixed", value="x:Fixed", load=lambda: Fixed), SimpleNamespace(name="broken", value="x:int", load=lambda: int)]
+    monkeypatch.setattr(adapters_pkg.ADAPTERS, "entry_points", lambda: {ep.name: ep for ep in eps})
     assert "fixed" in available_adapters()
     r = make_adapter("fixed", yaw=0.25).estimate(_rgb(0), _rgb(1))
     # the base class wraps yaw into [0, 2 pi) and clips confidence into [0, 1]

@@ -41,7 +41,7 @@ def test_registry_lists_builtins_and_rejects_unknown():
 
 
 def test_entry_point_matcher_is_loaded(monkeypatch):
-    from aeromap_fg.frontend.matchers import base
+    from aeromap_fg.plugins import MATCHERS
 
     class EP:
         name, value = "dummy", "tests.frontend.test_matchers:DummyMatcher"
@@ -49,7 +49,7 @@ def test_entry_point_matcher_is_loaded(monkeypatch):
         def load(self):
             return DummyMatcher
 
-    monkeypatch.setattr(base, "_entry_points", lambda: {"dummy": EP()})
+    monkeypatch.setattr(MATCHERS, "entry_points", lambda: {"dummy": EP()})
     assert "dummy" in available_matchers()
     m = make_matcher("dummy")
     assert isinstance(m, DummyMatcher) and len(m.match(np.zeros((8, 8, 3), np.uint8), np.zeros((8, 8, 3), np.uint8))) == 0

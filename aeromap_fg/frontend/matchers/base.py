@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import logging
 from abc import ABC, abstractmethod
-from importlib import metadata
 from typing import Callable, NamedTuple
 
 import numpy as np
 
 from aeromap_fg.errors import PluginError
+from aeromap_fg.plugins import MATCHERS
 
 log = logging.getLogger(__name__)
 
 #: Entry-point group third-party packages use to add matchers (``name = "pkg.module:Class"``).
-ENTRY_POINT_GROUP = "aeromap_fg.matchers"
+ENTRY_POINT_GROUP = MATCHERS.group
 
 
 class Matches(NamedTuple):
@@ -62,43 +62,16 @@ def as_rgb(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-_REGISTRY: dict[str, Callable[..., Matcher]] = {}
-
-
 def register_matcher(name: str) -> Callable:
-    """Decorator registering a matcher class (or factory) under ``name``."""
-
-    def wrap(factory: Callable[..., Matcher]) -> Callable[..., Matcher]:
-        _REGISTRY[name] = factory
-        return factory
-
-    return wrap
-
-
-def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    """Decorator registering a matcher class (or factory) under ``name`` (``aeromap_fg.plugins``)."""
+    return MATCHERS.register(name)
 
 
 def available_matchers() -> list[str]:
     """Names of the built-in and entry-point matchers (installed or not)."""
-    return sorted(set(_REGISTRY) | set(_entry_points()))
+    return MATCHERS.names()
 
 
 def make_matcher(name: str, **config) -> Matcher:
-    """Build a matcher by name; unknown names and missing optional deps raise PluginError."""
-    factory = _REGISTRY.get(name)
-    if factory is None:
-        ep = _entry_points().get(name)
-        if ep is None:
-            raise PluginError(f"unknown matcher {name!r}; known: {', '.join(available_matchers())}")
-        try:
-            factory = ep.load()
-        except Exception as exc:  # a broken third-party plug-in must not crash with a traceback
-            raise PluginError(f"matcher plug-in {name!r} ({ep.value}) failed to load: {exc}") from exc
-    try:
-        matcher = factory(**config)
-    except TypeError as exc:
-        raise PluginError(f"matcher {name!r}: bad configuration {config}: {exc}") from None
-    if not isinstance(matcher, Matcher):
-        raise PluginError(f"matcher plug-in {name!r} did not return a Matcher")
-    return matcher
+    """Build a matcher by name; unknown names, bad options and missing optional deps raise PluginError."""
+    return MATCHERS.create(name, **config)
