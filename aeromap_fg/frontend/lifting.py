@@ -26,6 +26,7 @@ class LiftResult:
     n_in: int
     n_building: int  # dropped by the building mask
     n_nodata: int  # dropped on DEM nodata / outside the map
+    n_vegetation: int = 0  # dropped by the vegetation mask (and not by the building mask)
 
 
 def lean_px(satellite_view: dict | None, height_m: float, gsd_m: float) -> tuple[float, float]:
@@ -82,21 +83,24 @@ class BuildingMask:
         return inside & self.mask[ii, jj]
 
 
-def lift_matches(site, map_uv: np.ndarray, building_mask: BuildingMask | None) -> LiftResult:
-    """Drop matches in buildings (when a mask is given), lift the rest on the DEM, drop NaN.
+def lift_matches(site, map_uv: np.ndarray, building_mask: BuildingMask | None, vegetation_mask: BuildingMask | None = None) -> LiftResult:
+    """Drop matches in buildings and vegetation (when masks are given), lift the rest on the
+    DEM, drop NaN.  Tree crowns are to a bare-earth DEM what roofs are: points metres above it.
 
     ``map_uv`` are full-map pixels (N, 2) of the tile side of the matches.
     """
     uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
     n = len(uv)
     in_building = building_mask(uv) if building_mask is not None else np.zeros(n, bool)
+    in_vegetation = (vegetation_mask(uv) & ~in_building) if vegetation_mask is not None else np.zeros(n, bool)
     points = site.lift_pixels(uv[:, 0], uv[:, 1]).reshape(-1, 3)
     finite = np.all(np.isfinite(points), axis=1)
-    keep = ~in_building & finite
+    keep = ~in_building & ~in_vegetation & finite
     return LiftResult(
         points_world=points[keep],
         keep=keep,
         n_in=n,
         n_building=int(in_building.sum()),
-        n_nodata=int((~in_building & ~finite).sum()),
+        n_nodata=int((~in_building & ~in_vegetation & ~finite).sum()),
+        n_vegetation=int(in_vegetation.sum()),
     )
