@@ -11,9 +11,7 @@ output, as for a filter).
 
 from __future__ import annotations
 
-import json
 import logging
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,13 +19,12 @@ import numpy as np
 
 from aeromap_fg.errors import InputError
 from aeromap_fg.evaluation.evaluator import MethodEvaluation, evaluate_detailed
-from aeromap_fg.evaluation.loading import read_covariances
+from aeromap_fg.io.files import safe_name
+from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
+from aeromap_fg.io.rundir import OUTPUTS, read_run_info, read_run_outputs, read_stats, run_gt_path
 from aeromap_fg.io.trajectory import Trajectory, read_tum
 
 logger = logging.getLogger(__name__)
-
-OUTPUTS = ("causal", "smoothed")
-
 
 @dataclass
 class Run:
@@ -47,7 +44,9 @@ def find_runs(root: str | Path) -> list[Path]:
     root = Path(root)
     if not root.is_dir():
         raise InputError(f"runs directory not found: {root}")
-    runs = sorted(p.parent for p in root.rglob("run.json"))
+    # hidden folders are skipped: ``.NAME.tmp-*`` is a run being written (aeromap_fg.io.outdir)
+    runs = sorted(p.parent for p in root.rglob("run.json")
+                  if not any(part.startswith(".") for part in p.parent.relative_to(root).parts))
     if not runs:
         raise InputError(f"{root}: no run directory (a folder with run.json) found")
     return runs
@@ -66,13 +65,8 @@ def _update_times(entries) -> np.ndarray:
 
 def read_updates(stats_path: Path) -> tuple[np.ndarray, np.ndarray] | None:
     """Accepted / rejected map-update times from ``stats.json`` (top level or under ``updates``)."""
-    if not stats_path.is_file():
-        return None
-    try:
-        stats = json.loads(stats_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{stats_path}: not valid JSON ({exc})") from None
-    if not isinstance(stats, dict):
+    stats = read_stats(stats_path)
+    if stats is None:
         return None
     block = stats.get("updates") if isinstance(stats.get("updates"), dict) else stats
     acc, rej = block.get("accepted"), block.get("rejected")
@@ -87,39 +81,26 @@ def read_updates(stats_path: Path) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def load_run(path: str | Path) -> Run:
-    """Read one run directory; raises InputError on missing or malformed files."""
+    """Read one run directory (:mod:`aeromap_fg.io.rundir`); raises InputError on missing or malformed files."""
     path = Path(path)
-    meta_path = path / "run.json"
-    try:
-        meta = json.loads(meta_path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no run.json") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{meta_path}: not valid JSON ({exc})") from None
-    if not isinstance(meta, dict) or not isinstance(meta.get("estimator"), str) or not meta["estimator"]:
-        raise InputError(f"{meta_path}: needs a string 'estimator'")
-    gt = meta.get("gt")
-    if gt is None:
-        raise InputError(f"{meta_path}: no ground truth ('gt' is null)")
-    gt_path = Path(gt) if Path(gt).is_absolute() else (path / gt)
+    meta = read_run_info(path)
+    gt_path = run_gt_path(path, meta)
+    if gt_path is None:
+        raise InputError(f"{path / 'run.json'}: no ground truth ('gt' is null)")
     flight = meta.get("flight") or gt_path.resolve().parent.name or gt_path.stem
     trajectories, covariances = {}, {}
-    for output in OUTPUTS:
-        f = path / f"{output}.tum"
-        if not f.is_file():
-            continue
-        traj = read_tum(f)
-        name = f"{meta['estimator']}/{output}"
-        if output == "smoothed" and "causal" in [k.split("/")[-1] for k in trajectories]:
-            causal = trajectories[f"{meta['estimator']}/causal"]
+    for output in read_run_outputs(path):
+        traj = output.trajectory
+        name = f"{meta['estimator']}/{output.name}"
+        causal = trajectories.get(f"{meta['estimator']}/causal")
+        if output.name == "smoothed" and causal is not None:
             if len(causal) == len(traj) and np.allclose(causal.timestamps, traj.timestamps) and np.allclose(causal.poses, traj.poses):
                 continue  # a filter: the "smoothed" output is its causal one
         trajectories[name] = traj
-        cov_file = path / f"{output}_cov.csv"
-        if cov_file.is_file():
-            t_cov, cov = read_covariances(cov_file)
-            cov = _expand_covariances(t_cov, cov, traj.timestamps, cov_file, f.name)
-            covariances[name] = cov
+        if output.covariances is not None:
+            t_cov, cov = output.covariances
+            covariances[name] = _expand_covariances(t_cov, cov, traj.timestamps, output.covariance_file,
+                                                    f"{output.name}.tum")
     if not trajectories:
         raise InputError(f"{path}: neither causal.tum nor smoothed.tum")
     return Run(path=path, estimator=meta["estimator"], flight=str(flight), gt_path=gt_path,
@@ -143,22 +124,20 @@ def _expand_covariances(t_cov: np.ndarray, cov: np.ndarray, t_traj: np.ndarray, 
     return full
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "flight"
-
-
 def evaluate_runs(root: str | Path, out_dir: str | Path, *, align: str = "none", lengths, success_m: float = 50.0,
-                  site=None, plots: bool = True, **options) -> dict:
+                  site=None, plots: bool = True, force: bool = True, figures=None, **options) -> dict:
     """Evaluate every run under ``root``; writes per-flight reports and the pooled table.
 
     Returns the ``metrics.json`` content: ``{"settings", "methods": pooled per method,
-    "flights": {flight: {method: summary}}}``.
+    "flights": {flight: {method: summary}}}``. ``out_dir`` is written atomically and
+    replaced as a whole (no figure of an earlier evaluation survives); ``force=False``
+    refuses an existing non-empty one.
     """
-    from aeromap_fg.evaluation import plots as P
-    from aeromap_fg.evaluation.report import METRICS_VERSION, aggregate, write_report
+    from aeromap_fg.evaluation.report import METRICS_VERSION, aggregate, write_pooled_report, write_report
+    from aeromap_fg.evaluation.style import assign
     from aeromap_fg.evaluation.tables import dump_json, summary_rows, write_tables
 
-    out = Path(out_dir)
+    check_output_dir(out_dir, force=force, what="evaluation directory")
     runs = []
     for p in find_runs(root):
         try:
@@ -175,40 +154,38 @@ def evaluate_runs(root: str | Path, out_dir: str | Path, *, align: str = "none",
         flights.setdefault(run.flight, []).append(run)
     settings = {"align": align, "lengths_m": [float(x) for x in lengths], "success_m": float(success_m),
                 "runs_dir": str(root), **{k: v for k, v in options.items() if k != "covariances"}}
-    per_flight: dict[str, dict[str, MethodEvaluation]] = {}
-    for flight, fruns in sorted(flights.items()):
-        gt_files = {r.gt_path.resolve() for r in fruns}
-        if len(gt_files) > 1:
-            raise InputError(f"flight {flight!r}: runs name different ground truths ({', '.join(map(str, sorted(gt_files)))})")
-        gt = read_tum(fruns[0].gt_path)
-        estimates, covs, updates, origin = {}, {}, {}, {}
-        for run in fruns:
-            for name, traj in run.trajectories.items():
-                if name in estimates:
-                    raise InputError(f"flight {flight!r}: method {name!r} twice ({origin[name]} and {run.path})")
-                estimates[name], origin[name] = traj, run.path
-                if name in run.covariances:
-                    covs[name] = run.covariances[name]
-                if run.updates is not None:
-                    updates[name] = run.updates
-        results = evaluate_detailed(gt, estimates, align, lengths, success_m, covariances=covs, **options)
-        per_flight[flight] = results
-        write_report(out / "flights" / _safe(flight), results, lengths=lengths, settings={**settings, "flight": flight},
-                     site=site, updates=updates, plots=plots, title=flight)
-    pooled = aggregate(per_flight, lengths, success_m)
-    flights_summary = {f: {n: r.summary for n, r in res.items()} for f, res in per_flight.items()}
-    metrics = {"version": METRICS_VERSION, "settings": settings, "methods": pooled, "flights": flights_summary}
-    dump_json(metrics, out / "metrics.json")
-    n_f = len(per_flight)
-    write_tables(summary_rows(pooled, lengths), out / "table", title=f"All flights ({n_f}), pooled",
-                 note=f"Pooled over every pose and every RPE pair of {n_f} flight(s); 3D statistics over poses "
-                      f"with error < {success_m:g} m.")
-    rows = [row for f, res in flights_summary.items() for row in summary_rows(res, lengths, flight=f)]
-    write_tables(rows, out / "per_flight", title="Per flight")
-    if plots:
-        curves: dict[str, list] = {}
-        for res in per_flight.values():
-            for n, r in res.items():
-                curves.setdefault(n, []).append(r.rpe_errors)
-        P.plot_rpe_vs_length(curves, out / "rpe_vs_length", title=f"RPE vs segment length, {n_f} flight(s)")
+    with atomic_output_dir(out_dir, force=force, what="evaluation directory") as out:
+        per_flight: dict[str, dict[str, MethodEvaluation]] = {}
+        styles = assign(n for r in runs for n in r.trajectories)  # one colour per method in every figure of the run
+        for flight, fruns in sorted(flights.items()):
+            gt_files = {r.gt_path.resolve() for r in fruns}
+            if len(gt_files) > 1:
+                raise InputError(f"flight {flight!r}: runs name different ground truths ({', '.join(map(str, sorted(gt_files)))})")
+            gt = read_tum(fruns[0].gt_path)
+            estimates, covs, updates, origin = {}, {}, {}, {}
+            for run in fruns:
+                for name, traj in run.trajectories.items():
+                    if name in estimates:
+                        raise InputError(f"flight {flight!r}: method {name!r} twice ({origin[name]} and {run.path})")
+                    estimates[name], origin[name] = traj, run.path
+                    if name in run.covariances:
+                        covs[name] = run.covariances[name]
+                    if run.updates is not None:
+                        updates[name] = run.updates
+            results = evaluate_detailed(gt, estimates, align, lengths, success_m, covariances=covs, **options)
+            per_flight[flight] = results
+            write_report(out / "flights" / safe_name(flight), results, lengths=lengths, settings={**settings, "flight": flight},
+                         site=site, updates=updates, plots=plots, title=flight, figures=figures, styles=styles)
+        pooled = aggregate(per_flight, lengths, success_m)
+        flights_summary = {f: {n: r.summary for n, r in res.items()} for f, res in per_flight.items()}
+        metrics = {"version": METRICS_VERSION, "settings": settings, "methods": pooled, "flights": flights_summary}
+        dump_json(metrics, out / "metrics.json")
+        n_f = len(per_flight)
+        write_tables(summary_rows(pooled, lengths), out / "table", title=f"All flights ({n_f}), pooled",
+                     note=f"Pooled over every pose and every RPE pair of {n_f} flight(s); 3D statistics over poses "
+                          f"with error < {success_m:g} m.")
+        rows = [row for f, res in flights_summary.items() for row in summary_rows(res, lengths, flight=f)]
+        write_tables(rows, out / "per_flight", title="Per flight")
+        write_pooled_report(out, metrics, lengths=lengths, per_flight=per_flight, figures=figures, styles=styles,
+                            plots=plots, flight_pages={f: f"flights/{safe_name(f)}/report.html" for f in per_flight})
     return metrics

@@ -8,6 +8,7 @@ extras (match counts, per-stage milliseconds).  See docs/formats.md.
 from __future__ import annotations
 
 import csv
+import io as _io
 import math
 from pathlib import Path
 from typing import Iterable
@@ -15,11 +16,12 @@ from typing import Iterable
 import numpy as np
 
 from aeromap_fg.errors import InputError
+from aeromap_fg.io.covariance import COV_COLUMNS, check_covariance
+from aeromap_fg.io.files import os_reason, read_text
 from aeromap_fg.lie import make_T, quat_xyzw_to_R, R_to_quat_xyzw
 from aeromap_fg.types import PoseMeasurement
 
 POSE_COLUMNS = ["x", "y", "z", "qx", "qy", "qz", "qw"]
-COV_COLUMNS = [f"cov_{i}{j}" for i in range(6) for j in range(6)]
 CORE_COLUMNS = ["t_capture", "t_arrival", "status", *POSE_COLUMNS, *COV_COLUMNS]
 
 
@@ -34,7 +36,6 @@ def _fmt(value: object) -> str:
 def write_measurements(path: str | Path, measurements: Iterable[PoseMeasurement], extra_columns: list[str] | None = None) -> Path:
     """Write measurements; failed ones (status != 'ok') keep their timestamp, empty pose."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     measurements = list(measurements)
     if extra_columns is None:
         extra_columns = []
@@ -42,20 +43,26 @@ def write_measurements(path: str | Path, measurements: Iterable[PoseMeasurement]
             for key in m.extras:
                 if key not in extra_columns:
                     extra_columns.append(key)
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(CORE_COLUMNS + extra_columns)
-        for m in measurements:
-            row: list[str] = [repr(float(m.t_capture)), _fmt(None if m.t_arrival is None else float(m.t_arrival)), m.status]
-            if m.status == "ok":
-                T = np.asarray(m.T_world_body, dtype=float)
-                row += [repr(float(v)) for v in T[:3, 3]]
-                row += [repr(float(v)) for v in R_to_quat_xyzw(T[:3, :3])]
-                row += [repr(float(v)) for v in np.asarray(m.cov_xi, dtype=float).reshape(36)]
-            else:
-                row += [""] * (len(POSE_COLUMNS) + len(COV_COLUMNS))
-            row += [_fmt(m.extras.get(key)) for key in extra_columns]
-            writer.writerow(row)
+    fh = _io.StringIO(newline="")
+    writer = csv.writer(fh)
+    writer.writerow(CORE_COLUMNS + extra_columns)
+    for m in measurements:
+        row: list[str] = [repr(float(m.t_capture)), _fmt(None if m.t_arrival is None else float(m.t_arrival)), m.status]
+        if m.status == "ok":
+            T = np.asarray(m.T_world_body, dtype=float)
+            row += [repr(float(v)) for v in T[:3, 3]]
+            row += [repr(float(v)) for v in R_to_quat_xyzw(T[:3, :3])]
+            row += [repr(float(v)) for v in np.asarray(m.cov_xi, dtype=float).reshape(36)]
+        else:
+            row += [""] * (len(POSE_COLUMNS) + len(COV_COLUMNS))
+        row += [_fmt(m.extras.get(key)) for key in extra_columns]
+        writer.writerow(row)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as out:
+            out.write(fh.getvalue())
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path
 
 
@@ -74,68 +81,58 @@ def read_measurements(path: str | Path, include_failed: bool = False) -> list[Po
     raise InputError naming the file and line.
     """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"measurements file not found: {path}")
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise InputError(f"{path}: empty measurements file") from None
-        missing = [c for c in CORE_COLUMNS if c not in header]
-        if missing:
-            raise InputError(f"{path}: missing columns {missing[:4]}{'...' if len(missing) > 4 else ''}")
-        index = {name: i for i, name in enumerate(header)}
-        extra_names = [h for h in header if h not in CORE_COLUMNS]
-        out: list[PoseMeasurement] = []
-        last_t = -math.inf
-        for lineno, row in enumerate(reader, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if len(row) < len(header):
-                raise InputError(f"{path}:{lineno}: {len(row)} columns, header has {len(header)}")
-            t_capture = _parse_float(row[index["t_capture"]], path, lineno, "t_capture")
-            if not math.isfinite(t_capture):
-                raise InputError(f"{path}:{lineno}: non-finite t_capture")
-            if t_capture < last_t:
-                raise InputError(f"{path}:{lineno}: t_capture {t_capture} goes back in time (previous {last_t})")
-            last_t = t_capture
-            arrival_text = row[index["t_arrival"]].strip()
-            t_arrival = None if arrival_text == "" else _parse_float(arrival_text, path, lineno, "t_arrival")
-            if t_arrival is not None and (not math.isfinite(t_arrival) or t_arrival < t_capture):
-                raise InputError(f"{path}:{lineno}: t_arrival {t_arrival} is before t_capture {t_capture} or not finite")
-            status = row[index["status"]].strip()
-            extras = {}
-            for name in extra_names:
-                text = row[index[name]].strip()
-                try:
-                    extras[name] = float(text) if text else None
-                except ValueError:
-                    extras[name] = text
-            if status != "ok":
-                if include_failed:
-                    out.append(PoseMeasurement(t_capture, np.full((4, 4), np.nan), np.full((6, 6), np.nan), t_arrival, status or "failed", extras))
-                continue
-            pose = np.array([_parse_float(row[index[c]], path, lineno, c) for c in POSE_COLUMNS])
-            cov = np.array([_parse_float(row[index[c]], path, lineno, c) for c in COV_COLUMNS]).reshape(6, 6)
-            if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(cov))):
-                raise InputError(f"{path}:{lineno}: non-finite pose or covariance")
-            q_norm = np.linalg.norm(pose[3:])
-            if q_norm < 1e-6:
-                raise InputError(f"{path}:{lineno}: zero quaternion")
-            check_covariance(cov, f"{path}:{lineno}")
-            T = make_T(quat_xyzw_to_R(pose[3:] / q_norm), pose[:3])
-            out.append(PoseMeasurement(t_capture, T, cov, t_arrival, "ok", extras))
+    text = read_text(path, "measurements file")
+    reader = csv.reader(_io.StringIO(text, newline=""))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise InputError(f"{path}: empty measurements file") from None
+    missing = [c for c in CORE_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}: missing columns {missing[:4]}{'...' if len(missing) > 4 else ''}")
+    index = {name: i for i, name in enumerate(header)}
+    extra_names = [h for h in header if h not in CORE_COLUMNS]
+    out: list[PoseMeasurement] = []
+    last_t = -math.inf
+    for lineno, row in enumerate(reader, start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) < len(header):
+            raise InputError(f"{path}:{lineno}: {len(row)} columns, header has {len(header)}")
+        t_capture = _parse_float(row[index["t_capture"]], path, lineno, "t_capture")
+        if not math.isfinite(t_capture):
+            raise InputError(f"{path}:{lineno}: non-finite t_capture")
+        if t_capture < last_t:
+            raise InputError(f"{path}:{lineno}: t_capture {t_capture} goes back in time (previous {last_t})")
+        last_t = t_capture
+        arrival_text = row[index["t_arrival"]].strip()
+        t_arrival = None if arrival_text == "" else _parse_float(arrival_text, path, lineno, "t_arrival")
+        if t_arrival is not None and (not math.isfinite(t_arrival) or t_arrival < t_capture):
+            raise InputError(f"{path}:{lineno}: t_arrival {t_arrival} is before t_capture {t_capture} or not finite")
+        status = row[index["status"]].strip()
+        extras = {}
+        for name in extra_names:
+            text = row[index[name]].strip()
+            try:
+                extras[name] = float(text) if text else None
+            except ValueError:
+                extras[name] = text
+        if status != "ok":
+            if include_failed:
+                out.append(PoseMeasurement(t_capture, np.full((4, 4), np.nan), np.full((6, 6), np.nan), t_arrival, status or "failed", extras))
+            continue
+        pose = np.array([_parse_float(row[index[c]], path, lineno, c) for c in POSE_COLUMNS])
+        cov = np.array([_parse_float(row[index[c]], path, lineno, c) for c in COV_COLUMNS]).reshape(6, 6)
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(cov))):
+            raise InputError(f"{path}:{lineno}: non-finite pose or covariance")
+        q_norm = np.linalg.norm(pose[3:])
+        if q_norm < 1e-6:
+            raise InputError(f"{path}:{lineno}: zero quaternion")
+        check_covariance(cov, f"{path}:{lineno}")
+        T = make_T(quat_xyzw_to_R(pose[3:] / q_norm), pose[:3])
+        out.append(PoseMeasurement(t_capture, T, cov, t_arrival, "ok", extras))
     return out
 
 
-def check_covariance(cov: np.ndarray, where: str) -> None:
-    """Raise InputError unless ``cov`` is a finite, symmetric, positive-definite 6x6 matrix."""
-    cov = np.asarray(cov, dtype=float)
-    if cov.shape != (6, 6) or not np.all(np.isfinite(cov)):
-        raise InputError(f"{where}: covariance must be a finite 6x6 matrix")
-    scale = max(float(np.max(np.abs(cov))), 1e-300)
-    if np.max(np.abs(cov - cov.T)) > 1e-6 * scale:
-        raise InputError(f"{where}: covariance is not symmetric")
-    if np.min(np.linalg.eigvalsh(0.5 * (cov + cov.T))) <= 0:
-        raise InputError(f"{where}: covariance is not positive definite")
+__all__ = ["CORE_COLUMNS", "COV_COLUMNS", "POSE_COLUMNS", "check_covariance", "read_measurements", "write_measurements"]
+

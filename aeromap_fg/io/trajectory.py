@@ -1,14 +1,34 @@
-"""TUM trajectory files: ``timestamp x y z qx qy qz qw`` per line, '#' comments allowed."""
+"""Trajectory files: TUM, KITTI and EuRoC, read and written in one place (docs/formats.md).
+
+* TUM: ``timestamp x y z qx qy qz qw`` per line, ``#`` comments allowed, strictly increasing
+  timestamps (``allow_repeated=True``: repeated ones too, as evo reads estimates).
+* KITTI: 12 numbers per line (a row-major 3x4 ``[R | t]``), no timestamps: the frame index,
+  a ``times.txt`` (one time per line) or a rate gives them.
+* EuRoC: the MAV ``state_groundtruth_estimate0/data.csv`` (ns stamps, ``qw`` first),
+  parsed by evo's ``file_interface`` so the numbers are evo's.
+
+Every reader raises :class:`~aeromap_fg.errors.InputError` naming the file (and the line
+where there is one) for a missing, unreadable or binary file and for bad content; no
+reader returns a non-finite pose or a pose from a zero quaternion.
+"""
 
 from __future__ import annotations
 
+import io as _io
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from aeromap_fg.errors import InputError
+from aeromap_fg.io.files import os_reason, read_text, require_text_file
 from aeromap_fg.lie import poses_from_tum_rows, tum_rows_from_poses
+
+logger = logging.getLogger(__name__)
+
+#: formats :func:`read_trajectory` reads
+FORMATS = ("tum", "kitti", "euroc")
 
 
 @dataclass(frozen=True)
@@ -26,13 +46,16 @@ class Trajectory:
         return self.poses[:, :3, 3]
 
 
-def read_tum(path: str | Path) -> Trajectory:
-    """Read a TUM file; raises InputError naming the file and line on bad content."""
+def read_tum(path: str | Path, *, allow_repeated: bool = False) -> Trajectory:
+    """Read a TUM file; raises InputError naming the file and line on bad content.
+
+    ``allow_repeated``: a timestamp may repeat (with a warning; real estimators write such
+    files and evo associates each pose), but never go backwards.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"trajectory file not found: {path}")
+    text = read_text(path, "trajectory file")
     rows = []
-    for lineno, line in enumerate(path.read_text().splitlines(), start=1):
+    for lineno, line in enumerate(text.splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -45,31 +68,130 @@ def read_tum(path: str | Path) -> Trajectory:
             raise InputError(f"{path}:{lineno}: non-numeric value in TUM row") from None
         if not np.all(np.isfinite(values)):
             raise InputError(f"{path}:{lineno}: non-finite value in TUM row")
+        if np.linalg.norm(values[4:8]) < 1e-6:
+            raise InputError(f"{path}:{lineno}: zero quaternion")
         rows.append(values)
     if not rows:
         raise InputError(f"{path}: no poses in trajectory file")
     data = np.asarray(rows)
     t = data[:, 0]
-    bad = np.nonzero(np.diff(t) <= 0)[0]
-    if bad.size:
-        raise InputError(f"{path}: timestamps not strictly increasing at pose {bad[0] + 1} (t={t[bad[0] + 1]})")
-    q_norm = np.linalg.norm(data[:, 4:8], axis=1)
-    if np.any(q_norm < 1e-6):
-        raise InputError(f"{path}: zero quaternion at pose {int(np.argmin(q_norm))}")
+    dt = np.diff(t)
+    back = np.nonzero(dt < 0 if allow_repeated else dt <= 0)[0]
+    if back.size:
+        what = "go backwards" if allow_repeated else "not strictly increasing"
+        raise InputError(f"{path}: timestamps {what} at pose {back[0] + 1} (t={t[back[0] + 1]})")
+    if allow_repeated and np.any(dt == 0):
+        logger.warning("%s: %d repeated timestamps; each pose is associated as evo does", path, int(np.sum(dt == 0)))
     return Trajectory(timestamps=t, poses=poses_from_tum_rows(data[:, 1:8]))
 
 
 def write_tum(path: str | Path, timestamps: np.ndarray, poses: np.ndarray, header: str | None = None) -> Path:
-    """Write poses (N, 4, 4) with their timestamps as a TUM file."""
+    """Write poses (N, 4, 4) with their timestamps as a TUM file (µs times, mm positions, 1e-9 quaternions)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     timestamps = np.asarray(timestamps, dtype=float).reshape(-1)
     rows = tum_rows_from_poses(poses)
     if len(rows) != len(timestamps):
         raise ValueError("timestamps and poses differ in length")
     data = np.column_stack([timestamps, rows])
     comment = "" if header is None else "".join(f"# {h}\n" for h in header.splitlines())
-    with path.open("w") as fh:
-        fh.write(comment)
-        np.savetxt(fh, data, fmt=["%.6f"] + ["%.6f"] * 3 + ["%.9f"] * 4)
+    buf = _io.StringIO()
+    buf.write(comment)
+    np.savetxt(buf, data, fmt=["%.6f"] + ["%.6f"] * 3 + ["%.9f"] * 4)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(buf.getvalue())
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path
+
+
+def _check_poses(path: Path, poses: np.ndarray) -> None:
+    if not np.all(np.isfinite(poses)):
+        bad = int(np.nonzero(~np.isfinite(poses).all(axis=(1, 2)))[0][0])
+        raise InputError(f"{path}: non-finite value in pose {bad}")
+
+
+def read_times(path: str | Path) -> np.ndarray:
+    """Read a KITTI ``times.txt`` (one timestamp per line, strictly increasing)."""
+    path = Path(path)
+    text = read_text(path, "timestamps file")
+    try:
+        stamps = np.loadtxt(_io.StringIO(text), dtype=float, comments="#", ndmin=1)
+    except ValueError as exc:
+        raise InputError(f"{path}: not a list of timestamps ({exc})") from None
+    if stamps.ndim != 1 or not np.all(np.isfinite(stamps)) or np.any(np.diff(stamps) <= 0):
+        raise InputError(f"{path}: timestamps must be one finite, strictly increasing value per line")
+    return stamps
+
+
+def read_kitti(path: str | Path, times: str | Path | None = None, rate: float | None = None) -> Trajectory:
+    """Read a KITTI pose file (12 numbers per line); timestamps: ``times`` file, else ``rate`` (Hz), else the frame index."""
+    from evo.tools import file_interface
+
+    path = require_text_file(path, "trajectory file")
+    try:
+        evo_path = file_interface.read_kitti_poses_file(str(path))
+    except (file_interface.FileInterfaceException, ValueError) as exc:
+        raise InputError(f"{path}: not a KITTI pose file ({exc})") from None
+    poses = np.asarray(evo_path.poses_se3, dtype=float)
+    _check_poses(path, poses)
+    if times is not None:
+        stamps = read_times(times)
+        if len(stamps) != len(poses):
+            raise InputError(f"{times}: {len(stamps)} timestamps for {len(poses)} poses in {path}")
+    elif rate is not None:
+        if not (np.isfinite(rate) and rate > 0):
+            raise InputError(f"{path}: the rate of a KITTI file must be a positive number of Hz, not {rate}")
+        stamps = np.arange(len(poses)) / float(rate)
+    else:
+        stamps = np.arange(len(poses), dtype=float)
+    return Trajectory(timestamps=stamps, poses=poses)
+
+
+def read_euroc(path: str | Path) -> Trajectory:
+    """Read an EuRoC MAV ``state_groundtruth_estimate0/data.csv`` (ns timestamps)."""
+    from evo.tools import file_interface
+
+    path = require_text_file(path, "trajectory file")
+    try:
+        evo_traj = file_interface.read_euroc_csv_trajectory(str(path))
+    except (file_interface.FileInterfaceException, ValueError) as exc:
+        raise InputError(f"{path}: not an EuRoC csv trajectory ({exc})") from None
+    stamps = np.asarray(evo_traj.timestamps, dtype=float)
+    poses = np.asarray(evo_traj.poses_se3, dtype=float)
+    _check_poses(path, poses)
+    bad = np.nonzero(np.diff(stamps) <= 0)[0]
+    if bad.size:
+        raise InputError(f"{path}: timestamps not strictly increasing at row {bad[0] + 1}")
+    return Trajectory(timestamps=stamps, poses=poses)
+
+
+def detect_format(path: str | Path) -> str:
+    """``kitti`` (12 numbers on the first data line), ``euroc`` (a ``.csv`` with 8+ comma-separated values) or ``tum``."""
+    path = Path(path)
+    text = read_text(path, "trajectory file")
+    first = next((ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
+    n = len(first.replace(",", " ").split())
+    if n == 12:
+        return "kitti"
+    if "," in first and n >= 8 and path.suffix.lower() == ".csv":
+        return "euroc"
+    return "tum"
+
+
+def read_trajectory(path: str | Path, fmt: str = "tum", *, times: str | Path | None = None, rate: float | None = None,
+                    allow_repeated: bool = False) -> Trajectory:
+    """Read a trajectory of format ``tum``, ``kitti``, ``euroc`` or ``auto`` (:func:`detect_format`).
+
+    ``times`` / ``rate`` give a KITTI file its timestamps; ``allow_repeated`` lets a TUM
+    file repeat a timestamp (evaluation of estimates, as evo does).
+    """
+    if fmt == "auto":
+        fmt = detect_format(path)
+    if fmt not in FORMATS:
+        raise InputError(f"unknown trajectory format {fmt!r} (choose from {', '.join(FORMATS)}, auto)")
+    if fmt == "kitti":
+        return read_kitti(path, times=times, rate=rate)
+    if fmt == "euroc":
+        return read_euroc(path)
+    return read_tum(path, allow_repeated=allow_repeated)

@@ -1,6 +1,6 @@
 """``file``: odometry increments from a trajectory file (TUM, KITTI or EuRoC) with a noise model.
 
-The file is read with evo's ``file_interface``; increments are taken between
+The file is read by :mod:`aeromap_fg.io.trajectory`; increments are taken between
 consecutive poses.  Covariances: the sidecar ``<stem>.cov.csv`` when present (written
 by ``aeromap-fg odometry``), else the configured model: ``noise="ref-odom"`` (the
 paper's alpha/beta formula evaluated on each increment, no noise added: the file is
@@ -17,54 +17,33 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.errors import ConfigError, InputError
-from aeromap_fg.io.trajectory import Trajectory
+from aeromap_fg.io.trajectory import FORMATS, Trajectory, detect_format, read_trajectory
 from aeromap_fg.odometry.base import OdometrySource, register_odometry
-from aeromap_fg.odometry.io import read_covariance_sidecar, sidecar_path
+from aeromap_fg.io.odometry import read_covariance_sidecar, sidecar_path
 from aeromap_fg.odometry.ref_odom import PAPER_ALPHA, PAPER_BETA_P, PAPER_BETA_R_DEG, increment_sigmas
 from aeromap_fg.types import OdometryStep
 
 
 def read_trajectory_any(path: str | Path, fmt: str = "auto", times: str | Path | None = None,
                         rate: float | None = None) -> Trajectory:
-    """A TUM, KITTI (with times file or rate) or EuRoC csv trajectory as a Trajectory."""
-    from evo.tools import file_interface
+    """A TUM, KITTI (with times file or rate) or EuRoC csv trajectory, read by :mod:`aeromap_fg.io.trajectory`.
 
+    Odometry needs at least two poses with strictly increasing times; rotations are
+    re-orthonormalised (text files round them).
+    """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"odometry file not found: {path}")
     if fmt == "auto":
-        first = next((ln for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#")), "")
-        n = len(first.replace(",", " ").split())
-        fmt = "kitti" if n == 12 else "euroc" if ("," in first and n >= 8 and path.suffix == ".csv") else "tum"
-    try:
-        if fmt == "tum":
-            tr = file_interface.read_tum_trajectory_file(str(path))
-            t, poses = np.asarray(tr.timestamps), np.asarray(tr.poses_se3)
-        elif fmt == "euroc":
-            tr = file_interface.read_euroc_csv_trajectory(str(path))
-            t, poses = np.asarray(tr.timestamps), np.asarray(tr.poses_se3)
-        elif fmt == "kitti":
-            tr = file_interface.read_kitti_poses_file(str(path))
-            poses = np.asarray(tr.poses_se3)
-            if times is not None:
-                t = np.loadtxt(times, dtype=float).reshape(-1)
-            elif rate:
-                t = np.arange(len(poses)) / float(rate)
-            else:
-                raise ConfigError("a KITTI file has no timestamps: give times (file) or rate (Hz)")
-            if len(t) != len(poses):
-                raise InputError(f"{times}: {len(t)} times for {len(poses)} KITTI poses")
-        else:
-            raise ConfigError(f"unknown trajectory format {fmt!r} (tum, kitti, euroc, auto)")
-    except (ConfigError, InputError):
-        raise
-    except Exception as exc:  # evo raises its own FileInterfaceException and ValueErrors
-        raise InputError(f"{path}: cannot read as {fmt}: {exc}") from None
-    if len(t) < 2 or np.any(np.diff(t) <= 0):
+        fmt = detect_format(path)
+    if fmt == "kitti" and times is None and not rate:
+        raise ConfigError("a KITTI file has no timestamps: give times (file) or rate (Hz)")
+    if fmt not in FORMATS:
+        raise ConfigError(f"unknown trajectory format {fmt!r} (tum, kitti, euroc, auto)")
+    traj = read_trajectory(path, fmt, times=times, rate=rate)
+    if len(traj) < 2:
         raise InputError(f"{path}: need at least 2 poses with strictly increasing times")
-    if not np.all(np.isfinite(poses)):
-        raise InputError(f"{path}: non-finite pose values")
-    return Trajectory(t, np.asarray([lie.orthonormalize(T) for T in poses]))
+    return Trajectory(traj.timestamps, np.asarray([lie.orthonormalize(T) for T in traj.poses]))
 
 
 @register_odometry("file")

@@ -166,6 +166,6 @@ def write_demo_report(out: Path, metrics: dict, config: DemoConfig, seconds: dic
 
 
 def _safe(name: str) -> str:
-    from aeromap_fg.evaluation.runs import _safe as safe
+    from aeromap_fg.io.files import safe_name
 
-    return safe(name)
+    return safe_name(name)

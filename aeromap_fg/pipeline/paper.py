@@ -204,11 +204,7 @@ def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | 
 
 
 def _raise_failures(summary) -> None:
-    from aeromap_fg.errors import AeromapError
-
-    if summary.failures:
-        first = summary.failures[0]
-        raise AeromapError(f"{len(summary.failures)} job(s) failed; first: {first.job.label}: {first.error.splitlines()[0]}")
+    summary.raise_failures()
 
 
 def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
@@ -247,9 +243,9 @@ def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
 
 
 def _slug(label: str) -> str:
-    import re
+    from aeromap_fg.io.files import slug
 
-    return re.sub(r"[^A-Za-z0-9.]+", "-", label).strip("-").lower()
+    return slug(label)
 
 
 def _r(v):

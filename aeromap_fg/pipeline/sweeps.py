@@ -17,7 +17,8 @@ from pathlib import Path
 
 from aeromap_fg.config import from_dict, load_yaml
 from aeromap_fg.errors import ConfigError, InputError
-from aeromap_fg.pipeline.rundir import copy_run_dir
+from aeromap_fg.io.files import slug
+from aeromap_fg.io.rundir import copy_run_dir
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 
@@ -77,7 +78,6 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                    progress: bool = True) -> dict:
     """Localize each flight once, fuse every combination, evaluate all runs together."""
     from aeromap_fg.evaluation.runs import evaluate_runs
-    from aeromap_fg.pipeline.paper import _raise_failures, _slug
 
     out = Path(out_dir)
     cache = out / "cache"
@@ -88,7 +88,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                      "every": spec.every, "latency": spec.latency}, inputs=("site", "flight"), label=name)
                 for name, flight, site in flights]
     s1 = run_sweep(localize, cache, scheduler=scheduler, workers=workers, progress=progress)
-    _raise_failures(s1)
+    s1.raise_failures()
     fuse = []
     for (name, flight, site), loc in zip(flights, s1.results):
         for config_label, config in spec.configs.items():
@@ -105,12 +105,12 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                     fuse.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=("gt", "measurements"),
                                     label=f"{name}/{config_label}/seed{seed}/{label}"))
     s2 = run_sweep(fuse, cache, scheduler=scheduler, workers=workers, progress=progress)
-    _raise_failures(s2)
+    s2.raise_failures()
     runs = out / "runs"
     if runs.exists():
         shutil.rmtree(runs)
     for r in s2.results:
-        copy_run_dir(r.out_dir / "run", runs / Path(*[_slug(p) for p in r.job.label.split("/")]))
+        copy_run_dir(r.out_dir / "run", runs / Path(*[slug(p) for p in r.job.label.split("/")]))
     # each (flight, seed) is one trajectory of the pooled table and one trace of the drift figure
     ev = spec.evaluation
     metrics = evaluate_runs(runs, out / "evaluation", lengths=ev.get("lengths", [100, 200, 500, 1000]),
