@@ -6,7 +6,8 @@ A flight directory (see ``docs/formats.md``, "Flight directory")::
     camera.yaml         intrinsics, distortion, T_body_gimbal, T_gimbal_camera
     frames/frames.csv   timestamp,file,gimbal_roll_deg,gimbal_pitch_deg,gimbal_yaw_deg[,depth_file]
     vo/frames.csv       optional denser stream, same columns
-    gt.tum              optional T_world_body in the site ENU frame
+    gt.tum              optional T_world_body in the site ENU frame (ground truth, or the GNSS
+                        reference of an imported flight: flight.yaml ``reference: {source: gnss}``)
     gnss.csv            optional timestamp,lat,lon,h (WGS84, ellipsoidal)
 
 A user's real flight has no depth, no ``vo/``, perhaps no ``gt.tum`` or ``gnss.csv``:
@@ -195,6 +196,43 @@ class Flight:
     gnss: GnssTrack | None
     site_path: Path | None
     metadata: dict
+
+    @property
+    def reference_source(self) -> str | None:
+        """What ``gt.tum`` is: ``"gnss"`` (an imported flight's GNSS track + maker attitude, not ground
+        truth), ``"ground-truth"`` (the simulator's, or unflagged), or None without gt.tum."""
+        if self.gt is None:
+            return None
+        ref = self.metadata.get("reference")
+        return str(ref.get("source", "ground-truth")) if isinstance(ref, dict) else "ground-truth"
+
+    def prior_reference(self) -> Trajectory:
+        """The trajectory coarse priors are drawn from: ``gt.tum``, else the GNSS track of ``gnss.csv``.
+
+        From GNSS alone the poses are level with the nose along the course over ground (a
+        multirotor need not fly nose first: the prior heading can be off; the localizer's yaw
+        check and ``--heading-sigma`` are there for that), placed in the site frame of the
+        site named in ``flight.yaml``.
+        """
+        if self.gt is not None and len(self.gt):
+            return self.gt
+        if self.gnss is None or len(self.gnss) == 0:
+            raise InputError(f"{self.path}: no reference trajectory (gt.tum) or GNSS track (gnss.csv) to draw the coarse priors from")
+        if self.site_path is None or not (self.site_path / "site.yaml").is_file():
+            raise InputError(f"{self.path}: gnss.csv needs the site named in flight.yaml (field site) to be placed in the site frame")
+        from aeromap_fg.geo.frame import SiteFrame
+        from aeromap_fg.importers.conventions import heading_from_track, level_body_rotation
+
+        try:
+            origin = (yaml.safe_load((self.site_path / "site.yaml").read_text()) or {}).get("origin")
+        except yaml.YAMLError as exc:
+            raise InputError(f"{self.site_path / 'site.yaml'}: invalid YAML: {exc}") from None
+        frame = SiteFrame.from_dict(origin or {})
+        e, n, u = frame.wgs84_to_enu(self.gnss.lat, self.gnss.lon, self.gnss.h)
+        T = np.tile(np.eye(4), (len(self.gnss), 1, 1))
+        T[:, :3, :3] = level_body_rotation(heading_from_track(e, n))
+        T[:, :3, 3] = np.column_stack([e, n, u])
+        return Trajectory(timestamps=np.asarray(self.gnss.t, float), poses=T)
 
     def read_image(self, frame: FrameInfo) -> np.ndarray:
         """RGB uint8 (H, W, 3)."""
