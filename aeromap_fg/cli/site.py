@@ -13,6 +13,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--satellite", required=True, metavar="S.tif", help="orthophoto GeoTIFF, RGB or RGBN, any CRS")
     b.add_argument("--dem", required=True, metavar="D.tif", help="bare-earth DEM GeoTIFF, any CRS, with nodata")
     b.add_argument("--buildings", metavar="B", help="footprints: .geojson, .osm or .osm.pbf (building=*)")
+    b.add_argument("--vegetation", metavar="V",
+                   help="vegetation: .osm, .osm.pbf (natural=wood|scrub|tree_row, landuse=forest|orchard) or .geojson; "
+                        "may be the --buildings file; gives the optional vegetation layer")  # fmt: skip
+    b.add_argument("--tree-row-width", type=float, default=6.0, metavar="M",
+                   help="crown width of natural=tree_row lines (default 6 m)")  # fmt: skip
+    b.add_argument("--tree-radius", type=float, metavar="M",
+                   help="also mask natural=tree nodes, as crowns of radius M (default: not read)")  # fmt: skip
     b.add_argument("--dem-vertical", choices=("orthometric", "ellipsoidal"), default="ellipsoidal",
                    help="vertical datum of the DEM heights (default: ellipsoidal)")  # fmt: skip
     b.add_argument("--geoid-separation", type=float, metavar="N",
@@ -28,6 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the orthophoto's sensor: off-nadir angle and azimuth toward it (deg, clockwise from north; "
                         "from the image metadata); roofs lean away from it, and the front end sweeps the OSM mask that way")  # fmt: skip
     b.add_argument("--out", required=True, metavar="SITE", help="output site directory")
+    b.add_argument("--force", action="store_true",
+                   help="replace an existing non-empty SITE (written beside it, swapped in only when complete)")
     b.set_defaults(handler=run_build)
 
     i = sub.add_parser("info", help="print a site's extent, CRS, GSD, size, DEM range and building fraction")
@@ -54,6 +63,10 @@ def run_build(args: argparse.Namespace) -> int:
         origin=tuple(args.origin) if args.origin else None,
         name=args.name,
         satellite_view=tuple(args.satellite_view) if args.satellite_view else None,
+        force=args.force,
+        vegetation=args.vegetation,
+        tree_row_width=args.tree_row_width,
+        tree_radius=args.tree_radius,
     )
     print(f"site written to {path}")
     return 0
@@ -81,6 +94,7 @@ def run_info(args: argparse.Namespace) -> int:
         f"DEM         {fmt(info['dem_min_m'])} .. {fmt(info['dem_max_m'])} m ellipsoidal  (valid {100 * info['dem_valid_fraction']:.1f}%)",
         f"vertical    {info['vertical']}",
         f"buildings   {100 * info['building_fraction']:.2f}% of the map, {info['n_footprints']} footprints",
+        f"vegetation  " + (f"{100 * info['vegetation_fraction']:.2f}% of the map" if info.get("has_vegetation") else "no layer"),
         f"satellite   {info['satellite_bands']} bands, "
         + ("true orthophoto (no satellite_view)" if not info["satellite_view"] else
            f"seen {info['satellite_view']['off_nadir_deg']:g} deg off nadir from azimuth {info['satellite_view']['azimuth_deg']:g} deg"),

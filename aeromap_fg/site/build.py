@@ -10,7 +10,6 @@ heights h = H + N. Footprints (GeoJSON, .osm, .osm.pbf) are rasterised into the 
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from pathlib import Path
 
@@ -22,19 +21,13 @@ from aeromap_fg.errors import InputError
 from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame, as_crs, transformer
 from aeromap_fg.geo.raster import apply_affine, open_raster
 from aeromap_fg.geo.vertical import VerticalDatum
+from aeromap_fg.io.hashing import sha256_file
+from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
 from aeromap_fg.site.directory import check_satellite_view, write_site
-from aeromap_fg.site.footprints import footprint_kind, load_footprints, rasterize_footprints
+from aeromap_fg.site.footprints import footprint_kind, load_footprints, load_vegetation, rasterize_footprints
 from aeromap_fg.site.grid import MapGrid
 
 log = logging.getLogger(__name__)
-
-
-def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
 
 
 def raster_footprint(src, frame: SiteFrame, densify: int = 32) -> shapely.Polygon:
@@ -71,6 +64,36 @@ def native_gsd_m(src, frame: SiteFrame) -> float:
     x, y = apply_affine(src.transform, [c, c + 1.0, c], [r, r, r + 1.0])
     e, n = frame.from_crs(src.crs, x, y)
     return float(np.mean([np.hypot(e[1] - e[0], n[1] - n[0]), np.hypot(e[2] - e[0], n[2] - n[0])]))
+
+
+def check_grid_size(width: int, height: int, n_bands: int, gsd_m: float, out: Path) -> None:
+    """Refuse a grid whose layers would not fit in memory or on disk, with the figures, before allocating any.
+
+    Memory: the reprojected satellite bands as float32 and their uint8 stretch (about
+    three float copies of every band on the way), the DEM as float32 and float64
+    (geoid), the masks. Disk: the uncompressed layers.
+    """
+    import os
+    import shutil
+
+    pixels = float(width) * float(height)
+    need_mem = pixels * (n_bands * (3 * 4 + 1) + 4 + 8 + 2)
+    need_disk = pixels * (3 + 4 + 2)
+    gib = 1024.0**3
+    hint = f"the grid is {width} x {height} px at {gsd_m:g} m; choose a larger --gsd"
+    try:
+        have_mem = float(os.sysconf("SC_PAGE_SIZE")) * float(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        have_mem = float("inf")
+    if need_mem > have_mem:
+        raise InputError(f"site layers would need about {need_mem / gib:,.1f} GiB of memory, this machine has "
+                         f"{have_mem / gib:,.1f} GiB ({hint})")
+    parent = next((p for p in [out.parent, *out.parent.parents] if p.exists()), None)
+    if parent is not None:
+        free = float(shutil.disk_usage(parent).free)
+        if need_disk > free:
+            raise InputError(f"site layers would need about {need_disk / gib:,.1f} GiB on disk, {parent} has "
+                             f"{free / gib:,.1f} GiB free ({hint})")
 
 
 def _layer_provenance(path: Path, src, **extra) -> dict:
@@ -192,10 +215,23 @@ def build_site(
     name: str | None = None,
     satellite_view: tuple[float, float] | None = None,
     progress: bool = True,
+    vegetation: str | Path | None = None,
+    tree_row_width: float = 6.0,
+    tree_radius: float | None = None,
+    force: bool = True,
 ) -> Path:
-    """Resample real map priors onto one site grid and write the site directory; returns its path."""
+    """Resample real map priors onto one site grid and write the site directory; returns its path.
+
+    ``vegetation``: OSM or GeoJSON (may be the ``buildings`` file) whose woods, scrub,
+    forests, orchards and tree rows (buffered to ``tree_row_width`` m; single trees to
+    ``tree_radius`` m when given) become the optional ``vegetation`` layer.
+    The site directory is written atomically (a failed build leaves a previous site
+    intact); ``force=False`` refuses an existing non-empty ``out`` (``site build`` without
+    ``--force``).
+    """
     satellite, dem, out = Path(satellite), Path(dem), Path(out)
     check_satellite_view(satellite_view, "--satellite-view")  # before any heavy work
+    check_output_dir(out, force=force, what="site directory")
     vertical = VerticalDatum(
         dem_vertical,
         geoid_separation_m=None if geoid_separation is None else float(geoid_separation),
@@ -205,6 +241,10 @@ def build_site(
         footprint_kind(buildings)  # fail on an unsupported extension before any heavy work
         if not Path(buildings).is_file():
             raise InputError(f"building footprint file not found: {buildings}")
+    if vegetation is not None:
+        footprint_kind(vegetation)
+        if not Path(vegetation).is_file():
+            raise InputError(f"vegetation file not found: {vegetation}")
     if gsd is not None and not (np.isfinite(gsd) and gsd > 0):
         raise InputError(f"--gsd must be a positive number of metres, got {gsd}")
     if building_margin < 0 or not np.isfinite(building_margin):
@@ -225,7 +265,7 @@ def build_site(
             sat_poly = raster_footprint(sat_src, frame)
             dem_poly = raster_footprint(dem_src, frame)
             common = sat_poly.intersection(dem_poly)
-            if common.is_empty or common.area < (2.0 * gsd_m) ** 2:
+            if common.is_empty or common.area <= 0.0:
                 raise InputError(
                     f"satellite {satellite.name} and DEM {dem.name} do not overlap "
                     f"(check that both are of the same place and their CRS are right)"
@@ -237,7 +277,9 @@ def build_site(
             width = int(np.floor((e1 - e_min) / gsd_m + 1e-6))
             height = int(np.floor((n_max - n0) / gsd_m + 1e-6))
             if width < 2 or height < 2:
-                raise InputError(f"satellite and DEM overlap on less than 2 x 2 pixels of {gsd_m:g} m")
+                raise InputError(f"satellite and DEM overlap on {e1 - e0:.1f} x {n1 - n0:.1f} m, less than "
+                                 f"2 x 2 pixels of {gsd_m:g} m (choose a smaller --gsd)")
+            check_grid_size(width, height, len(bands), gsd_m, out)  # before any layer is allocated
             grid = MapGrid(width, height, gsd_m, float(e_min), float(n_max))
             log.debug("site grid %d x %d px at %.3f m, origin %.7f, %.7f", width, height, gsd_m, lat0, lon0)
 
@@ -298,19 +340,38 @@ def build_site(
             bld_prov = {"source": None}
         steps.update()
 
+        veg_mask = None
+        veg_prov = {"source": None}
+        if vegetation is not None:
+            vg = load_vegetation(vegetation, frame, grid, tree_row_width_m=tree_row_width, tree_radius_m=tree_radius)
+            veg_mask = rasterize_footprints(vg.geometries, grid)
+            veg_prov = {
+                "source": str(Path(vegetation).resolve()),
+                "sha256": sha256_file(vegetation),
+                "format": footprint_kind(vegetation),
+                "crs": vg.source_crs,
+                "counts": vg.counts,
+                "tree_row_width_m": float(tree_row_width),
+                "tree_radius_m": None if tree_radius is None else float(tree_radius),
+                "rasterisation": "pixel centre inside a vegetation polygon (tree rows and trees buffered)",
+            }
+
         steps.set_postfix_str("writing")
-        path = write_site(
-            out,
-            name=name or out.name,
-            frame=frame,
-            grid=grid,
-            satellite=sat8,
-            dem=dem_f,
-            buildings=mask,
-            provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov},
-            satellite_view=satellite_view,
-            vertical=vertical,
-            footprints=footprints,
-        )
+        with atomic_output_dir(out, force=force, what="site directory") as tmp:
+            write_site(
+                tmp,
+                name=name or out.name,
+                frame=frame,
+                grid=grid,
+                satellite=sat8,
+                dem=dem_f,
+                buildings=mask,
+                provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov,
+                            **({"vegetation": veg_prov} if vegetation is not None else {})},
+                vegetation=veg_mask,
+                satellite_view=satellite_view,
+                vertical=vertical,
+                footprints=footprints,
+            )
         steps.update()
-    return path
+    return out

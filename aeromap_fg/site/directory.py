@@ -28,7 +28,10 @@ LAYER_FILES = {
     "dem": "dem.tif",
     "buildings": "buildings.tif",
     "footprints": "footprints.geojson",
+    "vegetation": "vegetation.tif",
 }
+#: layers a site may lack (a missing vegetation layer loads as all False)
+OPTIONAL_LAYERS = ("footprints", "vegetation")
 _RESERVED_KEYS = {
     "format", "version", "name", "created", "software", "origin", "crs", "crs_wkt", "gsd_m", "width",
     "height", "e_min", "n_max", "vertical", "layers", "provenance", "stats", "satellite_view",
@@ -68,8 +71,9 @@ class Site:
         dem: np.ndarray,
         buildings: np.ndarray,
         metadata: dict,
+        vegetation: np.ndarray | None = None,
     ) -> None:
-        _check_layers(grid, satellite, dem, buildings)
+        _check_layers(grid, satellite, dem, buildings, vegetation)
         self.path = path
         self.name = name
         self.frame = frame
@@ -77,6 +81,8 @@ class Site:
         self.satellite = satellite
         self.dem = dem.astype(np.float32, copy=False)
         self.buildings = buildings.astype(bool, copy=False)
+        # tree crowns (woods, scrub, forests, orchards, tree rows): all False when the site has no layer
+        self.vegetation = (np.zeros(grid.shape, dtype=bool) if vegetation is None else vegetation.astype(bool, copy=False))
         self.metadata = metadata
         self._samplers: dict[str, TileSampler] = {}
         self._footprints: list | None = None
@@ -133,13 +139,25 @@ class Site:
 
     def in_buildings(self, e, n) -> np.ndarray:
         """True where (E, N) falls in a building-mask pixel (nearest pixel); False outside the map."""
+        return self._in_mask(self.buildings, e, n)
+
+    def in_vegetation(self, e, n) -> np.ndarray:
+        """True where (E, N) falls in a vegetation-mask pixel (nearest pixel); False outside the map."""
+        return self._in_mask(self.vegetation, e, n)
+
+    @property
+    def has_vegetation(self) -> bool:
+        """Whether the site directory has a vegetation layer (else ``vegetation`` is all False)."""
+        return "vegetation" in (self.metadata.get("layers") or {})
+
+    def _in_mask(self, mask: np.ndarray, e, n) -> np.ndarray:
         u, v = self.grid.enu_to_pixel(e, n)
         j = np.floor(np.asarray(u) + 0.5)
         i = np.floor(np.asarray(v) + 0.5)
         inside = (j >= 0) & (j < self.grid.width) & (i >= 0) & (i < self.grid.height)
         jj = np.where(inside, j, 0).astype(np.int64)
         ii = np.where(inside, i, 0).astype(np.int64)
-        return inside & self.buildings[ii, jj]
+        return inside & mask[ii, jj]
 
     def tile(
         self,
@@ -153,8 +171,8 @@ class Site:
     ) -> MapTile:
         """A square tile of ground side ``size_m * scale`` at ``out_px`` px around ``center_en``.
 
-        ``layer`` is ``satellite`` (bilinear, antialiased), ``dem`` (bilinear, NaN outside)
-        or ``buildings`` (nearest, uint8 0/1). See ``aeromap_fg.site.tile`` for the geometry.
+        ``layer`` is ``satellite`` (bilinear, antialiased), ``dem`` (bilinear, NaN outside),
+        ``buildings`` or ``vegetation`` (nearest, uint8 0/1). See ``aeromap_fg.site.tile`` for the geometry.
         """
         return self._sampler(layer).sample(center_en, size_m, out_px, yaw_rad, scale)
 
@@ -166,10 +184,11 @@ class Site:
                 s = TileSampler(self.satellite, self.grid, layer, interpolation=cv2.INTER_LINEAR, antialias=True)
             elif layer == "dem":
                 s = TileSampler(self.dem, self.grid, layer, interpolation=cv2.INTER_LINEAR, antialias=False)
-            elif layer == "buildings":
-                s = TileSampler(self.buildings.astype(np.uint8), self.grid, layer, interpolation=cv2.INTER_NEAREST, antialias=False)
+            elif layer in ("buildings", "vegetation"):
+                mask = self.buildings if layer == "buildings" else self.vegetation
+                s = TileSampler(mask.astype(np.uint8), self.grid, layer, interpolation=cv2.INTER_NEAREST, antialias=False)
             else:
-                raise InputError(f"unknown site layer {layer!r} (satellite, dem, buildings)")
+                raise InputError(f"unknown site layer {layer!r} (satellite, dem, buildings, vegetation)")
             self._samplers[layer] = s
         return self._samplers[layer]
 
@@ -190,6 +209,7 @@ class Site:
             "dem_max_m": float(np.max(self.dem[finite])) if finite.any() else None,
             "dem_valid_fraction": float(finite.mean()),
             "building_fraction": float(self.buildings.mean()),
+            "vegetation_fraction": float(self.vegetation.mean()),
         }
 
     def info(self) -> dict:
@@ -214,10 +234,12 @@ class Site:
         d.update(self.stats())
         d["n_footprints"] = len(self.footprints)
         d["has_truth"] = bool(self.path is not None and (self.path / "truth").is_dir())
+        d["has_vegetation"] = self.has_vegetation
         return d
 
 
-def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildings: np.ndarray) -> None:
+def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildings: np.ndarray,
+                  vegetation: np.ndarray | None = None) -> None:
     hw = grid.shape
     if satellite.ndim != 3 or satellite.shape[:2] != hw or satellite.shape[2] not in (3, 4):
         raise InputError(f"satellite layer must be (H, W, 3|4) = {hw} + bands, got {satellite.shape}")
@@ -227,6 +249,8 @@ def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildin
         raise InputError(f"DEM layer must be {hw}, got {dem.shape}")
     if buildings.shape != hw:
         raise InputError(f"buildings layer must be {hw}, got {buildings.shape}")
+    if vegetation is not None and vegetation.shape != hw:
+        raise InputError(f"vegetation layer must be {hw}, got {vegetation.shape}")
 
 
 # --- writing --------------------------------------------------------------------------------
@@ -244,8 +268,13 @@ def write_site(
     footprints: Iterable | None = None,
     extra_metadata: dict | None = None,
     satellite_view: dict | tuple | None = None,
+    vegetation: np.ndarray | None = None,
 ) -> Path:
-    """Write a site directory; ``dem`` is already ellipsoidal, ``footprints`` shapely polygons in site (E, N)."""
+    """Write a site directory; ``dem`` is already ellipsoidal, ``footprints`` shapely polygons in site (E, N).
+
+    ``vegetation``: optional bool mask of tree crowns on the grid (``vegetation.tif``); None
+    writes no vegetation layer (readers then see an all-False mask).
+    """
     import rasterio
 
     satellite = np.asarray(satellite)
@@ -253,7 +282,8 @@ def write_site(
         satellite = np.repeat(satellite[:, :, None], 3, axis=2)
     dem = np.asarray(dem, dtype=np.float32)
     buildings = np.asarray(buildings).astype(bool)
-    _check_layers(grid, satellite, dem, buildings)
+    vegetation = None if vegetation is None else np.asarray(vegetation).astype(bool)
+    _check_layers(grid, satellite, dem, buildings, vegetation)
     if isinstance(vertical, dict) or vertical is None:
         vertical = VerticalDatum.from_dict(vertical)
     satellite_view = check_satellite_view(satellite_view)
@@ -289,6 +319,13 @@ def write_site(
         dst.set_band_description(1, "building mask (1 = building)")
 
     layers = {k: LAYER_FILES[k] for k in ("satellite", "dem", "buildings")}
+    if vegetation is not None:
+        with rasterio.open(out / LAYER_FILES["vegetation"], "w", count=1, dtype="uint8", **profile) as dst:
+            dst.write(vegetation.astype(np.uint8), 1)
+            dst.set_band_description(1, "vegetation mask (1 = tree crowns: wood, scrub, forest, orchard, tree rows)")
+        layers["vegetation"] = LAYER_FILES["vegetation"]
+    elif (out / LAYER_FILES["vegetation"]).exists():
+        (out / LAYER_FILES["vegetation"]).unlink()  # stale layer of an earlier build
     footprints = list(footprints) if footprints is not None else None
     if footprints is not None:
         from aeromap_fg.site.footprints import write_geojson
@@ -300,7 +337,8 @@ def write_site(
 
     from aeromap_fg import __version__
 
-    site = Site(path=out, name=name, frame=frame, grid=grid, satellite=satellite, dem=dem, buildings=buildings, metadata={})
+    site = Site(path=out, name=name, frame=frame, grid=grid, satellite=satellite, dem=dem, buildings=buildings, metadata={},
+                vegetation=vegetation)
     meta: dict[str, Any] = {
         "format": SITE_FORMAT,
         "version": SITE_VERSION,
@@ -362,7 +400,8 @@ def load_site(path: str | Path) -> Site:
         raise InputError(f"{meta_path} has site format version {version!r}; this aeromap_fg reads up to {SITE_VERSION}")
     frame = SiteFrame.from_dict(meta.get("origin") or {})
     grid = MapGrid.from_dict(meta)
-    layers = {**LAYER_FILES, **(meta.get("layers") or {})}
+    listed = meta.get("layers") or {}
+    layers = {**{k: v for k, v in LAYER_FILES.items() if k not in OPTIONAL_LAYERS}, **listed}
 
     def read(layer: str, what: str):
         with open_raster(root / layers[layer], f"site {what} layer") as src:
@@ -382,6 +421,11 @@ def load_site(path: str | Path) -> Site:
     if dem_nodata is not None and np.isfinite(dem_nodata):
         dem[dem == dem_nodata] = np.nan
     bld, _ = read("buildings", "buildings")
+    veg = None
+    if "vegetation" in layers:  # optional: older sites have none
+        if not (root / layers["vegetation"]).is_file():
+            raise InputError(f"{meta_path} lists a vegetation layer {layers['vegetation']} that does not exist")
+        veg = read("vegetation", "vegetation")[0][0] > 0
     check_satellite_view(meta.get("satellite_view"), f"{meta_path}: satellite_view")
     return Site(
         path=root,
@@ -392,4 +436,5 @@ def load_site(path: str | Path) -> Site:
         dem=dem,
         buildings=bld[0] > 0,
         metadata=meta,
+        vegetation=veg,
     )

@@ -6,6 +6,13 @@ whose members are missing from the extract cannot be assembled and are counted a
 ``skipped``. Footprints are reprojected into the site frame and rasterised onto the site
 grid (a pixel is a building pixel when its centre lies inside a footprint), optionally
 after growing every footprint by a margin in metres.
+
+Vegetation (``load_vegetation``) comes from the same inputs: OSM areas tagged
+``natural=wood|scrub`` or ``landuse=forest|orchard``, tree rows (``natural=tree_row``
+lines, buffered to a crown width) and optionally single trees (``natural=tree`` nodes,
+buffered to a crown radius); a GeoJSON file gives its polygons (and buffered lines and
+points) as they are. The front end masks tree crowns like roofs: both stand above the
+bare-earth DEM that lifting assumes.
 """
 
 from __future__ import annotations
@@ -194,6 +201,137 @@ def _read_osm(path: Path):
             path.name, counts["skipped"], counts["ways"] + counts["relations"],
         )  # fmt: skip
     return geoms, WGS84_CRS, counts
+
+
+#: OSM tags whose areas are vegetation (tree crowns above the bare earth)
+VEGETATION_AREA_TAGS = (("natural", "wood"), ("natural", "scrub"), ("landuse", "forest"), ("landuse", "orchard"))
+TREE_ROW_TAG = ("natural", "tree_row")
+TREE_TAG = ("natural", "tree")
+
+
+def load_vegetation(
+    path: str | Path,
+    frame: SiteFrame,
+    grid: MapGrid | None = None,
+    *,
+    tree_row_width_m: float = 6.0,
+    tree_radius_m: float | None = None,
+) -> Footprints:
+    """Vegetation polygons in site (E, N) from OSM (.osm/.osm.pbf) or GeoJSON, clipped to ``grid``.
+
+    Tree rows are buffered to ``tree_row_width_m`` (full width); single trees are read only
+    when ``tree_radius_m`` is given (they are often missing from OSM and their crowns vary).
+    """
+    path = Path(path)
+    kind = footprint_kind(path)
+    if not path.exists():
+        raise InputError(f"vegetation file not found: {path}")
+    if not path.is_file():
+        raise InputError(f"vegetation path is not a file: {path}")
+    if not (np.isfinite(tree_row_width_m) and tree_row_width_m > 0):
+        raise InputError(f"tree-row width must be a positive number of metres, got {tree_row_width_m}")
+    if tree_radius_m is not None and not (np.isfinite(tree_radius_m) and tree_radius_m > 0):
+        raise InputError(f"tree radius must be a positive number of metres, got {tree_radius_m}")
+    if kind == "geojson":
+        areas, lines, points, crs, counts = _read_geojson_vegetation(path)
+    else:
+        areas, lines, points, counts = _read_osm_vegetation(path, with_trees=tree_radius_m is not None)
+        crs = WGS84_CRS
+    geoms = to_site_frame(areas, crs, frame)
+    # buffers in metres: reproject the lines and points first, then grow them in the site frame
+    for g in _to_site_frame_any(lines, crs, frame):
+        geoms.append(g.buffer(tree_row_width_m / 2.0))  # round ends: the last crown of the row
+    if tree_radius_m is not None:
+        geoms.extend(g.buffer(tree_radius_m) for g in _to_site_frame_any(points, crs, frame))
+    geoms = [g for g in geoms if not g.is_empty]
+    counts["read"] = len(geoms)
+    if grid is not None:
+        box = shapely.box(*grid.bounds_enu)
+        geoms = [g for g in geoms if g.intersects(box)]
+        counts["inside_site"] = len(geoms)
+        if not geoms:
+            log.warning("no vegetation of %s lies inside the site extent; the vegetation mask is empty", path.name)
+    return Footprints(geoms, str(path), as_crs(crs).to_string(), counts)
+
+
+def _to_site_frame_any(geoms, crs, frame: SiteFrame) -> list[BaseGeometry]:
+    """Reproject lines/points (no polygon repair) into site (E, N)."""
+    tr = transformer(crs, frame.crs)
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        x, y = tr.transform(xy[:, 0], xy[:, 1])
+        return np.column_stack([x, y])
+
+    return [g for g in (shapely.transform(g, fn) for g in geoms) if not g.is_empty]
+
+
+def _read_osm_vegetation(path: Path, with_trees: bool):
+    import osmium
+
+    factory = osmium.geom.WKBFactory()
+    area_filter = osmium.filter.TagFilter(*VEGETATION_AREA_TAGS)
+    tags = VEGETATION_AREA_TAGS + (TREE_ROW_TAG,) + ((TREE_TAG,) if with_trees else ())
+    counts = {"areas_from_ways": 0, "areas_from_relations": 0, "tree_rows": 0, "trees": 0, "skipped": 0}
+    areas, lines, points = [], [], []
+    try:
+        fp = osmium.FileProcessor(str(path)).with_locations().with_areas(area_filter).with_filter(osmium.filter.TagFilter(*tags))
+        for obj in fp:
+            if obj.is_area():
+                try:
+                    areas.append(shapely.from_wkb(bytes.fromhex(factory.create_multipolygon(obj))))
+                except RuntimeError:
+                    counts["skipped"] += 1  # degenerate ring or members missing from the extract
+                    continue
+                counts["areas_from_ways" if obj.from_way() else "areas_from_relations"] += 1
+            elif obj.is_way() and obj.tags.get(TREE_ROW_TAG[0]) == TREE_ROW_TAG[1]:
+                try:
+                    lines.append(shapely.from_wkb(bytes.fromhex(factory.create_linestring(obj))))
+                except (RuntimeError, osmium.InvalidLocationError):
+                    counts["skipped"] += 1  # nodes clipped out of the extract
+                    continue
+                counts["tree_rows"] += 1
+            elif obj.is_node() and with_trees and obj.tags.get(TREE_TAG[0]) == TREE_TAG[1]:
+                if obj.location.valid():
+                    points.append(shapely.Point(obj.location.lon, obj.location.lat))
+                    counts["trees"] += 1
+    except RuntimeError as exc:
+        raise InputError(f"cannot read OSM file {path}: {str(exc).splitlines()[0] if str(exc) else exc}") from exc
+    return areas, lines, points, counts
+
+
+def _read_geojson_vegetation(path: Path):
+    """GeoJSON vegetation: every polygon, line (a tree row) and point (a tree) feature."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read vegetation file {path}: {exc}") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(f"vegetation file {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+    if not isinstance(doc, dict) or "type" not in doc:
+        raise InputError(f"vegetation file {path} is not GeoJSON (no 'type')")
+    raw = [f.get("geometry") for f in doc.get("features") or []] if doc["type"] == "FeatureCollection" else (
+        [doc.get("geometry")] if doc["type"] == "Feature" else [doc])
+    areas, lines, points, skipped = [], [], [], 0
+    for i, gj in enumerate(raw):
+        if not gj:
+            skipped += 1
+            continue
+        try:
+            g = shape(gj)
+        except Exception as exc:  # shapely raises several types for malformed geometry
+            raise InputError(f"vegetation file {path}: feature {i} has invalid geometry ({exc})") from exc
+        if g.is_empty:
+            skipped += 1
+        elif g.geom_type in ("Polygon", "MultiPolygon"):
+            areas.append(g)
+        elif g.geom_type in ("LineString", "MultiLineString"):
+            lines.append(g)
+        elif g.geom_type in ("Point", "MultiPoint"):
+            points.append(g)
+        else:
+            skipped += 1
+    counts = {"features": len(raw), "areas": len(areas), "tree_rows": len(lines), "trees": len(points), "skipped": skipped}
+    return areas, lines, points, _geojson_crs(doc, path), counts
 
 
 def rasterize_footprints(geoms, grid: MapGrid, margin_m: float = 0.0) -> np.ndarray:

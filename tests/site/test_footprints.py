@@ -158,3 +158,127 @@ def test_footprint_kinds():
     for bad in ("x.shp", "x.gpkg", "x.kml", "x"):
         with pytest.raises(InputError, match="unsupported footprint file"):
             footprint_kind(bad)
+
+
+# --- vegetation: woods, scrub, forests, orchards and tree rows -----------------------------------
+VEG_FRAME = SiteFrame(47.0, 8.0, 500.0)
+
+
+def _veg_osm_xml(frame: SiteFrame) -> str:
+    """A wood (closed way), an orchard (multipolygon relation), a tree row, a lone tree and a building."""
+    nodes = {}
+
+    def node(nid, e, n, tags=""):
+        lat, lon, _ = frame.enu_to_wgs84(np.array([e]), np.array([n]), 0.0)
+        nodes[nid] = f'<node id="{nid}" lat="{lat[0]:.9f}" lon="{lon[0]:.9f}" version="1">{tags}</node>'
+
+    for nid, (e, n) in enumerate([(-40, 10), (-10, 10), (-10, 40), (-40, 40)], start=1):  # wood
+        node(nid, e, n)
+    for nid, (e, n) in enumerate([(10, 10), (40, 10), (40, 30), (10, 30)], start=11):  # orchard (relation)
+        node(nid, e, n)
+    node(21, -40, -20)  # tree row from (-40, -20) to (20, -20)
+    node(22, 20, -20)
+    node(31, 30, -30, '<tag k="natural" v="tree"/>')
+    for nid, (e, n) in enumerate([(-40, -45), (-30, -45), (-30, -35), (-40, -35)], start=41):  # building
+        node(nid, e, n)
+    ways = [
+        '<way id="100" version="1"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/>'
+        '<tag k="natural" v="wood"/></way>',
+        '<way id="101" version="1"><nd ref="11"/><nd ref="12"/><nd ref="13"/><nd ref="14"/><nd ref="11"/></way>',
+        '<way id="102" version="1"><nd ref="21"/><nd ref="22"/><tag k="natural" v="tree_row"/></way>',
+        '<way id="103" version="1"><nd ref="41"/><nd ref="42"/><nd ref="43"/><nd ref="44"/><nd ref="41"/>'
+        '<tag k="building" v="yes"/></way>',
+    ]
+    rel = ('<relation id="200" version="1"><member type="way" ref="101" role="outer"/>'
+           '<tag k="type" v="multipolygon"/><tag k="landuse" v="orchard"/></relation>')  # fmt: skip
+    return "<?xml version='1.0' encoding='UTF-8'?>\n<osm version=\"0.6\">\n" + "\n".join(
+        [*nodes.values(), *ways, rel]) + "\n</osm>\n"
+
+
+def test_vegetation_from_osm_covers_wood_orchard_and_tree_row(tmp_path):
+    from aeromap_fg.site.footprints import load_vegetation
+
+    path = tmp_path / "veg.osm"
+    path.write_text(_veg_osm_xml(VEG_FRAME))
+    grid = MapGrid(width=200, height=200, gsd_m=0.5, e_min=-50.0, n_max=50.0)
+    veg = load_vegetation(path, VEG_FRAME, grid, tree_row_width_m=6.0)
+    c = veg.counts
+    assert (c["areas_from_ways"], c["areas_from_relations"], c["tree_rows"], c["trees"]) == (1, 1, 1, 0)
+    mask = rasterize_footprints(veg.geometries, grid)
+    E, N = grid.pixel_centres_enu()
+    wood = (E > -40) & (E < -10) & (N > 10) & (N < 40)
+    orchard = (E > 10) & (E < 40) & (N > 10) & (N < 30)
+    row = (E > -40) & (E < 20) & (np.abs(N + 20) < 3.0)
+    building = (E > -40) & (E < -30) & (N > -45) & (N < -35)
+    assert mask[wood].all() and mask[orchard].all() and mask[row].all()
+    assert not mask[building].any()  # buildings are not vegetation
+    expected = shapely.union_all([shapely.box(-40, 10, -10, 40), shapely.box(10, 10, 40, 30),
+                                  shapely.LineString([(-40, -20), (20, -20)]).buffer(3.0)])
+    far = shapely.distance(expected, shapely.points(E.ravel(), N.ravel())).reshape(E.shape) > 0.5
+    assert not mask[far].any()  # nothing else (1 cm of projection error is far below the 0.5 m margin)
+    # the row is 6 m wide: about 60 m x 6 m (+ round ends) of 0.25 m^2 pixels
+    assert abs(mask[(N < -10) & (N > -30)].sum() * 0.25 - (60 * 6 + np.pi * 9)) < 40
+    # single trees only on request, as crowns of the given radius
+    with_trees = load_vegetation(path, VEG_FRAME, grid, tree_radius_m=3.0)
+    assert with_trees.counts["trees"] == 1
+    m2 = rasterize_footprints(with_trees.geometries, grid)
+    tree = np.hypot(E - 30, N + 30) < 2.8
+    assert m2[tree].all() and not mask[tree].any()
+
+
+def test_vegetation_geojson_and_bad_input(tmp_path):
+    from aeromap_fg.site.footprints import load_vegetation
+
+    doc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": [[8.0, 47.0], [8.001, 47.0]]}},
+        {"type": "Feature", "properties": {}, "geometry": None}]}  # fmt: skip
+    path = tmp_path / "rows.geojson"
+    path.write_text(json.dumps(doc))
+    veg = load_vegetation(path, VEG_FRAME, tree_row_width_m=4.0)
+    assert veg.counts["tree_rows"] == 1 and veg.counts["skipped"] == 1
+    # 0.001 deg of longitude at 47 deg N is 75.9 m; 4 m wide with round ends
+    assert abs(veg.geometries[0].area - (75.9 * 4 + np.pi * 4)) < 3
+    with pytest.raises(InputError, match="tree-row width"):
+        load_vegetation(path, VEG_FRAME, tree_row_width_m=0.0)
+    with pytest.raises(InputError, match="not found"):
+        load_vegetation(tmp_path / "none.osm", VEG_FRAME)
+    (tmp_path / "bad.geojson").write_text("{")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_vegetation(tmp_path / "bad.geojson", VEG_FRAME)
+
+
+def test_site_build_writes_vegetation_layer(tmp_path):
+    """``build_site(vegetation=...)`` from the same OSM file as the buildings; old sites load all False."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    from aeromap_fg.site import load_site
+    from aeromap_fg.site.build import build_site
+
+    osm = tmp_path / "area.osm"
+    osm.write_text(_veg_osm_xml(VEG_FRAME))
+    # satellite and DEM in UTM 32N around the frame origin (8 E, 47 N)
+    from pyproj import Transformer
+
+    x0, y0 = Transformer.from_crs("EPSG:4326", "EPSG:32632", always_xy=True).transform(8.0, 47.0)
+    tr = from_origin(x0 - 60.0, y0 + 60.0, 0.5, 0.5)
+    prof = dict(driver="GTiff", width=240, height=240, crs="EPSG:32632", transform=tr)
+    with rasterio.open(tmp_path / "sat.tif", "w", count=3, dtype="uint8", **prof) as dst:
+        dst.write(np.random.default_rng(0).integers(0, 255, (3, 240, 240), dtype=np.uint8))
+    with rasterio.open(tmp_path / "dem.tif", "w", count=1, dtype="float32", **prof) as dst:
+        dst.write(np.full((1, 240, 240), 500.0, np.float32))
+    out = build_site(tmp_path / "sat.tif", tmp_path / "dem.tif", tmp_path / "site", buildings=osm, vegetation=osm,
+                     origin=(47.0, 8.0), progress=False)  # fmt: skip
+    site = load_site(out)
+    assert site.has_vegetation and (out / "vegetation.tif").is_file()
+    assert site.provenance["vegetation"]["counts"]["tree_rows"] == 1
+    assert site.in_vegetation([-25.0, 25.0, 0.0], [25.0, 20.0, -20.0]).all()  # wood, orchard, tree row
+    assert not site.in_vegetation([-35.0, 0.0], [-40.0, 0.0]).any()  # the building, open ground
+    assert site.in_buildings([-35.0], [-40.0]).all()
+    assert site.tile((-25.0, 25.0), 10.0, 8, layer="vegetation").image.all()
+    assert 0.05 < site.info()["vegetation_fraction"] < 0.3
+    # the same site without the option: no layer, an all-False mask, and the stale file is gone
+    out2 = build_site(tmp_path / "sat.tif", tmp_path / "dem.tif", out, buildings=osm, origin=(47.0, 8.0), progress=False)
+    site2 = load_site(out2)
+    assert not site2.has_vegetation and not site2.vegetation.any() and not (out2 / "vegetation.tif").exists()
+    assert site2.vegetation.shape == site2.buildings.shape

@@ -209,3 +209,26 @@ def test_load_site_errors(tmp_path, synthetic):
     with pytest.raises(InputError, match="satellite"):
         write_site(tmp_path / "y", name="y", frame=synthetic[1], grid=synthetic[2], satellite=synthetic[3][:10],
                    dem=synthetic[4], buildings=synthetic[5], provenance={})  # fmt: skip
+
+
+def test_vegetation_layer_round_trip_and_absent(synthetic, tmp_path):
+    path, frame, grid, sat, dem, bld, footprints = synthetic
+    old = load_site(path)  # written without vegetation: all False, same grid, no file
+    assert not old.has_vegetation and old.vegetation.shape == grid.shape and not old.vegetation.any()
+    assert not (path / "vegetation.tif").exists() and old.info()["vegetation_fraction"] == 0.0
+    veg = np.zeros(grid.shape, bool)
+    veg[10:30, 200:260] = True
+    out = write_site(tmp_path / "veg", name="veg", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld,
+                     provenance={}, vegetation=veg)  # fmt: skip
+    site = load_site(out)
+    assert site.has_vegetation and np.array_equal(site.vegetation, veg)
+    assert site.info()["vegetation_fraction"] == pytest.approx(veg.mean())
+    e, n = grid.pixel_to_enu(np.array([230.0, 100.0]), np.array([20.0, 20.0]))
+    assert site.in_vegetation(e, n).tolist() == [True, False]
+    assert not site.in_vegetation([1e6], [0.0]).any()  # off the map
+    with pytest.raises(InputError, match="vegetation layer must be"):
+        write_site(tmp_path / "bad", name="b", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld,
+                   provenance={}, vegetation=veg[:-1])  # fmt: skip
+    (out / "vegetation.tif").unlink()
+    with pytest.raises(InputError, match="vegetation layer vegetation.tif that does not exist"):
+        load_site(out)
