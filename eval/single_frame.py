@@ -37,14 +37,31 @@ sys.path.insert(0, str(REPO))
 METHODS = {
     "homography": {"baseline": "homography"},
     "footprint-pnp": {"baseline": "footprint-pnp"},
-    "dem-pnp": {"osm_mask": False},
+    "dem-pnp": {"osm_mask": False, "vegetation_mask": False},
     "ours": {"osm_mask": True},
     # the OSM mask swept along the orthophoto's building lean (site satellite_view) for 30 m roofs
     "ours+lean-sweep": {"osm_mask": True, "osm_lean_height_m": 30.0},
 }
 
 
-def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, heading_sigma: float, seed: int, site_arg=None):
+def vegetation_from_truth(site) -> np.ndarray | None:
+    """The simulator's tree crowns (truth/: surface - DEM - buildings > 1.5 m) as a vegetation
+    raster, for sites written before the simulator wrote ``vegetation.tif``; None without truth/."""
+    import rasterio
+
+    def read_raster(path):
+        with rasterio.open(path) as src:
+            return src.read(1).astype(np.float64)
+
+    truth = Path(site.path) / "truth" if getattr(site, "path", None) else None
+    if truth is None or not (truth / "dsm.tif").is_file() or not (truth / "building_height.tif").is_file():
+        return None
+    dsm, bh = read_raster(truth / "dsm.tif"), read_raster(truth / "building_height.tif")
+    return (np.asarray(dsm) - np.asarray(site.dem) - np.nan_to_num(np.asarray(bh)) > 1.5) & ~(np.nan_to_num(np.asarray(bh)) > 0)
+
+
+def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, heading_sigma: float, seed: int, site_arg=None,
+                offset: int = 0):
     from aeromap_fg.flight import load_flight
     from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
     from aeromap_fg.site import load_site
@@ -54,7 +71,7 @@ def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, 
     for d in flight_dirs:
         flight = load_flight(d)
         site = load_site(site_arg or flight.site_path)
-        frames = flight.frames[::every]
+        frames = flight.frames[offset::every]
         if limit:
             frames = frames[:limit]
         items = []
@@ -91,7 +108,7 @@ def run_flights(args) -> dict:
     from aeromap_fg.frontend.localizer import Localizer
     from aeromap_fg.frontend.matchers import make_matcher
 
-    groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site)
+    groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site, args.offset)
     matcher = make_matcher(args.matcher, **({"num_threads": args.threads} if args.matcher not in ("sift",) else {}))
     methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
     for solver in args.solvers or []:
@@ -101,31 +118,46 @@ def run_flights(args) -> dict:
     results = {}
     for name, cfg in methods.items():
         errors, statuses, ms, nees_values, per_frame = [], {}, [], [], []
+        cpu = []
         for flight, site, items in groups:
+            if args.vegetation_from_truth and not np.any(getattr(site, "vegetation", None)):
+                veg = vegetation_from_truth(site)
+                if veg is not None:
+                    site.vegetation = veg
             base = {"matcher": args.matcher, "adapter": args.adapter, **dict(args.set or [])}
             if args.osm_dilate_m is not None:
                 base["osm_dilate_m"] = args.osm_dilate_m
             loc = Localizer(site, flight.camera, {**base, **cfg}, matcher=matcher)
             for frame, T_true, prior in items:
-                m = loc.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
+                image = flight.read_image(frame)
+                c0 = time.process_time()
+                kwargs = {}
+                if args.prior_cov:  # as the offline ``localize`` passes it
+                    from aeromap_fg.frontend.priors import prior_covariance
+
+                    kwargs["prior_cov"] = prior_covariance(prior, args.prior_sigma, args.heading_sigma)
+                m = loc.localize(image, frame.t, frame.gimbal_rpy_deg, prior, **kwargs)
+                cpu.append(1000 * (time.process_time() - c0))
                 statuses[m.status] = statuses.get(m.status, 0) + 1
                 ms.append(m.extras.get("ms_total", 0.0))
                 errors.append(np.linalg.norm(m.T_world_body[:3, 3] - T_true[:3, 3]) if m.status == "ok" else np.inf)
                 per_frame.append({"flight": flight.name, "t": float(frame.t), "status": m.status,
                                   "error_m": float(errors[-1]) if np.isfinite(errors[-1]) else None,
-                                  **{k: int(m.extras.get(k, 0)) for k in ("n_raw", "n_masked", "n_inliers")}})
+                                  **{k: int(m.extras.get(k, 0) or 0) for k in ("n_raw", "n_masked", "n_inliers")},
+                                  **{k: m.extras.get(k) for k in ("match_gsd_m", "search_mode", "rectification", "yaw_offset_deg", "n_vegetation") if k in m.extras}})
                 if m.status == "ok":
                     nees_values.append(nees(m.T_world_body, T_true, m.cov_xi))
         r = stats(np.array(errors), len(errors), args.success_m)
         # NEES of the raw covariance (6 = consistent): the factor the back end has to calibrate
-        r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)),
+        r.update(statuses=statuses, ms_per_frame=float(np.mean(ms)), cpu_ms_per_frame=float(np.mean(cpu)) if cpu else None,
                  median_nees=float(np.median(nees_values)) if nees_values else None, per_frame=per_frame)
         results[name] = r
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
-    return {"dataset": "flights", "flights": [str(f) for f in args.flight], "every": args.every, "limit": args.limit,
+    return {"dataset": "flights", "load_average": list(os.getloadavg()), "flights": [str(f) for f in args.flight], "every": args.every, "offset": args.offset, "limit": args.limit,
             "matcher": args.matcher, "adapter": args.adapter, "settings": dict(args.set or []), "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
-            "heading_sigma_deg": args.heading_sigma, "success_m": args.success_m, "seed": args.seed, "results": results}
+            "heading_sigma_deg": args.heading_sigma, "prior_cov": args.prior_cov,
+            "vegetation_from_truth": args.vegetation_from_truth, "success_m": args.success_m, "seed": args.seed, "results": results}
 
 
 def synthetic_scene(rng, n, outliers, sigma):
@@ -244,6 +276,7 @@ def main(argv=None) -> int:
     f.add_argument("--matcher", default="sift")
     f.add_argument("--adapter", default="none")
     f.add_argument("--every", type=int, default=5)
+    f.add_argument("--offset", type=int, default=0, help="start at this frame (held-out splits: tune on one offset, report another)")
     f.add_argument("--limit", type=int)
     f.add_argument("--prior-sigma", type=float, default=20.0)
     f.add_argument("--heading-sigma", type=float, default=5.0)
@@ -252,6 +285,9 @@ def main(argv=None) -> int:
     f.add_argument("--set", action="append", type=frontend_setting, metavar="KEY=VALUE",
                    help="a front-end setting for every method (LocalizerConfig key, YAML value), e.g. yaw_check_inliers=0")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--prior-cov", action="store_true", help="pass the priors' covariance (--prior-sigma, --heading-sigma) as `localize` does")
+    f.add_argument("--vegetation-from-truth", action="store_true",
+                   help="sites without a vegetation layer: take the simulator's tree crowns from truth/ (measurement only)")
     f.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "1")))
     f.add_argument("--out", type=Path)
     s = sub.add_parser("solvers")

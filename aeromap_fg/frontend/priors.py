@@ -37,3 +37,20 @@ def noisy_prior(T_ref: np.ndarray, rng: np.random.Generator, sigma_m: float = 20
     T[:2, 3] += sigma_m * rng.standard_normal(2) if sigma_m > 0 else 0.0
     T[2, 3] += height_sigma_m * rng.standard_normal() if height_sigma_m > 0 else 0.0
     return T
+
+
+def prior_covariance(T_prior: np.ndarray, sigma_m: float = 20.0, heading_sigma_deg: float = 5.0, height_sigma_m: float = 0.0,
+                     floor: float = 1e-6) -> np.ndarray:
+    """The 6x6 covariance (tangent order [rx, ry, rz, tx, ty, tz], body-frame right
+    perturbation, ``aeromap_fg.types``) of the errors ``noisy_prior`` draws around ``T_prior``:
+    world E/N sigma_m, U height_sigma_m, a heading turn about the world z axis.  Unmodelled
+    directions (roll, pitch) get ``floor`` so that the matrix stays positive definite."""
+    for name, v in (("sigma_m", sigma_m), ("heading_sigma_deg", heading_sigma_deg), ("height_sigma_m", height_sigma_m)):
+        if not (np.isfinite(v) and v >= 0):
+            raise InputError(f"prior {name} must be a finite number >= 0, got {v}")
+    R = np.asarray(T_prior, float)[:3, :3]
+    z_body = R.T @ np.array([0.0, 0.0, 1.0])  # a world-z turn w_world = R w_body
+    cov = np.zeros((6, 6))
+    cov[:3, :3] = np.radians(heading_sigma_deg) ** 2 * np.outer(z_body, z_body) + floor * np.eye(3)
+    cov[3:, 3:] = R.T @ np.diag([sigma_m**2, sigma_m**2, height_sigma_m**2]) @ R + floor * np.eye(3)
+    return cov
