@@ -105,8 +105,12 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                       backend: str = "paper", backend_overrides: dict | None = None, frontend: str = "default",
                       frontend_overrides: dict | None = None, odometry: str = "ref-odom", odometry_seed: int = 0,
                       odometry_rate: float | None = None, config: OnlineConfig = OnlineConfig(), evaluate: bool = True,
-                      progress: bool = True):
-    """The paper's loop on a flight directory, written as a run directory (+ metrics if gt exists)."""
+                      progress: bool = True, force: bool = True):
+    """The paper's loop on a flight directory, written as a run directory (+ metrics if gt exists).
+
+    The run directory is written atomically; ``force=False`` refuses a non-empty ``out_dir``
+    (checked before the flight is localized).
+    """
     from pathlib import Path
 
     from aeromap_fg.backend import make_estimator
@@ -115,11 +119,12 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     from aeromap_fg.flight import load_flight
     from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer
     from aeromap_fg.io.measurements import write_measurements
-    from aeromap_fg.pipeline.rundir import write_run_dir
+    from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
+    from aeromap_fg.io.rundir import write_run_files
     from aeromap_fg.pipeline.steps import frontend_config, initial_estimate, odometry_steps, update_record
     from aeromap_fg.site import load_site
 
-    out = Path(out_dir)
+    out = check_output_dir(out_dir, force=force, what="run directory")
     flight = load_flight(flight_path)
     site_path = site_path or flight.site_path
     if site_path is None:
@@ -148,20 +153,20 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                           "max": float(np.max(online.latencies_s)) if online.latencies_s else None}
     stats["updates"] = update_record(est)
     result = FuseResult(est.trajectory("causal"), est.trajectory("smoothed"), stats)
-    out.mkdir(parents=True, exist_ok=True)
-    measurements = write_measurements(out / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS)
-    label = label or estimator
-    gt_path = Path(flight_path) / "gt.tum"
-    write_run_dir(out, label=label, result=result, estimator=est, gt=gt_path, flight=flight.name, site=site_path,
-                  measurements=measurements,
-                  config={"mode": "online", "estimator": estimator, "backend": backend_config, "frontend": frontend,
-                          "frontend_overrides": frontend_overrides or {}, "odometry": odometry,
-                          "odometry_seed": odometry_seed, "online": config},
-                  inputs={"gt": gt_path, "flight_frames": Path(flight_path) / "frames" / "frames.csv",
-                          "camera": Path(flight_path) / "camera.yaml", "site": site_path})
-    if evaluate:
-        from aeromap_fg.evaluation.evaluator import evaluate as evaluate_trajectories
+    with atomic_output_dir(out, force=force, what="run directory") as tmp:
+        measurements = write_measurements(tmp / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS)
+        label = label or estimator
+        gt_path = Path(flight_path) / "gt.tum"
+        write_run_files(tmp, anchor=out, label=label, result=result, estimator=est, gt=gt_path, flight=flight.name,
+                        site=site_path, measurements=measurements,
+                        config={"mode": "online", "estimator": estimator, "backend": backend_config, "frontend": frontend,
+                                "frontend_overrides": frontend_overrides or {}, "odometry": odometry,
+                                "odometry_seed": odometry_seed, "online": config},
+                        inputs={"gt": gt_path, "flight_frames": Path(flight_path) / "frames" / "frames.csv",
+                                "camera": Path(flight_path) / "camera.yaml", "site": site_path})
+        if evaluate:
+            from aeromap_fg.evaluation.evaluator import evaluate as evaluate_trajectories
 
-        metrics = evaluate_trajectories(flight.gt, {f"{label}/causal": result.causal, f"{label}/smoothed": result.smoothed})
-        (out / "metrics.json").write_text(__import__("json").dumps(metrics, indent=2, default=float))
+            metrics = evaluate_trajectories(flight.gt, {f"{label}/causal": result.causal, f"{label}/smoothed": result.smoothed})
+            (tmp / "metrics.json").write_text(__import__("json").dumps(metrics, indent=2, default=float))
     return out
