@@ -427,8 +427,10 @@ class Localizer:
         in_band = lo <= adapter_width / width_m <= hi
         if trust_heading and heading_rad is not None:
             yaw, yaw_src = heading_rad, "prior"
-        else:
+        elif result.confidence > 0:
             yaw, yaw_src = float(result.yaw_rad), "adapter"
+        else:  # confidence 0: the adapter found no yaw (its scale may still hold)
+            yaw, yaw_src = fallback_yaw, fallback_src
         return Rectification(adapter_width if in_band else width_m, yaw, float(result.scale), float(result.confidence),
                              f"{yaw_src}/{'adapter' if in_band else 'refused'}")
 

@@ -230,17 +230,24 @@ def test_learned_informative_flags_follow_chance():
     assert informative({}) == (False, False)
 
 
-def test_learned_yaw_source_uses_the_prior_heading_when_the_model_yaw_is_at_chance():
+def test_learned_yaw_source_auto_never_returns_the_prior_heading():
+    """Issue 12: auto with a yaw head at chance measured nothing and handed the prior heading
+    back whenever one was given (the localizer always gave one), so a half-turned metadata
+    heading went through unchecked.  Only yaw_source prior, asked for by name, returns it."""
     u, t = _rgb(1, 128, 128), _rgb(2, 128, 128)
-    prior = AdapterPrior(heading_rad=7.0)
+    prior = AdapterPrior(heading_rad=7.0, tile_size_m=300.0)
     auto = make_adapter("learned")
     model = make_adapter("learned", yaw_source="model")
     r_model = model.estimate(u, t, prior)
     assert r_model.extras["yaw_source"] == "model"
-    if not auto.yaw_informative:  # the shipped model (see its card): yaw from the prior, scale from the model
+    if not auto.yaw_informative:  # the shipped model (see its card): Fourier-Mellin's yaw, or none
         r = auto.estimate(u, t, prior)
-        assert r.yaw_rad == pytest.approx(7.0 - 2 * math.pi) and r.extras["yaw_source"] == "prior"
-        assert r.extras["model_yaw_rad"] == pytest.approx(r_model.yaw_rad, abs=1e-6) and r.scale == pytest.approx(r_model.scale)
+        assert r.extras["yaw_source"] in ("fourier-mellin", "none") and r.scale == pytest.approx(r_model.scale)
+        assert r.yaw_rad != pytest.approx(7.0 - 2 * math.pi)
+        if r.extras["yaw_source"] == "none":
+            assert r.confidence == 0.0 and r.yaw_rad == 0.0
+    by_name = make_adapter("learned", yaw_source="prior").estimate(u, t, prior)
+    assert by_name.extras["yaw_source"] == "prior" and by_name.yaw_rad == pytest.approx(7.0 - 2 * math.pi)
     north = make_adapter("learned", yaw_source="prior").estimate(u, t)  # no heading given: north-up, as none
     assert north.extras["yaw_source"] == "north" and north.yaw_rad == 0.0 and north.scale == pytest.approx(r_model.scale)
     with pytest.raises(ConfigError, match="yaw_source"):
@@ -261,8 +268,9 @@ def test_learned_scale_then_fourier_mellin_yaw(naip, scale, yaw_deg):
     assert r.extras["yaw_source"] == "fourier-mellin" and r.scale == pytest.approx(m.scale)
     assert abs(math.log(r.scale / scale)) < math.log(1.3)  # the model's error (held-out median 0.11)
     assert yaw_error_deg(r.yaw_rad, math.radians(yaw_deg)) < 3.0 and r.confidence > 0.3
-    # a prior heading still wins over the measured yaw (as before)
-    assert auto.estimate(uav, tile, AdapterPrior(tile_size_m=size, heading_rad=1.0)).extras["yaw_source"] == "prior"
+    # a prior heading no longer replaces the measured yaw (issue 12)
+    with_heading = auto.estimate(uav, tile, AdapterPrior(tile_size_m=size, heading_rad=1.0))
+    assert with_heading.extras["yaw_source"] == "fourier-mellin" and with_heading.yaw_rad == pytest.approx(r.yaw_rad)
     with pytest.raises(ConfigError, match="fm_scale_tolerance"):
         make_adapter("learned", fm_scale_tolerance=0.9)
 

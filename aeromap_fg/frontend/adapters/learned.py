@@ -62,9 +62,10 @@ class LearnedAdapter(ScaleYawAdapter):
     the tile it is given); yaw_head: ``auto`` (the head the training validation preferred,
     read from the model's metadata), ``regression`` (the paper's (cos, sin) output) or
     ``bins`` (the yaw-bin distribution's peak); yaw_source: ``auto`` (the model's yaw when
-    its card shows it beats chance, else the prior heading when one is given, else
-    ``fourier-mellin``), ``model``, ``prior`` (the prior heading, as the ``none`` adapter;
-    the model then gives scale only) or ``fourier-mellin`` (the model's scale sets the
+    its card shows it beats chance, else ``fourier-mellin``: auto never returns the prior
+    heading, so a wrong metadata heading is not passed through), ``model``, ``prior`` (the
+    prior heading, as the ``none`` adapter; the model then gives scale only; asked for by
+    name only) or ``fourier-mellin`` (the model's scale sets the
     footprint, then Fourier-Mellin phase correlation finds the yaw, searching scales within
     ``fm_scale_tolerance`` of the model's; the model's scale is kept and the correlation is
     the confidence).
@@ -123,9 +124,10 @@ class LearnedAdapter(ScaleYawAdapter):
             log.warning("learned adapter %s: its validation median |log-scale| error %.3f is no better than chance (%.3f); "
                         "its scale output is not informative, retrain it (aeromap-fg train-adapter)", path.name,
                         self.validation.get("median_abs_log_scale", float("nan")), CHANCE_MEDIAN_ABS_LOG_SCALE)
-        # a yaw at chance would rotate the tile at random: prefer the prior heading then, and
-        # without one measure it (Fourier-Mellin at the model's scale)
-        self.yaw_source = yaw_source if yaw_source != "auto" else ("model" if self.yaw_informative else "prior")
+        # a yaw at chance would rotate the tile at random: measure it then (Fourier-Mellin at the
+        # model's scale); the prior heading only when asked for by name (the localizer decides
+        # whether a heading is trusted, from the prior's covariance)
+        self.yaw_source = yaw_source if yaw_source != "auto" else ("model" if self.yaw_informative else "fourier-mellin")
         self._fm = None
         if yaw_source == "fourier-mellin" or (yaw_source == "auto" and not self.yaw_informative):
             from aeromap_fg.frontend.adapters.fourier_mellin import FourierMellinAdapter
@@ -164,12 +166,13 @@ class LearnedAdapter(ScaleYawAdapter):
             return AdapterResult(scale, 0.0, float(conf[0]), extras)
         if not (math.isfinite(scale) and scale > 0):  # out of the model's range: nothing to search around
             extras["yaw_source"] = "none"
-            return AdapterResult(scale, float(prior.heading_rad or 0.0), 0.0, extras)
+            return AdapterResult(scale, 0.0, 0.0, extras)  # no yaw (north-up, confidence 0), never the prior's
         # the model's footprint, then Fourier-Mellin for the yaw
         side = prior.tile_size_m or 1.0
         fm = self._fm.estimate(uav, tile, AdapterPrior(tile_size_m=side, footprint_m=scale * side))
         extras.update(yaw_source="fourier-mellin", model_scale=scale, fm=fm.extras)
         if fm.confidence <= 0.0:  # no candidate in the tolerance: the model's scale, no yaw
-            return AdapterResult(scale, float(prior.heading_rad or 0.0), 0.0, extras)
+            extras["yaw_source"] = "none"
+            return AdapterResult(scale, 0.0, 0.0, extras)
         # the yaw only: on held-out cross-year pairs the model's scale is the better one
         return AdapterResult(scale, fm.yaw_rad, fm.confidence, extras)
