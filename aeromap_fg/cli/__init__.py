@@ -16,6 +16,15 @@ from aeromap_fg import __version__
 from aeromap_fg.errors import AeromapError
 
 
+def plugin_names(registry, exclude: tuple[str, ...] = ()) -> str:
+    """``{a,b,c}``: a registry's names for an argument's metavar.
+
+    The names are shown, not enforced by argparse: the registry itself refuses an unknown
+    name with one line naming the known ones (and a plug-in installed later just works).
+    """
+    return "{" + ",".join(n for n in registry.names() if n not in exclude) + "}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Assemble the parser from every command module in ``aeromap_fg.cli``."""
     parser = argparse.ArgumentParser(prog="aeromap-fg", description="Map-anchored GNSS-denied UAV localization.")
@@ -46,6 +55,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.verbose:
             raise
         print(f"aeromap-fg {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # an unwritable --out, a full disk, ...: one line naming the file, like AeromapError
+        if args.verbose:
+            raise
+        what = f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else str(exc) or type(exc).__name__
+        print(f"aeromap-fg {args.command}: error: {what}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("aeromap-fg: interrupted", file=sys.stderr)

@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import argparse
 
+from aeromap_fg.cli import plugin_names
+from aeromap_fg.plugins import ADAPTERS, ESTIMATORS, MATCHERS, ODOMETRY
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("run", help="online localization: estimator-predicted tiles, delayed measurements, one estimator")
     p.add_argument("--flight", required=True, help="flight directory")
     p.add_argument("--site", help="site directory (default: the one named in flight.yaml)")
-    p.add_argument("--estimator", default="ekf", help="ekf, fixed-lag, isam2 or a plug-in name")
+    p.add_argument("--estimator", default="ekf", metavar=plugin_names(ESTIMATORS), help="estimator")
     p.add_argument("--lag", type=float, help="fixed-lag window in seconds")
-    p.add_argument("--backend", default="paper", help="backend preset (configs/backend/) or YAML")
-    p.add_argument("--frontend", default="default", help="front-end preset (configs/frontend/) or YAML")
-    p.add_argument("--matcher", help="override the matcher")
-    p.add_argument("--adapter", help="override the scale-yaw adapter")
-    p.add_argument("--odometry", default="ref-odom", choices=["ref-odom", "orb-vo"], help="odometry source")
+    p.add_argument("--backend", default="paper", help="backend preset (aeromap_fg/configs/backend/) or YAML")
+    p.add_argument("--frontend", default="default", help="front-end preset (aeromap_fg/configs/frontend/) or YAML")
+    p.add_argument("--matcher", metavar=plugin_names(MATCHERS), help="override the matcher")
+    p.add_argument("--adapter", metavar=plugin_names(ADAPTERS), help="override the scale-yaw adapter")
+    p.add_argument("--odometry", default="ref-odom", metavar=plugin_names(ODOMETRY, exclude=("file",)), help="odometry source")
     p.add_argument("--odometry-seed", type=int, default=0)
     p.add_argument("--latency", default="measured", help="'measured' (front-end wall time) or seconds capture -> arrival")
     p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame")
