@@ -139,6 +139,8 @@ def test_cli_localize_writes_the_measurements_csv(tiny_world, tmp_path):
         T = interpolate_pose(flight.gt.timestamps, flight.gt.poses, r.t_capture)
         assert np.linalg.norm(r.T_world_body[:3, 3] - T[:3, 3]) < 5.0
         assert r.extras["n_inliers"] >= 12 and r.extras["ms_total"] > 0
+        # the CLI runs the localize stage: arrival = capture + the measured front-end time
+        assert r.t_arrival == pytest.approx(r.t_capture + r.extras["ms_total"] / 1000.0, abs=1e-6)
     assert (tmp_path / "m.yaml").is_file()
 
 
