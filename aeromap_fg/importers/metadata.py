@@ -209,7 +209,7 @@ def _to_dms(value: float):
     return (_rational(d, 1), _rational(m, 1), _rational(s, 1_000_000))
 
 
-def build_exif(*, make: str, model: str, lat: float, lon: float, altitude: float, time: dt.datetime,
+def build_exif(*, make: str, model: str, lat: float | None, lon: float | None, altitude: float, time: dt.datetime,
                focal_length_mm: float | None = None, focal_35mm: int | None = None,
                focal_plane_px_per_mm: float | None = None, width: int | None = None, height: int | None = None):
     """A Pillow ``Image.Exif`` with the tags a drone camera writes (GPS, time with sub-seconds, focal length)."""
@@ -218,14 +218,15 @@ def build_exif(*, make: str, model: str, lat: float, lon: float, altitude: float
     exif = Image.Exif()
     exif[_MAKE] = make
     exif[_MODEL] = model
-    gps = exif.get_ifd(_GPS_IFD)
-    gps[0] = b"\x02\x03\x00\x00"  # GPSVersionID 2.3
-    gps[_GPS_LAT_REF] = "N" if lat >= 0 else "S"
-    gps[_GPS_LAT] = _to_dms(lat)
-    gps[_GPS_LON_REF] = "E" if lon >= 0 else "W"
-    gps[_GPS_LON] = _to_dms(lon)
-    gps[_GPS_ALT_REF] = 0 if altitude >= 0 else 1
-    gps[_GPS_ALT] = _rational(abs(altitude), 1000)
+    if lat is not None and lon is not None:  # None: a photo without a fix (the importers' refusal is tested)
+        gps = exif.get_ifd(_GPS_IFD)
+        gps[0] = b"\x02\x03\x00\x00"  # GPSVersionID 2.3
+        gps[_GPS_LAT_REF] = "N" if lat >= 0 else "S"
+        gps[_GPS_LAT] = _to_dms(lat)
+        gps[_GPS_LON_REF] = "E" if lon >= 0 else "W"
+        gps[_GPS_LON] = _to_dms(lon)
+        gps[_GPS_ALT_REF] = 0 if altitude >= 0 else 1
+        gps[_GPS_ALT] = _rational(abs(altitude), 1000)
     ex = exif.get_ifd(_EXIF_IFD)
     local = time.replace(tzinfo=None)
     ex[_DATETIME_ORIGINAL] = local.strftime("%Y:%m:%d %H:%M:%S")
@@ -234,7 +235,7 @@ def build_exif(*, make: str, model: str, lat: float, lon: float, altitude: float
         off = time.utcoffset().total_seconds() / 60
         ex[_OFFSET_TIME_ORIGINAL] = f"{'+' if off >= 0 else '-'}{int(abs(off)) // 60:02d}:{int(abs(off)) % 60:02d}"
     if focal_length_mm is not None:
-        ex[_FOCAL_LENGTH] = _rational(focal_length_mm, 1000)
+        ex[_FOCAL_LENGTH] = _rational(focal_length_mm, 1_000_000)
     if focal_35mm is not None:
         ex[_FOCAL_35MM] = int(focal_35mm)
     if focal_plane_px_per_mm is not None:

@@ -107,13 +107,16 @@ def import_photos(folder: str | Path, site_path: str | Path, out: str | Path, *,
         camera, cam_record = camera_from_exif(mds[0], str(mds[0].path))
     camera = with_gimbal_offset(camera, gimbal_offset_m)
 
+    att = [_attitude(m, assume_nadir) for m in mds]  # refuse a photo without attitude before anything else
     lat = np.array([m.lat for m in mds])
     lon = np.array([m.lon for m in mds])
-    absolute = np.array([np.nan if (v := xmp_number(m, DJI_NS, "AbsoluteAltitude")) is None else v for m in mds])
-    abs_field = "XMP drone-dji:AbsoluteAltitude"
-    if np.isnan(absolute).all():
-        absolute = np.array([np.nan if m.gps_altitude is None else m.gps_altitude for m in mds])
-        abs_field = "EXIF GPSAltitude"
+    # XMP AbsoluteAltitude where present (DJI's, to the centimetre), else EXIF GPSAltitude (same datum on DJI)
+    xmp_abs = np.array([np.nan if (v := xmp_number(m, DJI_NS, "AbsoluteAltitude")) is None else v for m in mds])
+    exif_abs = np.array([np.nan if m.gps_altitude is None else m.gps_altitude for m in mds])
+    absolute = np.where(np.isfinite(xmp_abs), xmp_abs, exif_abs)
+    used = [f for f, ok in (("XMP drone-dji:AbsoluteAltitude", np.isfinite(xmp_abs).any()),
+                            ("EXIF GPSAltitude", (~np.isfinite(xmp_abs) & np.isfinite(exif_abs)).any())) if ok]
+    abs_field = " / ".join(used) or "EXIF GPSAltitude"
     relative = np.array([np.nan if (v := xmp_number(m, DJI_NS, "RelativeAltitude")) is None else v for m in mds])
     bad_abs = next((m for m, v in zip(mds, absolute) if not np.isfinite(v)), None)
     bad_rel = next((m for m, v in zip(mds, relative) if not np.isfinite(v)), None)
@@ -128,7 +131,6 @@ def import_photos(folder: str | Path, site_path: str | Path, out: str | Path, *,
     check_inside_site(site, e, n, str(folder))
 
     # attitude -> R_world_body, R_world_camera -> the project's gimbal angles
-    att = [_attitude(m, assume_nadir) for m in mds]
     sources = sorted({a[2] for a in att})
     course = cv.heading_from_track(e, n)
     R_wb = np.zeros((len(mds), 3, 3))

@@ -31,7 +31,7 @@ from aeromap_fg.errors import InputError
 SIM_EPOCH = dt.datetime(2026, 6, 1, 10, 0, 0, tzinfo=dt.timezone(dt.timedelta(hours=2)))
 
 
-def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float, lon: float, absolute_altitude: float,
+def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: float | None, absolute_altitude: float,
                 relative_altitude: float | None, time: dt.datetime, body_ypr_deg=None, camera_ypr_deg=None,
                 camera=None, make: str = "DJI", model: str = "FC-SIM", quality: int = 95) -> Path:
     """One JPEG with DJI-style EXIF and XMP; angles in the maker's NED convention (``importers.conventions``)."""
