@@ -109,7 +109,11 @@ def atomic_output_dir(target: str | Path, *, force: bool = False, what: str = "o
             try:
                 yield tmp
             except OSError as exc:
-                raise InputError(_describe(exc, Path(exc.filename) if exc.filename else target)) from None
+                where = Path(str(exc.filename).replace(str(tmp), str(target))) if exc.filename else target
+                raise InputError(_describe(exc, where)) from None
+            except InputError as exc:
+                # name the file the user asked for, not its temporary twin
+                raise InputError(str(exc).replace(str(tmp), str(target))) from None
             _replace(tmp, target)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)

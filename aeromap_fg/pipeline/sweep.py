@@ -242,11 +242,14 @@ def _die_with_parent(parent_pid: int) -> None:
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel queued jobs and kill the running ones now (Ctrl-C, or the parent failing)."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
+    # the executor keeps its processes in a private dict (3.14 adds kill_workers()); take them
+    # before shutdown(), which forgets them
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
         if process.is_alive():
             process.kill()
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
         process.join(timeout=5)
 
 

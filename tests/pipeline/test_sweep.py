@@ -91,3 +91,161 @@ def test_directory_hash_follows_content_and_is_memoised(tmp_path):
     assert sha256_tree(tmp_path / "d") == first
     (tmp_path / "d" / "a.txt").write_text("two")  # new size/mtime: hashed again
     assert sha256_tree(tmp_path / "d") != first
+
+
+# ------------------------------------------------------------------ a cache that checks itself
+def _entry(tmp_path: Path, x: int = 3):
+    cache = tmp_path / "cache"
+    job = _jobs(tmp_path, [x])[0]
+    first = run_sweep([job], cache, workers=1, progress=False)
+    assert not first.results[0].cached
+    return cache, job, cache / job.key()
+
+
+@pytest.mark.parametrize("damage, named", [
+    (lambda d: (d / RESULT_FILE).write_text((d / RESULT_FILE).read_text()[:40]), "result.json cannot be read"),
+    (lambda d: (d / RESULT_FILE).write_text("{}"), "result.json is incomplete"),
+    (lambda d: (d / "out.txt").unlink(), "out.txt is missing"),
+    (lambda d: (d / "out.txt").write_text("1"), "out.txt has 1 bytes, 2 were written"),
+    (lambda d: (d / "out.txt").write_text("99"), "out.txt was modified"),
+])
+def test_damaged_cache_entry_is_named_and_recomputed(tmp_path, caplog, damage, named):
+    cache, job, entry = _entry(tmp_path)
+    record = json.loads((entry / RESULT_FILE).read_text())
+    assert record["outputs"]["out.txt"]["size"] == 2 and len(record["outputs"]["out.txt"]["sha256"]) == 64
+    damage(entry)
+    with caplog.at_level("WARNING"):
+        again = run_sweep([job], cache, workers=1, progress=False)
+    r = again.results[0]
+    assert not r.cached and r.ok and r.result["value"]["value"] == 10
+    assert named in r.recomputed and named in caplog.text and job.label in caplog.text
+    assert _calls(tmp_path) == [3, 3]  # really recomputed
+    assert (entry / "out.txt").read_text() == "10"
+    third = run_sweep([job], cache, workers=1, progress=False)  # and now sound again
+    assert third.n_cached == 1 and _calls(tmp_path) == [3, 3]
+
+
+def test_damaged_entry_is_recomputed_by_workers_too(tmp_path):
+    cache, job, entry = _entry(tmp_path)
+    (entry / "out.txt").write_text("77")
+    jobs = [job] + _jobs(tmp_path, [4])
+    again = run_sweep(jobs, cache, workers=2, progress=False)
+    assert [r.cached for r in again.results] == [False, False]
+    assert "modified" in again.results[0].recomputed and (entry / "out.txt").read_text() == "10"
+
+
+def test_raise_failures_names_the_job(tmp_path):
+    from aeromap_fg.errors import AeromapError
+
+    summary = run_sweep(_jobs(tmp_path, [7], fail=True), tmp_path / "cache", workers=1, progress=False)
+    with pytest.raises(AeromapError, match=r"1 job\(s\) failed; first: x=7: RuntimeError: asked to fail"):
+        summary.raise_failures()
+
+
+# ------------------------------------------------------------------ no orphan workers, prompt Ctrl-C
+def sleep_job(params: dict, out_dir: Path) -> dict:
+    """Record that the job started (with the worker's pid), then sleep."""
+    import os
+    import time
+
+    (Path(params["dir"]) / f"started-{params['x']}").write_text(str(os.getpid()))
+    time.sleep(params["sleep"])
+    return {}
+
+
+_SWEEP_SCRIPT = """
+import signal
+import sys
+from pathlib import Path
+# a shell started in the background (CI, this test's parent) may ignore SIGINT; a terminal does not
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from aeromap_fg.pipeline.sweep import Job, run_sweep
+d = Path(sys.argv[1])
+jobs = [Job("tests.pipeline.test_sweep:sleep_job", {"x": x, "dir": str(d), "sleep": 60}, label=f"s{x}") for x in range(6)]
+try:
+    run_sweep(jobs, d / "cache", workers=2, progress=False)
+except KeyboardInterrupt:
+    sys.exit(130)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state not in ("Z", "X")  # a zombie has stopped running; whoever adopted it reaps it
+
+
+def _start_sweep(tmp_path: Path):
+    import subprocess
+    import sys
+    import time
+
+    repo = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen([sys.executable, "-c", _SWEEP_SCRIPT, str(tmp_path)], cwd=repo, start_new_session=True,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list(tmp_path.glob("started-*"))) < 2:
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"the sweep did not start two workers: {proc.stderr.read()}")
+        time.sleep(0.1)
+    pids = [int(p.read_text()) for p in tmp_path.glob("started-*")]
+    return proc, pids
+
+
+def _wait_gone(pids, seconds: float) -> list[int]:
+    import time
+
+    deadline = time.monotonic() + seconds
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return [p for p in pids if _alive(p)]
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_sigkill_of_the_parent_leaves_no_worker(tmp_path):
+    import os
+    import signal
+    import time
+
+    proc, pids = _start_sweep(tmp_path)
+    assert proc.pid not in pids
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    left = _wait_gone(pids, 10)
+    for pid in left:  # clean up before failing
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their parent"
+    time.sleep(1.0)
+    assert len(list(tmp_path.glob("started-*"))) == 2, "a queued job started after the parent died"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_ctrl_c_stops_the_sweep_and_its_workers_promptly(tmp_path):
+    import os
+    import signal
+    import time
+
+    import subprocess
+
+    proc, pids = _start_sweep(tmp_path)
+    start = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+    try:
+        rc = proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        for pid in pids:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        pytest.fail("the sweep did not stop within 20 s of Ctrl-C")
+    seconds = time.monotonic() - start
+    left = _wait_gone(pids, 5)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    stderr = proc.stderr.read()
+    assert rc == 130 and seconds < 10, (rc, seconds, stderr)
+    assert not left, f"workers {left} still running after Ctrl-C"
+    assert "Traceback" not in stderr, stderr  # the workers got no SIGINT of their own
