@@ -1,14 +1,16 @@
 """``aeromap-fg evaluate``: compare estimated trajectories with ground truth (metrics, tables, plots).
 
-Two modes:
+Three modes:
   aeromap-fg evaluate --gt GT --est NAME=PATH [NAME=PATH ...] --out DIR
   aeromap-fg evaluate --runs RUNS_DIR --out DIR   (every run directory below RUNS_DIR)
+  aeromap-fg evaluate --metrics METRICS_JSON --out DIR   (tables and pooled figures again from saved metrics)
+
+Argument parsing only: the work is :func:`aeromap_fg.evaluation.entry.evaluate_to_dir`.
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from aeromap_fg.errors import InputError
 
@@ -17,10 +19,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "evaluate", help="APE, success rate, RPE vs length, KITTI drift, NEES; tables and plots",
         description="Evaluate estimated trajectories against ground truth. Writes DIR/metrics.json, "
-                    "DIR/table.{md,csv,json} and figures (PNG and PDF).")
+                    "DIR/table.{md,csv,json,tex}, figures (PNG, PDF and SVG) and DIR/report.html.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--gt", help="ground-truth trajectory file")
     src.add_argument("--runs", metavar="RUNS_DIR", help="evaluate every run directory (with run.json) below RUNS_DIR")
+    src.add_argument("--metrics", metavar="METRICS_JSON",
+                     help="re-render tables, pooled figures and report.html from a saved metrics.json")
     p.add_argument("--est", nargs="+", metavar="NAME=PATH", default=[], help="estimated trajectories (with --gt)")
     p.add_argument("--format", default="tum", help="tum (default), kitti (no timestamps: by index) or euroc "
                                                  "(ground truth in EuRoC csv, estimates TUM)")
@@ -39,6 +43,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plane", choices=["auto", "xy", "xz"], default="auto",
                    help="axes of the trajectory plot: xy (site E, N), xz (camera-frame data); auto: xz for kitti")
     p.add_argument("--no-plots", action="store_true", help="write metrics and tables only")
+    p.add_argument("--methods", help="draw only these methods in figures and table.tex: names or shell patterns, "
+                                     "comma-separated (e.g. 'isam2/*,ekf/causal')")
+    p.add_argument("--preset", choices=["all", "headline"], default="all",
+                   help="methods to draw: all (default) or headline (baselines, the causal filter, smoothed outputs)")
+    p.add_argument("--style", choices=["paper", "slides"], default="paper",
+                   help="figure size and fonts: paper (3.5 in column, default) or slides")
+    p.add_argument("--table-lengths", help="RPE lengths of table.tex, metres (comma list; default: up to four of --lengths)")
+    p.add_argument("--x", choices=["distance", "time"], default="distance",
+                   help="x axis of the causal-vs-smoothed error figure")
     p.add_argument("--out", required=True, help="output directory")
     p.set_defaults(handler=run)
 
@@ -77,70 +90,23 @@ def _load_site(path: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
+    from aeromap_fg.evaluation.entry import evaluate_to_dir
+    from aeromap_fg.evaluation.report import FigureOptions
 
-    from aeromap_fg.evaluation.evaluator import ALIGNMENTS, evaluate_detailed
-    from aeromap_fg.evaluation.loading import FORMATS, associate, load_trajectory, read_covariances
-    from aeromap_fg.evaluation.report import write_report
-    from aeromap_fg.evaluation.runs import evaluate_runs, read_updates
-
-    if args.align not in ALIGNMENTS:
-        raise InputError(f"unknown --align {args.align!r} (choose from {', '.join(ALIGNMENTS)})")
-    if args.format not in FORMATS:
-        raise InputError(f"unknown --format {args.format!r} (choose from {', '.join(FORMATS)})")
-    if not args.success_m > 0:
-        raise InputError(f"--success-m must be positive, got {args.success_m}")
     lengths = parse_lengths(args.lengths)
-    options = {"max_diff": args.t_max_diff, "pairs_from": args.pairs_from}
-    site = _load_site(args.site)
-
-    if args.runs:
-        if args.est or args.cov or args.updates:
-            raise InputError("--est/--cov/--updates go with --gt, not with --runs")
-        metrics = evaluate_runs(args.runs, args.out, align=args.align, lengths=lengths, success_m=args.success_m,
-                                site=site, plots=not args.no_plots, **options)
-        _print_summary(metrics["methods"], lengths, f"{len(metrics['flights'])} flight(s)")
-        print(f"wrote {args.out}/metrics.json, table.md, per_flight.md"
-              + ("" if args.no_plots else ", rpe_vs_length.png and flights/*/"))
-        return 0
-
-    if not args.est:
+    figures = FigureOptions(style=args.style, methods=args.methods, preset=args.preset, x=args.x,
+                            table_lengths=None if args.table_lengths is None else tuple(parse_lengths(args.table_lengths)),
+                            lost_m=args.success_m if args.success_m > 0 else 50.0)
+    if args.gt and not args.est:
         raise InputError("--gt needs at least one --est NAME=PATH")
-    est_paths = parse_named(args.est, "--est")
-    cov_paths = parse_named(args.cov, "--cov")
-    upd_paths = parse_named(args.updates, "--updates")
-    for flag, named in (("--cov", cov_paths), ("--updates", upd_paths)):
-        unknown = set(named) - set(est_paths)
-        if unknown:
-            raise InputError(f"{flag} names no --est: {', '.join(sorted(unknown))}")
-    updates = {}
-    for name, path in upd_paths.items():
-        if not Path(path).is_file():
-            raise InputError(f"--updates {name}: file not found: {path}")
-        found = read_updates(Path(path))
-        if found is None:
-            raise InputError(f"{path}: no 'accepted'/'rejected' update lists")
-        updates[name] = found
-    gt = load_trajectory(args.gt, args.format, role="gt", times=args.gt_times)
-    estimates = {n: load_trajectory(p, args.format, role="estimate", times=args.gt_times) for n, p in est_paths.items()}
-    covariances = {}
-    for name, path in cov_paths.items():
-        t_cov, cov = read_covariances(path)
-        est = estimates[name]
-        # Covariances follow their estimate's poses by timestamp.
-        ids = associate(type(est)(timestamps=t_cov, poses=np.tile(np.eye(4), (len(t_cov), 1, 1))), est,
-                        max_diff=args.t_max_diff, name=f"--cov {name}")
-        full = np.full((len(est), 6, 6), np.nan)
-        full[ids.est_ids] = cov[ids.gt_ids]
-        covariances[name] = full
-    results = evaluate_detailed(gt, estimates, args.align, lengths, args.success_m, covariances=covariances, **options)
-    settings = {"gt": str(args.gt), "estimates": est_paths, "format": args.format, "align": args.align,
-                "lengths_m": lengths, "success_m": args.success_m, **options}
-    plane = args.plane if args.plane != "auto" else ("xz" if args.format == "kitti" else "xy")
-    write_report(args.out, results, lengths=lengths, settings=settings, site=site, plots=not args.no_plots,
-                 plane=plane, updates=updates)
-    _print_summary({n: r.summary for n, r in results.items()}, lengths, str(args.gt))
-    print(f"wrote {args.out}/metrics.json, table.md" + ("" if args.no_plots else " and figures"))
+    methods, what = evaluate_to_dir(
+        args.out, gt=args.gt, estimates=parse_named(args.est, "--est"), runs=args.runs, metrics=args.metrics,
+        fmt=args.format, gt_times=args.gt_times, covariances=parse_named(args.cov, "--cov"),
+        updates=parse_named(args.updates, "--updates"), align=args.align, lengths=lengths, success_m=args.success_m,
+        max_diff=args.t_max_diff, pairs_from=args.pairs_from, site=_load_site(args.site), plane=args.plane,
+        plots=not args.no_plots, figures=figures)
+    _print_summary(methods, lengths, what)
+    print(f"wrote {args.out}/metrics.json, table.md, table.tex" + ("" if args.no_plots else ", figures and report.html"))
     return 0
 
 

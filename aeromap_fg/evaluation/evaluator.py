@@ -19,6 +19,7 @@ from aeromap_fg.evaluation.metrics import (
     apply_similarity,
     error_statistics,
     nees,
+    nees_values,
     rpe_at_length,
     umeyama,
 )
@@ -45,6 +46,7 @@ class MethodEvaluation:
     errors: np.ndarray  # (N,) 3D error, m
     distance: np.ndarray  # (N,) ground-truth distance flown from the first associated pose, m
     rpe_errors: dict[float, np.ndarray] = field(default_factory=dict)  # length -> translation errors
+    nees: np.ndarray | None = None  # (N,) per-pose 6-DoF NEES, NaN where no covariance; None without covariances
 
 
 def evaluate_detailed(
@@ -115,6 +117,9 @@ def evaluate_detailed(
 
         drift, drift_reason = kitti_drift(gt_poses, est_poses, KITTI_LENGTHS, step=kitti_step)
         nees_stats, nees_reason = (None, "no covariances given") if cov is None else nees(gt_poses, est_poses, cov)
+        per_pose_nees = None
+        if nees_stats is not None:  # the statistics succeeded, so the solve is not singular
+            per_pose_nees = nees_values(gt_poses, est_poses, cov)[0]
 
         summary = {
             "n_gt": int(len(gt)),
@@ -143,7 +148,7 @@ def evaluate_detailed(
         results[name] = MethodEvaluation(
             name=name, summary=summary, timestamps=gt.timestamps[assoc.gt_ids],
             gt_positions=gt_poses[:, :3, 3], est_positions=est_poses[:, :3, 3], errors=errors,
-            distance=gt_dist, rpe_errors=rpe_errors,
+            distance=gt_dist, rpe_errors=rpe_errors, nees=per_pose_nees,
         )
     return results
 

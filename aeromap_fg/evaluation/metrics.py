@@ -168,6 +168,28 @@ def se3_log(T: np.ndarray) -> np.ndarray:
     return np.hstack([w, u])
 
 
+def nees_values(gt_poses: np.ndarray, est_poses: np.ndarray, covariances: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pose 6-DoF and position-only (3-DoF) NEES; NaN where a pose has no finite covariance.
+
+    Raises ``np.linalg.LinAlgError`` on a singular covariance.
+    """
+    cov = np.asarray(covariances, dtype=float)
+    n = len(est_poses)
+    eps6, eps3 = np.full(n, np.nan), np.full(n, np.nan)
+    ok = np.all(np.isfinite(cov), axis=(1, 2))
+    if not np.any(ok):
+        return eps6, eps3
+    R_e = est_poses[:, :3, :3]
+    rel = np.tile(np.eye(4), (n, 1, 1))
+    rel[:, :3, :3] = np.einsum("nba,nbc->nac", R_e, gt_poses[:, :3, :3])
+    rel[:, :3, 3] = np.einsum("nba,nb->na", R_e, gt_poses[:, :3, 3] - est_poses[:, :3, 3])
+    xi = se3_log(rel[ok])
+    P = cov[ok]
+    eps6[ok] = np.einsum("ni,ni->n", xi, np.linalg.solve(P, xi[:, :, None])[:, :, 0])
+    eps3[ok] = np.einsum("ni,ni->n", xi[:, 3:], np.linalg.solve(P[:, 3:, 3:], xi[:, 3:, None])[:, :, 0])
+    return eps6, eps3
+
+
 def nees(gt_poses: np.ndarray, est_poses: np.ndarray, covariances: np.ndarray) -> tuple[dict | None, str | None]:
     """Normalised estimation error squared of poses with 6x6 right-perturbation covariances.
 
@@ -178,23 +200,17 @@ def nees(gt_poses: np.ndarray, est_poses: np.ndarray, covariances: np.ndarray) -
     from scipy.stats import chi2
 
     cov = np.asarray(covariances, dtype=float)
-    ok = np.all(np.isfinite(cov), axis=(1, 2))
-    if not np.any(ok):
+    if not np.any(np.all(np.isfinite(cov), axis=(1, 2))):
         return None, "no finite covariances"
-    R_e = est_poses[:, :3, :3]
-    rel = np.tile(np.eye(4), (len(est_poses), 1, 1))
-    rel[:, :3, :3] = np.einsum("nba,nbc->nac", R_e, gt_poses[:, :3, :3])
-    rel[:, :3, 3] = np.einsum("nba,nb->na", R_e, gt_poses[:, :3, 3] - est_poses[:, :3, 3])
-    xi = se3_log(rel[ok])
-    P = cov[ok]
     try:
-        eps6 = np.einsum("ni,ni->n", xi, np.linalg.solve(P, xi[:, :, None])[:, :, 0])
-        eps3 = np.einsum("ni,ni->n", xi[:, 3:], np.linalg.solve(P[:, 3:, 3:], xi[:, 3:, None])[:, :, 0])
+        eps6, eps3 = nees_values(gt_poses, est_poses, cov)
     except np.linalg.LinAlgError:
         return None, "singular covariance"
+    ok = np.isfinite(eps6)
+    eps6, eps3 = eps6[ok], eps3[ok]
     lo6, hi6 = chi2.ppf([0.025, 0.975], 6)
     return {
-        "n": int(xi.shape[0]),
+        "n": int(eps6.size),
         "mean": float(np.mean(eps6)),
         "median": float(np.median(eps6)),
         "position_mean": float(np.mean(eps3)),

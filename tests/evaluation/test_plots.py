@@ -1,4 +1,4 @@
-"""Every figure is written as PNG and PDF, is not empty and not a single colour."""
+"""Every figure is written as PNG, PDF and SVG, is not empty and not a single colour."""
 
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ from tests.evaluation.helpers import flight, perturbed
 
 
 def _check(paths, min_png=15_000):
-    png, pdf = paths
-    assert png.suffix == ".png" and pdf.suffix == ".pdf"
+    png, pdf, svg = paths[:3]
+    assert png.suffix == ".png" and pdf.suffix == ".pdf" and svg.suffix == ".svg"
     assert png.stat().st_size > min_png and pdf.stat().st_size > 5_000
     assert pdf.read_bytes()[:5] == b"%PDF-"
     img = mpimg.imread(png)[..., :3]
@@ -37,7 +37,7 @@ def evaluations():
                                  lengths=(100, 200, 500, 1000, 2000))
 
 
-def test_rpe_vs_length_with_bands_and_traces(tmp_path, evaluations):
+def test_rpe_vs_length_lines_and_percent(tmp_path, evaluations):
     gt, ev = evaluations
     curves = {n: [r.rpe_errors] * 3 for n, r in ev.items()}  # three "flights" per method
     img = _check(plot_rpe_vs_length(curves, tmp_path / "rpe"))
