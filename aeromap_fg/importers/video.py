@@ -132,6 +132,7 @@ def import_video(video: str | Path, srt: str | Path, site_path: str | Path, out:
     if len(tel["start"]) > 1 and np.median(np.diff(tel["start"])) < 1.5 / fps:  # one subtitle per frame
         if abs(len(tel["start"]) - n) > 1:
             raise InputError(f"{srt}: field FrameCnt: {len(tel['start'])} subtitles for {n} frames of {video.name}: out of step")
+    rate_hz = float(rate_hz)
     if not (rate_hz > 0):
         raise InputError(f"--rate must be positive, got {rate_hz}")
     camera = read_calibration(calibration)

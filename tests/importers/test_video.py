@@ -1,0 +1,94 @@
+"""``flight import video``: the simulator's vo stream as a video + DJI SRT, back to a flight directory."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from aeromap_fg.errors import InputError
+from aeromap_fg.flight import load_flight
+from aeromap_fg.importers.calibration import write_opencv_yaml
+from aeromap_fg.importers.video import import_video, parse_srt
+from aeromap_fg.sim.photos import flight_truth, write_video
+
+from .conftest import GEOID_N, rotation_error_deg
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory, tiny_world):
+    _, flight = tiny_world
+    d = tmp_path_factory.mktemp("video")
+    v, s = write_video(flight, d / "DJI_0001.AVI", geoid_separation_m=GEOID_N)
+    truth = flight_truth(flight, "vo")
+    write_opencv_yaml(d / "cal.yaml", truth["flight"].camera)
+    return v, s, d / "cal.yaml", truth
+
+
+def test_video_round_trip(tmp_path, tiny_world, video):
+    site, _ = tiny_world
+    v, s, cal, truth = video
+    sim = truth["flight"]
+    fps = 1.0 / np.diff(truth["t"])[0]
+    out = import_video(v, s, site, tmp_path / "flight", rate_hz=fps / 2, height_datum="orthometric",
+                       geoid_separation_m=GEOID_N, calibration=cal, gimbal_offset_m=sim.camera.T_body_gimbal[:3, 3])  # fmt: skip
+    fl = load_flight(out)
+    n = len(truth["t"])
+    assert len(fl.vo_frames) == n
+    np.testing.assert_allclose([f.t for f in fl.vo_frames], truth["t"] - truth["t"][0], atol=1e-6)  # vo at the video rate
+    np.testing.assert_allclose([f.t for f in fl.frames], (truth["t"] - truth["t"][0])[::2], atol=1e-6)
+    np.testing.assert_array_equal(fl.camera.K, sim.camera.K)
+    np.testing.assert_array_equal(fl.camera.dist, sim.camera.dist)
+    # the GNSS antenna (body origin) within 0.1 m; the camera's attitude within 0.1 deg
+    assert np.abs(fl.gt.poses[:, :3, 3] - truth["T_world_body"][:, :3, 3]).max() < 0.1
+    R_wc = np.stack([T[:3, :3] @ fl.camera.T_body_camera(f.gimbal_rpy_deg)[:3, :3] for T, f in zip(fl.gt.poses, fl.vo_frames)])
+    assert rotation_error_deg(R_wc, truth["T_world_camera"][:, :3, :3]).max() < 0.1
+    assert fl.reference_source == "gnss"
+    img = fl.read_image(fl.vo_frames[3])
+    ref = sim.read_image(truth["frames"][3])
+    assert img.shape == ref.shape and np.abs(img.astype(float) - ref).mean() < 12  # MJPG re-encoding only
+
+
+def test_srt_fields(video):
+    _, s, _, truth = video
+    tel = parse_srt(s)
+    np.testing.assert_allclose(tel["latitude"], truth["lat"], atol=1e-8)
+    np.testing.assert_allclose(tel["abs_alt"], truth["h"] - GEOID_N, atol=1e-3)
+    assert np.isfinite(tel["gb_pitch"]).all() and len(tel["start"]) == len(truth["t"])
+
+
+def test_srt_out_of_step_is_refused(tmp_path, tiny_world, video):
+    site, _ = tiny_world
+    v, s, cal, _ = video
+    blocks = s.read_text().split("\n\n")
+    short = tmp_path / "short.SRT"
+    short.write_text("\n\n".join(blocks[: len(blocks) // 2]))
+    with pytest.raises(InputError) as err:
+        import_video(v, short, site, tmp_path / "f", rate_hz=0.25, height_datum="ellipsoid", calibration=cal)
+    msg = str(err.value)
+    assert "short.SRT" in msg and "field time" in msg and "out of step" in msg and "\n" not in msg
+
+
+def test_srt_without_gimbal_needs_assume_nadir(tmp_path, tiny_world, video):
+    site, _ = tiny_world
+    v, s, cal, truth = video
+    plain = tmp_path / "plain.SRT"
+    plain.write_text(re.sub(r" \[gb_yaw:[^\]]*\]", "", s.read_text()))
+    with pytest.raises(InputError, match="plain.SRT.*gb_pitch"):
+        import_video(v, plain, site, tmp_path / "f", rate_hz=0.25, height_datum="ellipsoid", calibration=cal)
+    fl = load_flight(import_video(v, plain, site, tmp_path / "g", rate_hz=0.25, height_datum="relative-to-takeoff",
+                                  calibration=cal, assume_nadir=True))  # fmt: skip
+    axis = np.stack([T[:3, :3] @ fl.camera.T_body_camera(f.gimbal_rpy_deg)[:3, 2] for T, f in zip(fl.gt.poses, fl.vo_frames)])
+    np.testing.assert_allclose(axis, np.tile([0, 0, -1.0], (len(axis), 1)), atol=1e-9)
+    assert np.abs(fl.gt.poses[:, 2, 3] - truth["h"]).max() < 0.1  # relative-to-takeoff: the DEM under the first fix
+
+
+def test_cli_video(tmp_path, tiny_world, video, capsys):
+    from aeromap_fg.cli import main
+
+    site, _ = tiny_world
+    v, s, cal, _ = video
+    rc = main(["flight", "import", "video", str(v), "--srt", str(s), "--rate", "0.25", "--site", str(site), "--out",
+               str(tmp_path / "f"), "--height-datum", "orthometric", "--geoid-separation", str(GEOID_N), "--calibration", str(cal)])  # fmt: skip
+    assert rc == 0 and "vo frames" in capsys.readouterr().out
