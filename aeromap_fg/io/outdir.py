@@ -15,7 +15,6 @@ relative to the target (``run.json`` records ``../../gt.tum``) mean the same fro
 from __future__ import annotations
 
 import contextlib
-import errno
 import fcntl
 import os
 import shutil
@@ -28,9 +27,7 @@ from aeromap_fg.io.files import os_reason
 
 
 def _describe(exc: OSError, path: Path) -> str:
-    if exc.errno == errno.ENOSPC:
-        return f"cannot write {path}: no space left on the device"
-    return f"cannot write {path}: {os_reason(exc)}"
+    return f"cannot write {path}: {os_reason(exc)}"  # e.g. "No space left on device"
 
 
 def check_output_dir(target: str | Path, *, force: bool = False, what: str = "output directory") -> Path:
