@@ -1,0 +1,40 @@
+"""A wheel of the package carries its presets and runs the demo outside the source tree."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path):
+    dist = tmp_path / "dist"
+    # no build isolation and no dependencies: the build back end and the dependencies are
+    # already installed here, so the test needs no network and checks only the wheel's content
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), str(REPO)],
+                   check=True, capture_output=True)
+    wheel = next(dist.glob("aeromap_fg-*.whl"))
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, system_site_packages=True, with_pip=False)
+    python = env_dir / "bin" / "python"
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps", str(wheel)],
+                   check=True, capture_output=True)
+    work = tmp_path / "elsewhere"  # not the checkout: presets must come from the installed package
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    where = subprocess.run([str(python), "-c", "import aeromap_fg; print(aeromap_fg.__file__)"], cwd=work, env=env,
+                           check=True, capture_output=True, text=True).stdout.strip()
+    assert Path(where).is_relative_to(env_dir), where
+    config = work / "demo_tiny.yaml"
+    config.write_text("sim: tiny\nfrontend_overrides: {matcher: sift}\nevaluation: {lengths: [50, 100]}\n")
+    run = subprocess.run([str(env_dir / "bin" / "aeromap-fg"), "demo", "--config", str(config), "--out", str(work / "demo")],
+                         cwd=work, env=env, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "report" in run.stdout and (work / "demo" / "report.md").is_file()
