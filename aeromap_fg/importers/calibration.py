@@ -30,6 +30,38 @@ from aeromap_fg.flight import Camera
 FULL_FRAME_DIAGONAL_MM = float(np.hypot(36.0, 24.0))
 
 
+def _read_filestorage(path: Path, where: str) -> Camera:
+    import cv2
+
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        if not fs.isOpened():
+            raise InputError(f"{where}: unparsable OpenCV calibration file")
+
+        def node(*names):
+            for n in names:
+                nd = fs.getNode(n)
+                if not nd.empty():
+                    return nd
+            return None
+
+        K_node = node("camera_matrix", "K", "cameraMatrix", "intrinsics")
+        D_node = node("distortion_coefficients", "D", "distCoeffs", "dist_coeffs", "distortion")
+        w_node, h_node = node("image_width", "width"), node("image_height", "height")
+        K = K_node.mat() if K_node is not None else None
+        D = D_node.mat() if D_node is not None else None
+        wh = None if w_node is None or h_node is None else (w_node.real(), h_node.real())
+        fs.release()
+    except (cv2.error, SystemError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[-1]
+        raise InputError(f"{where}: unparsable OpenCV calibration file ({first})") from None
+    if K is None or K.shape != (3, 3):
+        raise InputError(f"{where}: field camera_matrix missing or not a 3x3 matrix")
+    if wh is None:
+        raise InputError(f"{where}: field image_width/image_height missing")
+    return _camera(where, wh[0], wh[1], K[0, 0], K[1, 1], K[0, 2], K[1, 2], () if D is None else D.ravel())
+
+
 def _camera(where: str, width, height, fx, fy, cx, cy, dist=()) -> Camera:
     d = np.zeros(5)
     dd = np.asarray(dist, float).ravel()
@@ -42,38 +74,11 @@ def _camera(where: str, width, height, fx, fy, cx, cy, dist=()) -> Camera:
 
 def read_opencv_yaml(path: Path) -> Camera:
     """OpenCV FileStorage YAML/XML, or a ROS camera_info YAML."""
-    import cv2
-
     where = str(path)
-    fs = None
-    try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-        opened = fs.isOpened()
-    except cv2.error:
-        opened = False
-    if opened:
-        def node(*names):
-            for n in names:
-                nd = fs.getNode(n)
-                if not nd.empty():
-                    return nd
-            return None
-
-        K_node = node("camera_matrix", "K", "cameraMatrix", "intrinsics")
-        if K_node is not None and K_node.mat() is not None:
-            K = K_node.mat()
-            D_node = node("distortion_coefficients", "D", "distCoeffs", "dist_coeffs", "distortion")
-            D = D_node.mat() if D_node is not None else None
-            w_node, h_node = node("image_width", "width"), node("image_height", "height")
-            wh = None if w_node is None or h_node is None else (w_node.real(), h_node.real())
-            fs.release()
-            if K is None or K.shape != (3, 3):
-                raise InputError(f"{where}: field camera_matrix is not a 3x3 matrix")
-            if wh is None:
-                raise InputError(f"{where}: field image_width/image_height missing")
-            return _camera(where, wh[0], wh[1], K[0, 0], K[1, 1], K[0, 2], K[1, 2],
-                           () if D is None else D.ravel())  # fmt: skip
-        fs.release()
+    head = path.read_bytes()[:4096]
+    # cv2.FileStorage only for its own files: on anything else it can fail with a SystemError
+    if head.lstrip().startswith(b"%YAML") or b"!!opencv-matrix" in head or b"<opencv_storage>" in head:
+        return _read_filestorage(path, where)
     # a ROS camera_info file (plain YAML, matrices as {rows, cols, data})
     import yaml
 
