@@ -76,7 +76,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig, progress: bool = True) -> 
     """Run the whole demo into ``out_dir``; returns where the report is and the timings."""
     from aeromap_fg.evaluation.runs import evaluate_runs
     from aeromap_fg.flight import load_flight
-    from aeromap_fg.pipeline.steps import fuse_run, localize_to_csv, odometry_steps, simulate_world
+    from aeromap_fg.stages import fuse, localize, odometry, simulate
     from aeromap_fg.site import load_site
 
     out = Path(out_dir)
@@ -85,7 +85,7 @@ def run_demo(out_dir: str | Path, config: DemoConfig, progress: bool = True) -> 
     seconds: dict[str, float] = {}
 
     tick = time.perf_counter()
-    world = simulate_world(config.sim, out / "world", seed=config.seed, progress=progress)
+    world = simulate.main(config.sim, out / "world", seed=config.seed, progress=progress)
     seconds["simulate"] = time.perf_counter() - tick
     flight_name, flight_path = next(iter(world["flights"].items()))
     flight = load_flight(flight_path)
@@ -96,23 +96,23 @@ def run_demo(out_dir: str | Path, config: DemoConfig, progress: bool = True) -> 
 
     tick = time.perf_counter()
     measurements = out / "measurements.csv"
-    localize_to_csv(site_path, flight_path, measurements, frontend=config.frontend, overrides=config.frontend_overrides,
+    localize.main(site_path, flight_path, measurements, frontend=config.frontend, overrides=config.frontend_overrides,
                     prior_sigma_m=config.prior_sigma_m, heading_sigma_deg=config.heading_sigma_deg,
                     seed=config.prior_seed, every=config.every, latency=config.latency, progress=progress)
     seconds["localize"] = time.perf_counter() - tick
 
     tick = time.perf_counter()
     odo = config.odometry
-    steps = odometry_steps(odo.source, flight.gt, flight=flight_path, seed=odo.seed, rate=odo.rate) if odo.source == "ref-odom" \
-        else odometry_steps(odo.source, flight.gt, flight=flight_path)
+    steps = odometry.steps(odo.source, flight.gt, flight=flight_path, seed=odo.seed, rate=odo.rate) if odo.source == "ref-odom" \
+        else odometry.steps(odo.source, flight.gt, flight=flight_path)
     runs = out / "runs"
     for label, spec in config.estimators.items():
-        fuse_run(label, spec["estimator"], config.backend, measurements, steps, gt_path, runs / label,
-                 flight=flight_name, site=site_path, overrides=spec.get("backend"), progress=progress,
-                 config_extra={"odometry": to_dict(odo), "frontend_measurements": str(measurements)})
+        fuse.main(spec["estimator"], measurements, steps, runs / label, label=label, backend=config.backend, gt_path=gt_path,
+                  flight=flight_name, site=site_path, overrides=spec.get("backend"), progress=progress,
+                  config_extra={"odometry": to_dict(odo), "frontend_measurements": str(measurements)})
     # dead reckoning on the same odometry: what the map updates are worth
-    fuse_run("odometry-only", "ekf", config.backend, None, steps, gt_path, runs / "odometry-only", flight=flight_name,
-             site=site_path, config_extra={"odometry": to_dict(odo)})
+    fuse.main("ekf", None, steps, runs / "odometry-only", label="odometry-only", backend=config.backend, gt_path=gt_path,
+              flight=flight_name, site=site_path, config_extra={"odometry": to_dict(odo)})
     seconds["fuse"] = time.perf_counter() - tick
 
     tick = time.perf_counter()
