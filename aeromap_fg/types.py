@@ -16,8 +16,30 @@ Conventions used everywhere in the package:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
+
+
+class Status(str, Enum):
+    """Why a frame gave no pose (``status`` of a measurement row; ``ok`` when it did).
+
+    A ``str`` enum: ``Status.OK == "ok"``, so rows read back from a CSV compare equal, and a
+    third-party front end may write statuses of its own (readers keep any string).
+    """
+
+    OK = "ok"
+    PRIOR_OUTSIDE_MAP = "prior_outside_map"  # the prior's footprint is not on the map
+    PRIOR_BELOW_GROUND = "prior_below_ground"  # the prior is below the DEM (+ min_agl_m)
+    TOO_FEW_MATCHES = "too_few_matches"  # the matcher found fewer than min_matches
+    VERIFICATION_FAILED = "verification_failed"  # the optional MAGSAC prefilter refused the matches
+    TOO_FEW_MATCHES_AFTER_MASK = "too_few_matches_after_mask"  # the building / vegetation mask left too few
+    PNP_FAILED = "pnp_failed"  # RANSAC-PnP found no pose
+    TOO_FEW_INLIERS = "too_few_inliers"  # PnP's inliers below min_inliers
+    POSE_FAR_FROM_PRIOR = "pose_far_from_prior"  # the pose lies outside the searched region
+
+    def __str__(self) -> str:  # so f-strings and CSV writers give the plain value
+        return self.value
 
 
 @dataclass(frozen=True)
