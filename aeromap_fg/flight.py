@@ -4,7 +4,7 @@ A flight directory (see ``docs/formats.md``, "Flight directory")::
 
     flight.yaml         name, site (relative path), provenance, ...
     camera.yaml         intrinsics, distortion, T_body_gimbal, T_gimbal_camera
-    frames/frames.csv   timestamp,file,gimbal_roll_deg,gimbal_pitch_deg,gimbal_yaw_deg[,depth_file]
+    frames/frames.csv   timestamp,file,gimbal_roll_deg,gimbal_pitch_deg,gimbal_yaw_deg[,depth_file][,heading_deg]
     vo/frames.csv       optional denser stream, same columns
     gt.tum              optional T_world_body in the site ENU frame (ground truth, or the GNSS
                         reference of an imported flight: flight.yaml ``reference: {source: gnss}``)
@@ -170,6 +170,7 @@ class FrameInfo:
     image_path: Path
     gimbal_rpy_deg: np.ndarray
     depth_path: Path | None = None
+    heading_deg: float | None = None  # recorded body heading (frames.csv heading_deg; metadata, may be wrong)
 
 
 @dataclass(frozen=True)
@@ -289,24 +290,35 @@ def read_frames_csv(path: Path, check_files: bool = True) -> list[FrameInfo]:
             depth_path = path.parent / depth if depth else None
             if depth_path is not None and check_files and not depth_path.is_file():
                 raise InputError(f"{path}:{lineno}: depth file not found: {depth_path}")
-            frames.append(FrameInfo(t, image, rpy, depth_path))
+            heading = (row.get("heading_deg") or "").strip()
+            try:
+                heading_deg = float(heading) if heading else None
+            except ValueError:
+                raise InputError(f"{path}:{lineno}: non-numeric heading_deg {heading!r}") from None
+            if heading_deg is not None and not np.isfinite(heading_deg):
+                raise InputError(f"{path}:{lineno}: non-finite heading_deg")
+            frames.append(FrameInfo(t, image, rpy, depth_path, heading_deg))
     if not frames:
         raise InputError(f"{path}: no frames")
     return frames
 
 
-def write_frames_csv(path: Path, rows: list[tuple[float, str, np.ndarray, str | None]]) -> Path:
-    """Write (t, file, gimbal_rpy_deg, depth_file|None) rows; depth column only when any frame has one."""
+def write_frames_csv(path: Path, rows: list[tuple]) -> Path:
+    """Write (t, file, gimbal_rpy_deg, depth_file|None[, heading_deg|None]) rows; the depth and
+    heading columns only when any frame has one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with_depth = any(r[3] for r in rows)
+    with_heading = any(len(r) > 4 and r[4] is not None for r in rows)
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(FRAME_COLUMNS + (["depth_file"] if with_depth else []))
-        for t, name, rpy, depth in rows:
+        w.writerow(FRAME_COLUMNS + (["depth_file"] if with_depth else []) + (["heading_deg"] if with_heading else []))
+        for t, name, rpy, depth, *rest in rows:
             rec = [f"{t:.6f}", name] + [f"{a:.6f}" for a in rpy]
             if with_depth:
                 rec.append(depth or "")
+            if with_heading:
+                rec.append("" if not rest or rest[0] is None else f"{rest[0]:.3f}")
             w.writerow(rec)
     return path
 

@@ -16,13 +16,13 @@ from aeromap_fg.sim.world import BARE, FIELD, FOREST, GARDEN, GRASS, PAVED, ROAD
 # RGB base colours (0..1) per land-cover class and season
 _PALETTES = {
     "summer": {GRASS: (0.36, 0.52, 0.25), FIELD: (0.50, 0.55, 0.30), FOREST: (0.16, 0.27, 0.12), ROAD: (0.33, 0.33, 0.34),
-               PAVED: (0.58, 0.57, 0.54), WATER: (0.10, 0.20, 0.24), BARE: (0.52, 0.45, 0.35), GARDEN: (0.33, 0.50, 0.24)},
+               PAVED: (0.58, 0.57, 0.54), WATER: (0.10, 0.20, 0.24), BARE: (0.72, 0.64, 0.48), GARDEN: (0.33, 0.50, 0.24)},
     "autumn": {GRASS: (0.45, 0.50, 0.28), FIELD: (0.52, 0.42, 0.30), FOREST: (0.30, 0.25, 0.14), ROAD: (0.30, 0.30, 0.31),
-               PAVED: (0.54, 0.53, 0.50), WATER: (0.13, 0.19, 0.22), BARE: (0.46, 0.38, 0.30), GARDEN: (0.42, 0.47, 0.26)},
+               PAVED: (0.54, 0.53, 0.50), WATER: (0.13, 0.19, 0.22), BARE: (0.66, 0.58, 0.44), GARDEN: (0.42, 0.47, 0.26)},
     "spring": {GRASS: (0.42, 0.60, 0.30), FIELD: (0.47, 0.40, 0.32), FOREST: (0.26, 0.40, 0.18), ROAD: (0.35, 0.35, 0.36),
-               PAVED: (0.60, 0.59, 0.56), WATER: (0.12, 0.22, 0.28), BARE: (0.50, 0.43, 0.34), GARDEN: (0.40, 0.57, 0.28)},
+               PAVED: (0.60, 0.59, 0.56), WATER: (0.12, 0.22, 0.28), BARE: (0.70, 0.62, 0.47), GARDEN: (0.40, 0.57, 0.28)},
     "winter": {GRASS: (0.45, 0.44, 0.36), FIELD: (0.50, 0.46, 0.40), FOREST: (0.24, 0.23, 0.19), ROAD: (0.36, 0.36, 0.37),
-               PAVED: (0.60, 0.60, 0.59), WATER: (0.16, 0.20, 0.23), BARE: (0.48, 0.43, 0.37), GARDEN: (0.43, 0.43, 0.35)},
+               PAVED: (0.60, 0.60, 0.59), WATER: (0.16, 0.20, 0.23), BARE: (0.64, 0.60, 0.50), GARDEN: (0.43, 0.43, 0.35)},
 }
 # crops per season (six crop types)
 _CROPS = {
@@ -97,8 +97,9 @@ def render_appearance(world: World, app: AppearanceConfig, rng: np.random.Genera
         lut[k] = c
     img[:] = lut[lc]
     # texture: class-dependent noise strength
-    amp_fine = np.array([0.10, 0.06, 0.12, 0.05, 0.05, 0.03, 0.04, 0.10, 0.12], dtype=np.float32)[lc]
-    amp_mid = np.array([0.10, 0.05, 0.10, 0.04, 0.06, 0.05, 0.0, 0.10, 0.10], dtype=np.float32)[lc]
+    # (bare ground is the sand of layout.sand_fraction only: a light, low-texture class)
+    amp_fine = np.array([0.10, 0.06, 0.12, 0.05, 0.05, 0.03, 0.04, 0.03, 0.12], dtype=np.float32)[lc]
+    amp_mid = np.array([0.10, 0.05, 0.10, 0.04, 0.06, 0.05, 0.0, 0.04, 0.10], dtype=np.float32)[lc]
     mod = 1.0 + amp_fine * fine + amp_mid * mid + 0.05 * coarse
     img *= mod[..., None]
 
@@ -164,6 +165,10 @@ def render_appearance(world: World, app: AppearanceConfig, rng: np.random.Genera
     img *= np.asarray(app.white_balance, dtype=np.float32) * app.brightness
     grey = img.mean(axis=2, keepdims=True)
     img = grey + (img - grey) * app.saturation
+    if app.haze > 0:  # path radiance: contrast lost toward a bright bluish grey
+        img = img * np.float32(1.0 - app.haze) + np.float32(app.haze) * np.array([0.62, 0.66, 0.72], dtype=np.float32)
+    if app.gamma != 1.0:
+        img = np.power(np.clip(img, 0.0, None), np.float32(1.0 / app.gamma))
     if app.blur_sigma_px > 0:
         img = cv2.GaussianBlur(img, (0, 0), app.blur_sigma_px)
     return np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)

@@ -39,6 +39,8 @@ class LayoutConfig:
     # roof furniture on flat roofs (HVAC units, skylights, vents, stair houses), items per
     # 100 m^2 of roof: the texture real matchers find on roofs (texture only, not in the DSM)
     roof_detail_per_100m2: float = 2.0
+    # share of the rural field blocks that are bare sand (beaches, dunes: low texture); 0 draws nothing
+    sand_fraction: float = 0.0
 
 
 @dataclass
@@ -49,6 +51,9 @@ class OsmConfig:
     offset_sigma_m: float = 1.0  # per-building footprint shift (std dev per axis)
     rotation_sigma_deg: float = 1.0
     buffer_sigma_m: float = 0.3  # footprint grown/shrunk by a random amount
+    # share of the tree groups (a forest, a row, a lone tree: connected crowns) in the site's
+    # vegetation layer (vegetation.tif); drawn from its own random stream
+    vegetation_completeness: float = 1.0
 
 
 @dataclass
@@ -62,8 +67,32 @@ class AppearanceConfig:
     saturation: float = 1.0
     white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
     blur_sigma_px: float = 0.0
+    # sensor tone curve out = in ** (1 / gamma) and atmospheric haze (blend toward a bluish grey):
+    # a satellite's colour differs from a UAV camera's; 1.0 / 0.0 leave the image as it was
+    gamma: float = 1.0
+    haze: float = 0.0
     texture_geotiff: str | None = None  # real image (e.g. NAIP) resampled onto the grid instead of the synthetic ground
     texture_bands: tuple[int, int, int] = (1, 2, 3)
+
+
+@dataclass
+class FineDetailConfig:
+    """Ground detail finer than the site grid (sim.detail): what a UAV at 30-60 m sees and a map does not.
+
+    Procedural and deterministic from the seed, evaluated at the ray hit points (no raster):
+    paving joints, asphalt grain and cracks, grass and leaves, sand ripples, roof gravel,
+    vents and tiles, vehicles. With ``enabled`` the map is made from the same fine ground:
+    each map pixel averages ``map_supersample`` x ``map_supersample`` samples, then the
+    satellite's blur (Gaussian PSF) and noise. Off (the default), nothing changes.
+    """
+
+    enabled: bool = False
+    strength: float = 1.0  # multiplier of every pattern's contrast
+    vehicles_per_100m2: float = 0.4  # expected vehicles per 100 m^2 of road and paved ground
+    map_vehicle_keep: float = 0.5  # share of the vehicles also there when the map was taken
+    map_supersample: int = 4
+    map_psf_sigma_px: float = 0.6  # satellite optics + detector + resampling, in map pixels
+    map_noise_sigma: float = 1.0  # 8-bit units
 
 
 @dataclass
@@ -92,6 +121,7 @@ class SiteConfig:
     osm: OsmConfig = field(default_factory=OsmConfig)
     map_appearance: AppearanceConfig = field(default_factory=AppearanceConfig)
     map_view: MapViewConfig = field(default_factory=MapViewConfig)
+    fine_detail: FineDetailConfig = field(default_factory=FineDetailConfig)
     frame_appearance: AppearanceConfig = field(
         default_factory=lambda: AppearanceConfig(
             season="autumn", sun_azimuth_deg=235.0, sun_elevation_deg=32.0, brightness=0.92, saturation=0.85,
@@ -142,6 +172,12 @@ class FlightConfig:
     start_time_s: float = 0.0
     gnss: GnssConfig = field(default_factory=GnssConfig)
     seed_offset: int = 0
+    # the flight's recorded heading (frames.csv column heading_deg, body yaw clockwise from
+    # north as a drone's metadata gives it): truth + N(0, sigma), turned by 180 deg on a share
+    # of the frames (heading_flip_fraction; which frames: flight.yaml metadata_heading)
+    metadata_heading: bool = False
+    metadata_heading_sigma_deg: float = 2.0
+    heading_flip_fraction: float = 0.0
 
 
 @dataclass
@@ -219,7 +255,19 @@ def validate(cfg: SimConfig) -> None:
             raise ConfigError(f"site {s.name}: osm.completeness must be in [0, 1]")
         if not 0.0 <= s.map_view.off_nadir_deg < 45.0:
             raise ConfigError(f"site {s.name}: map_view.off_nadir_deg must be in [0, 45)")
+        if not 0.0 <= s.osm.vegetation_completeness <= 1.0:
+            raise ConfigError(f"site {s.name}: osm.vegetation_completeness must be in [0, 1]")
+        for which, app in (("map_appearance", s.map_appearance), ("frame_appearance", s.frame_appearance)):
+            if not (app.gamma > 0 and 0.0 <= app.haze < 1.0):
+                raise ConfigError(f"site {s.name}: {which}.gamma must be > 0 and haze in [0, 1)")
+        fd = s.fine_detail
+        if fd.map_supersample < 1 or fd.map_psf_sigma_px < 0 or fd.map_noise_sigma < 0 or fd.strength < 0:
+            raise ConfigError(f"site {s.name}: fine_detail needs map_supersample >= 1 and non-negative strength, psf, noise")
+        if not (0.0 <= fd.map_vehicle_keep <= 1.0 and 0.0 <= fd.vehicles_per_100m2 <= 1.5):
+            raise ConfigError(f"site {s.name}: fine_detail.map_vehicle_keep must be in [0, 1], vehicles_per_100m2 in [0, 1.5]")
         lay = s.layout
+        if not 0.0 <= lay.sand_fraction <= 1.0:
+            raise ConfigError(f"site {s.name}: layout.sand_fraction must be in [0, 1]")
         if not (0 < lay.urban_height_m[0] <= lay.urban_height_m[1] <= lay.urban_height_m[2]):
             raise ConfigError(f"site {s.name}: urban_height_m must be min <= median <= max, positive")
     for f in cfg.flights:
@@ -237,6 +285,10 @@ def validate(cfg: SimConfig) -> None:
             raise ConfigError(f"flight {f.name}: altitude_agl_m must be 0 < min <= max")
         if f.frame_rate_hz <= 0 or f.frame_rate_hz > cfg.pose_rate_hz:
             raise ConfigError(f"flight {f.name}: frame_rate_hz must be in (0, pose_rate_hz]")
+        if not 0.0 <= f.heading_flip_fraction <= 1.0 or f.metadata_heading_sigma_deg < 0:
+            raise ConfigError(f"flight {f.name}: heading_flip_fraction must be in [0, 1], metadata_heading_sigma_deg >= 0")
+        if f.heading_flip_fraction > 0 and not f.metadata_heading:
+            raise ConfigError(f"flight {f.name}: heading_flip_fraction needs metadata_heading: true")
         if f.vo_rate_hz < 0 or f.vo_rate_hz > cfg.pose_rate_hz:
             raise ConfigError(f"flight {f.name}: vo_rate_hz must be in [0, pose_rate_hz]")
     cam = cfg.camera

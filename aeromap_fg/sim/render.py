@@ -15,7 +15,7 @@ import numpy as np
 
 from aeromap_fg.flight import Camera
 from aeromap_fg.sim.appearance import sun_vector
-from aeromap_fg.sim.raycast import FACADE_X, FACADE_Y, BlockedRays, HeightfieldTracer
+from aeromap_fg.sim.raycast import FACADE_X, FACADE_Y, TOP, BlockedRays, HeightfieldTracer
 
 _WALL_LUT = np.array([(0.78, 0.70, 0.60), (0.70, 0.62, 0.55), (0.72, 0.72, 0.70), (0.55, 0.55, 0.56), (0.80, 0.75, 0.65),
                       (0.85, 0.84, 0.80), (0.65, 0.66, 0.64), (0.88, 0.88, 0.86)], dtype=np.float32)
@@ -41,25 +41,37 @@ class SurfaceShader:
         roof_colour: np.ndarray | None = None,
         sun_azimuth_deg: float = 235.0,
         sun_elevation_deg: float = 32.0,
+        detail=None,
     ) -> None:
         self.gsd, self.e_min, self.n_max = grid
+        self.detail = detail  # sim.detail.GroundDetail: fine ground detail at the hits on tops (None: texture only)
         self.texture = np.ascontiguousarray(texture_rgb)
         self.dem = dem
         self.building_id = building_id
         self.roof_colour = roof_colour
         self.sun = sun_vector(sun_azimuth_deg, sun_elevation_deg)
 
-    def colour(self, o: np.ndarray, dirs: np.ndarray, rng_t: np.ndarray, kind: np.ndarray) -> np.ndarray:
-        """Float32 RGB in [0, 1] (h, w, 3) of rays from ``o`` along ``dirs`` (h, w, 3) hitting at range ``rng_t``."""
+    def colour(self, o: np.ndarray, dirs: np.ndarray, rng_t: np.ndarray, kind: np.ndarray,
+               pixel_angle: float | None = None) -> np.ndarray:
+        """Float32 RGB in [0, 1] (h, w, 3) of rays from ``o`` along ``dirs`` (h, w, 3) hitting at range ``rng_t``.
+
+        ``pixel_angle`` (rad, about 1 / fx): the pixel's footprint on the ground is range x
+        pixel_angle, which band-limits the fine detail (when the shader has one).
+        """
         o = np.asarray(o, dtype=np.float32)
         t = np.where(np.isfinite(rng_t), rng_t, np.float32(0.0))
         hit_enu = [o[..., k] + dirs[..., k] * t for k in range(3)]
-        img = self.colour_hits(*hit_enu, dirs, kind)
+        footprint = None if pixel_angle is None else t * np.float32(pixel_angle)
+        img = self.colour_hits(*hit_enu, dirs, kind, footprint=footprint)
         img[~np.isfinite(rng_t)] = 0.0
         return img
 
-    def colour_hits(self, pe: np.ndarray, pn: np.ndarray, pz: np.ndarray, dirs: np.ndarray, kind: np.ndarray) -> np.ndarray:
-        """Float32 RGB in [0, 1] of surface hits at (``pe``, ``pn``, ``pz``) reached along ``dirs``."""
+    def colour_hits(self, pe: np.ndarray, pn: np.ndarray, pz: np.ndarray, dirs: np.ndarray, kind: np.ndarray,
+                    footprint: np.ndarray | None = None) -> np.ndarray:
+        """Float32 RGB in [0, 1] of surface hits at (``pe``, ``pn``, ``pz``) reached along ``dirs``.
+
+        ``footprint``: each hit's footprint on the ground (m) for the fine detail; None = the grid's GSD.
+        """
         pe, pn = pe.astype(np.float32), pn.astype(np.float32)
         # walls sample the texture a little inside the (taller) cell they belong to
         wall = (kind == FACADE_X) | (kind == FACADE_Y)
@@ -73,6 +85,10 @@ class SurfaceShader:
         v = (np.float32(self.n_max) - pn) * np.float32(1.0 / self.gsd) - np.float32(0.5)
         img = cv2.remap(self.texture, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT).astype(np.float32)
         img *= np.float32(1.0 / 255.0)
+        if self.detail is not None:
+            top = kind == TOP
+            fw = np.float32(self.gsd) if footprint is None else footprint[top]
+            img[top] = self.detail.shade(img[top], pe[top], pn[top], fw, epoch="frame")
         if rows.size and self.building_id is not None:
             self._shade_walls(img, rows, cols, kind, dw, pz, pe, pn, u, v)
         return img
@@ -124,12 +140,14 @@ class FrameRenderer:
         vignetting: float = 0.25,
         block: int = 8,
         raycast_backend: str = "auto",
+        detail=None,
     ) -> None:
         gsd, e_min, n_max = grid
         self.camera = camera
         self.gsd, self.e_min, self.n_max = gsd, e_min, n_max
         self.tracer = HeightfieldTracer(dsm, gsd, e_min, n_max, backend=raycast_backend)
-        self.shader = SurfaceShader(texture_rgb, grid, dem, building_id, roof_colour, sun_azimuth_deg, sun_elevation_deg)
+        self.shader = SurfaceShader(texture_rgb, grid, dem, building_id, roof_colour, sun_azimuth_deg, sun_elevation_deg,
+                                    detail=detail)
         self.blur_sigma_px, self.noise_sigma = blur_sigma_px, noise_sigma
         xy = camera.undistorted_grid()
         self.rays = BlockedRays(xy, block)
@@ -152,7 +170,8 @@ class FrameRenderer:
         rng = rng or np.random.default_rng(0)
         rng_t, kind, dirs = self.trace(T_world_camera)
         hit = np.isfinite(rng_t)
-        img = self.shader.colour(T_world_camera[:3, 3], dirs, rng_t, kind)
+        pixel_angle = 1.0 / float(self.camera.fx) if self.shader.detail is not None else None
+        img = self.shader.colour(T_world_camera[:3, 3], dirs, rng_t, kind, pixel_angle)
         img *= self.vignette[..., None] * np.float32(255.0)
         if self.blur_sigma_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_sigma_px)

@@ -24,7 +24,7 @@ from aeromap_fg.sim.config import CameraConfig, FlightConfig, SimConfig, SiteCon
 from aeromap_fg.sim.orthophoto import render_orthophoto
 from aeromap_fg.sim.render import FrameRenderer, SurfaceShader
 from aeromap_fg.sim.trajectory import FlightPath, fly
-from aeromap_fg.sim.world import World, generate_world
+from aeromap_fg.sim.world import World, generate_world, vegetation_layer
 
 log = logging.getLogger(__name__)
 
@@ -239,6 +239,11 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
     elif real_map is not None:
         real_frame = real_map
     map_rgb = render_appearance(world, site.map_appearance, np.random.default_rng(_seed(seed, "map", site.name)), real_map)
+    if site.fine_detail.enabled:  # the map is the fine ground seen by a satellite: averaged, blurred, noisy
+        from aeromap_fg.sim.detail import GroundDetail, composite_map
+
+        detail = GroundDetail(world, site.fine_detail, detail_seed(seed, site), map_rgb)
+        map_rgb = composite_map(world, map_rgb, detail, site.fine_detail, int(_seed(seed, "map-sensor", site.name).generate_state(1)[0]))
     if site.map_view.off_nadir_deg > 0:
         app = site.map_appearance
         shader = SurfaceShader(map_rgb, (world.gsd, world.e_min, world.n_max), world.dem, world.building_id, _roof_colours(world),
@@ -246,6 +251,8 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
         map_rgb = render_orthophoto(world.dsm, world.dem, shader, site.map_view.off_nadir_deg, site.map_view.azimuth_deg)
     frame_rgb = render_appearance(world, site.frame_appearance, np.random.default_rng(_seed(seed, "frm", site.name)), real_frame)
     osm_mask = rasterize_footprints(world.osm_footprints, grid)
+    # its own random stream: the layers above do not depend on it
+    veg_mask = vegetation_layer(world, site.osm.vegetation_completeness, np.random.default_rng(_seed(seed, "vegetation", site.name)))
     n_b = len(world.buildings)
     provenance = {
         "generator": "aeromap_fg.sim (procedural)",
@@ -256,13 +263,22 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
            if site.map_view.off_nadir_deg > 0 else ", true orthophoto"),
         "dem": "synthetic bare earth" if not site.terrain.dem_geotiff else str(site.terrain.dem_geotiff),
         "buildings": f"synthetic OSM layer: {len(world.osm_footprints)} of {n_b} buildings, footprints perturbed",
+        "vegetation": f"synthetic OSM layer: tree groups (connected crowns grown by one cell), each kept with "
+                      f"probability {site.osm.vegetation_completeness:g}",
     }
+    if site.fine_detail.enabled:
+        fd = site.fine_detail
+        provenance["satellite"] += (f"; made from the fine ground (sim.detail) averaged over {fd.map_supersample}x"
+                                    f"{fd.map_supersample} samples per pixel, PSF sigma {fd.map_psf_sigma_px:g} px, "
+                                    f"noise {fd.map_noise_sigma:g}")
     path = write_site(
         out, name=site.name, frame=frame, grid=grid, satellite=map_rgb, dem=world.dem, buildings=osm_mask,
-        provenance=provenance, footprints=world.osm_footprints,
+        provenance=provenance, footprints=world.osm_footprints, vegetation=veg_mask,
         satellite_view=(site.map_view.off_nadir_deg, site.map_view.azimuth_deg) if site.map_view.off_nadir_deg > 0 else None,
         extra_metadata={"simulated": {"truth": "truth/", "n_buildings": n_b, "n_osm": len(world.osm_footprints),
-                                      "osm_completeness": len(world.osm_footprints) / max(n_b, 1)}},
+                                      "osm_completeness": len(world.osm_footprints) / max(n_b, 1),
+                                      "vegetation_completeness": site.osm.vegetation_completeness,
+                                      "fine_detail": site.fine_detail.enabled}},
     )  # fmt: skip
     hb = world.building_height[world.building_id >= 0]
     info = {
@@ -277,6 +293,25 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
     }  # fmt: skip
     _write_truth(path, world, frame, grid, frame_rgb, info)
     return path, frame_rgb
+
+
+def detail_seed(seed: int, site: SiteConfig) -> int:
+    """Seed of a site's fine ground detail (the same ground for the map and every flight)."""
+    return int(_seed(seed, "detail", site.name, site.seed_offset).generate_state(1)[0])
+
+
+def metadata_headings(path: FlightPath, indices: np.ndarray, fcfg: FlightConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(recorded heading deg in [0, 360), flipped bool) per frame: the true body heading (clockwise
+    from north) + N(0, sigma), turned by 180 deg on round(heading_flip_fraction x n) frames."""
+    rng = np.random.default_rng(_seed(seed, "heading", fcfg.name, fcfg.seed_offset))
+    fwd = path.T_world_body[indices][:, :3, 0]
+    true = np.degrees(np.pi / 2 - np.arctan2(fwd[:, 1], fwd[:, 0]))
+    noisy = true + fcfg.metadata_heading_sigma_deg * rng.standard_normal(len(indices))
+    flipped = np.zeros(len(indices), dtype=bool)
+    k = int(round(fcfg.heading_flip_fraction * len(indices)))
+    if k:
+        flipped[rng.choice(len(indices), size=k, replace=False)] = True
+    return np.mod(noisy + 180.0 * flipped, 360.0), flipped
 
 
 def _real_texture(path: str, bands, world: World, frame) -> np.ndarray:
@@ -346,13 +381,16 @@ def render_flight(
         roof_colour=_roof_colours(world),
         sun_azimuth_deg=app.sun_azimuth_deg, sun_elevation_deg=app.sun_elevation_deg,
         blur_sigma_px=max(0.4, app.blur_sigma_px + 0.5), noise_sigma=fcfg.sensor_noise,
+        detail=_frame_detail(world, site, seed, frame_rgb),
     )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(_seed(seed, "render", fcfg.name))
     render_ms = []
+    headings = metadata_headings(path, idx_frames, fcfg, seed) if fcfg.metadata_heading else None
     for stream, indices, with_depth in (("frames", idx_frames, fcfg.write_depth), ("vo", idx_vo, False)):
         if not len(indices):
             continue
+        rec_heading = dict(zip(indices.tolist(), headings[0].tolist())) if headings is not None and stream == "frames" else {}
         folder = out / stream
         folder.mkdir(exist_ok=True)
         rows = []
@@ -369,7 +407,7 @@ def render_flight(
                 depth_name = f"{int(i):06d}_depth.png"
                 d = np.nan_to_num(fr.depth_m / DEPTH_UNIT_M, nan=0.0)
                 cv2.imwrite(str(folder / depth_name), np.clip(np.rint(d), 0, 65535).astype(np.uint16))
-            rows.append((float(path.t[i]), name, path.gimbal_rpy_deg[i], depth_name))
+            rows.append((float(path.t[i]), name, path.gimbal_rpy_deg[i], depth_name, rec_heading.get(int(i))))
         write_frames_csv(folder / "frames.csv", rows)
 
     write_tum(out / "gt.tum", path.t, path.T_world_body, header="T_world_body in the site ENU frame (aeromap_fg.sim ground truth)")
@@ -403,8 +441,22 @@ def render_flight(
                        "gnss": _plain_cfg(fcfg.gnss)},
         "stats": stats,
     }  # fmt: skip
+    if headings is not None:
+        meta["metadata_heading"] = {
+            "column": "frames/frames.csv heading_deg", "sigma_deg": fcfg.metadata_heading_sigma_deg,
+            "flip_fraction": fcfg.heading_flip_fraction, "n_flipped": int(headings[1].sum()),
+            "flipped_files": [f"{int(i):06d}.jpg" for i in idx_frames[headings[1]]],
+        }  # fmt: skip
     (out / "flight.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return stats
+
+
+def _frame_detail(world: World, site: SiteConfig, seed: int, frame_rgb: np.ndarray):
+    if not site.fine_detail.enabled:
+        return None
+    from aeromap_fg.sim.detail import GroundDetail
+
+    return GroundDetail(world, site.fine_detail, detail_seed(seed, site), frame_rgb)
 
 
 # ------------------------------------------------------------------------------ driver

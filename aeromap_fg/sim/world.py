@@ -23,7 +23,7 @@ from aeromap_fg.sim.noise import fractal_noise, value_noise
 GRASS, FIELD, FOREST, ROAD, PAVED, WATER, ROOF, BARE, GARDEN = range(9)
 CLASS_NAMES = ["grass", "field", "forest", "road", "paved", "water", "roof", "bare", "garden"]
 
-URBAN, SUBURBAN, RURAL_FIELD, RURAL_FOREST, PARK = range(5)
+URBAN, SUBURBAN, RURAL_FIELD, RURAL_FOREST, PARK, SAND = range(6)
 
 
 @dataclass
@@ -62,6 +62,7 @@ class World:
     osm_source: list[int]  # index into buildings of each OSM footprint
     noise: dict[str, np.ndarray] = field(default_factory=dict)  # shared texture fields
     roof_detail: np.ndarray | None = None  # float32 brightness factor of roof furniture (1 = plain roof)
+    street_angle: float = 0.0  # direction of the street grid (rad, from east, counter-clockwise)
 
     @property
     def dsm(self) -> np.ndarray:
@@ -186,6 +187,11 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
         use[rural[np.argsort(-fr)[:k]]] = RURAL_FOREST
     park = (use == URBAN) & (rng.random(use.size) < 0.08)
     use[park] = PARK
+    if lay_cfg.sand_fraction > 0:  # drawn only when asked: other presets keep their random stream
+        fields_left = np.flatnonzero(use == RURAL_FIELD)
+        k = int(round(lay_cfg.sand_fraction * fields_left.size))
+        if k:
+            use[rng.choice(fields_left, size=k, replace=False)] = SAND
     use = use.reshape(na, nb)
 
     # roads: every line in built-up areas, every third ("main roads") in the countryside
@@ -234,6 +240,7 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
     landcover[block_use == RURAL_FOREST] = FOREST
     landcover[block_use == RURAL_FIELD] = FIELD
     landcover[block_use == PARK] = GRASS
+    landcover[block_use == SAND] = BARE
     landcover[sidewalk & ((block_use == URBAN) | (block_use == SUBURBAN) | (block_use == PARK))] = PAVED
     landcover[road] = ROAD
 
@@ -272,6 +279,8 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
             elif u == PARK:
                 for _ in range(int(rng.poisson(dens * (a1 - a0) * (b1 - b0) / 250.0))):
                     add_tree_ab(rng.uniform(a0 + 3, a1 - 3), rng.uniform(b0 + 3, b1 - 3))
+            elif u == SAND:
+                continue  # open sand: no trees, fields or farmsteads
             elif u == RURAL_FOREST:
                 spacing = rng.uniform(4.5, 6.5) / np.sqrt(max(dens, 1e-3))
                 aa = np.arange(a0 + 1.5, a1 - 1.5, spacing)
@@ -300,7 +309,7 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
     water = np.zeros(shape, dtype=bool)
     if cfg.layout.water_fraction > 0:
         blob = value_noise(shape, 350.0 / gsd, rng) - 0.8 * (dem - dem.mean()) / max(t.relief_m, 1.0)
-        rural_mask = (block_use == RURAL_FIELD) | (block_use == RURAL_FOREST) | (block_use == PARK)
+        rural_mask = (block_use == RURAL_FIELD) | (block_use == RURAL_FOREST) | (block_use == PARK) | (block_use == SAND)
         cand = blob[rural_mask & ~road]
         if cand.size:
             thr = np.quantile(cand, max(0.0, 1.0 - lay_cfg.water_fraction * blob.size / cand.size))
@@ -397,7 +406,25 @@ def generate_world(cfg: SiteConfig, rng: np.random.Generator) -> World:
         building_height=building_height, building_id=building_id.astype(np.int32), tree_height=tree_height,
         tree_id=tree_id, landcover=landcover, field_id=field_id, field_crop=field_crop, field_angle=field_angle,
         road_marking=marking, buildings=buildings, osm_footprints=osm_footprints, osm_source=osm_source, noise=noise,
+        street_angle=angle,
     )
+
+
+def vegetation_layer(world: World, completeness: float, rng: np.random.Generator) -> np.ndarray:
+    """The site's OSM-like vegetation mask: tree crowns grouped as OSM maps them, some groups missing.
+
+    Crowns that touch (a forest, a tree row, a garden's trees) form one group, the way OSM
+    maps a wood or a row as one object; each group is in the layer with probability
+    ``completeness``. The mask covers the crowns grown by one cell (OSM outlines are drawn
+    around the canopy, not through it).
+    """
+    canopy = world.tree_height > 0
+    if not canopy.any():
+        return np.zeros(canopy.shape, dtype=bool)
+    grown = ndimage.binary_dilation(canopy, iterations=1)
+    labels, n = ndimage.label(grown)
+    keep = np.concatenate([[False], rng.random(n) < completeness])
+    return keep[labels]
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -1,0 +1,70 @@
+# Low altitude over a coarse map: the real-imagery gap (issue 12). Frames 1000 x 562 px with
+# f ~ 617 px (a consumer quadcopter) at 30-60 m above ground, so 5-10 cm per pixel, over a
+# 0.5 m satellite map. The ground holds detail finer than the map (sim.detail: paving, grass,
+# sand ripples, roof gravel and vents, vehicles), rendered at the ray hits; the map is that
+# ground averaged to 0.5 m with a satellite's blur, noise and colour (another season, haze,
+# gamma, white balance). Low-texture ground (sand, water, grass), a few buildings, trees;
+# the recorded heading (frames.csv heading_deg) is a half turn off on 25 % of the frames.
+# One small site and one flight of 48 frames: about a minute on one core.
+name: lowalt
+seed: 1212
+camera:
+  width: 1000
+  height: 562
+  hfov_deg: 78.0  # fx = fy = 617 px: 4.9 cm per pixel at 30 m, 9.7 cm at 60 m
+  distortion: [-0.02, 0.004, 0.0, 0.0, 0.0]
+sites:
+  - name: lowalt_site
+    origin_lat: 36.5271
+    origin_lon: -6.2886
+    size_m: [560.0, 560.0]
+    gsd_m: 0.5
+    terrain: {base_height_m: 52.0, relief_m: 4.0, wavelength_m: 500.0}
+    layout:
+      urban_fraction: 0.12
+      suburban_fraction: 0.28
+      water_fraction: 0.07
+      forest_fraction: 0.3
+      sand_fraction: 0.4
+      block_size_m: [55.0, 100.0]
+      urban_height_m: [5.0, 9.0, 18.0]
+      suburban_height_m: [3.5, 8.0]
+      tree_height_m: [4.0, 14.0]
+    osm: {completeness: 0.85, vegetation_completeness: 0.9}
+    fine_detail:
+      enabled: true
+      vehicles_per_100m2: 0.4
+      map_vehicle_keep: 0.4
+      map_supersample: 4
+      map_psf_sigma_px: 0.7
+      map_noise_sigma: 1.5
+    # the satellite: spring, high sun, hazy, flatter tone curve, cooler balance, less saturated
+    map_appearance:
+      season: spring
+      sun_azimuth_deg: 160.0
+      sun_elevation_deg: 62.0
+      white_balance: [0.94, 1.0, 1.08]
+      saturation: 0.8
+      gamma: 1.25
+      haze: 0.12
+    # the UAV camera: summer evening light, warm, saturated
+    frame_appearance:
+      season: summer
+      sun_azimuth_deg: 250.0
+      sun_elevation_deg: 35.0
+      brightness: 0.95
+      saturation: 1.1
+      white_balance: [1.06, 1.0, 0.92]
+flights:
+  - name: lowalt_flight
+    site: lowalt_site
+    pattern: spline
+    length_m: 300.0
+    altitude_agl_m: [30.0, 60.0]
+    speed_mps: [5.0, 7.0]
+    frame_rate_hz: 1.0
+    vo_rate_hz: 0.0
+    gimbal_jitter_deg: 0.5
+    metadata_heading: true
+    metadata_heading_sigma_deg: 2.0
+    heading_flip_fraction: 0.25
