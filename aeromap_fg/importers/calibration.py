@@ -197,7 +197,18 @@ def read_calibration(path: str | Path) -> Camera:
 
 def camera_from_exif(md, where: str) -> tuple[Camera, dict]:
     """Intrinsics from EXIF focal length; returns the camera and what was assumed (for flight.yaml)."""
+    from aeromap_fg.importers.metadata import DJI_NS, xmp_number
+
     w, h = md.width, md.height
+    f_cal = xmp_number(md, DJI_NS, "CalibratedFocalLength")
+    if f_cal is not None and f_cal > 0:
+        # DJI enterprise models write their factory calibration (pixels) in XMP; no distortion with it
+        cx = xmp_number(md, DJI_NS, "CalibratedOpticalCenterX")
+        cy = xmp_number(md, DJI_NS, "CalibratedOpticalCenterY")
+        cam = _camera(where, w, h, f_cal, f_cal, (w - 1) / 2.0 if cx is None else cx, (h - 1) / 2.0 if cy is None else cy)
+        return cam, {"source": "dji xmp CalibratedFocalLength / CalibratedOpticalCenterX/Y (pixels)",
+                     "assumed": {"focal_sigma_rel": 0.005, "principal_point_sigma_px": 2.0,
+                                 "distortion": "none (DJI's DewarpData not read)"}}  # fmt: skip
     if md.focal_length_mm and md.focal_plane_px_per_mm:
         fx = md.focal_length_mm * md.focal_plane_px_per_mm[0]
         fy = md.focal_length_mm * md.focal_plane_px_per_mm[1]

@@ -33,7 +33,7 @@ SIM_EPOCH = dt.datetime(2026, 6, 1, 10, 0, 0, tzinfo=dt.timezone(dt.timedelta(ho
 
 def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: float | None, absolute_altitude: float,
                 relative_altitude: float | None, time: dt.datetime, body_ypr_deg=None, camera_ypr_deg=None,
-                camera=None, make: str = "DJI", model: str = "FC-SIM", quality: int = 95) -> Path:
+                camera=None, make: str = "DJI", model: str = "FC-SIM", quality: int = 95, extra_xmp: dict | None = None) -> Path:
     """One JPEG with DJI-style EXIF and XMP; angles in the maker's NED convention (``importers.conventions``)."""
     from PIL import Image
 
@@ -57,6 +57,7 @@ def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: fl
     if body_ypr_deg is not None:
         y, p, r = (float(a) for a in body_ypr_deg)
         tags.update(FlightRollDegree=r, FlightYawDegree=y, FlightPitchDegree=p)
+    tags.update(extra_xmp or {})
     Image.fromarray(np.asarray(rgb, np.uint8)).save(path, "JPEG", quality=quality, exif=exif, xmp=build_dji_xmp(tags))
     return path
 

@@ -208,3 +208,14 @@ def test_photo_without_attitude_needs_assume_nadir(tmp_path, small_site):
         import_photos(tmp_path / "photos", small_site, tmp_path / "g", height_datum="relative-to-takeoff", assume_nadir=True)
     fl = load_flight(import_photos(tmp_path / "photos", small_site, tmp_path / "h", height_datum="ellipsoid", assume_nadir=True))
     assert len(fl.frames) == 2
+
+
+def test_dji_calibrated_focal_length(tmp_path, small_site):
+    """DJI enterprise XMP CalibratedFocalLength / CalibratedOpticalCenterX/Y (pixels) beat EXIF focal lengths."""
+    _synthetic_photos(tmp_path / "photos", small_site, [0.0], -90.0)
+    write_photo(tmp_path / "photos" / "IMG_000.JPG", np.zeros((48, 64, 3), np.uint8), lat=47.3769, lon=8.5417,
+                absolute_altitude=540.0, relative_altitude=80.0, time=SIM_EPOCH, camera_ypr_deg=(0, -90, 0), camera=CAM,
+                extra_xmp={"CalibratedFocalLength": "55.125", "CalibratedOpticalCenterX": "32.25", "CalibratedOpticalCenterY": "23.0"})
+    fl = load_flight(import_photos(tmp_path / "photos", small_site, tmp_path / "f", height_datum="ellipsoid"))
+    assert (fl.camera.fx, fl.camera.fy, fl.camera.cx, fl.camera.cy) == (55.125, 55.125, 32.25, 23.0)
+    assert "CalibratedFocalLength" in fl.metadata["camera"]["source"]
