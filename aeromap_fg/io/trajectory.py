@@ -124,15 +124,20 @@ def read_times(path: str | Path) -> np.ndarray:
     return stamps
 
 
-def read_kitti(path: str | Path, times: str | Path | None = None, rate: float | None = None) -> Trajectory:
-    """Read a KITTI pose file (12 numbers per line); timestamps: ``times`` file, else ``rate`` (Hz), else the frame index."""
+def _read_with_evo(path: str | Path, reader: str, kind: str):
+    """``evo.tools.file_interface.<reader>(path)`` after our own text check; its errors as InputError."""
     from evo.tools import file_interface
 
     path = require_text_file(path, "trajectory file")
     try:
-        evo_path = file_interface.read_kitti_poses_file(str(path))
+        return path, getattr(file_interface, reader)(str(path))
     except (file_interface.FileInterfaceException, ValueError) as exc:
-        raise InputError(f"{path}: not a KITTI pose file ({exc})") from None
+        raise InputError(f"{path}: not a {kind} ({exc})") from None
+
+
+def read_kitti(path: str | Path, times: str | Path | None = None, rate: float | None = None) -> Trajectory:
+    """Read a KITTI pose file (12 numbers per line); timestamps: ``times`` file, else ``rate`` (Hz), else the frame index."""
+    path, evo_path = _read_with_evo(path, "read_kitti_poses_file", "KITTI pose file")
     poses = np.asarray(evo_path.poses_se3, dtype=float)
     _check_poses(path, poses)
     if times is not None:
@@ -150,13 +155,7 @@ def read_kitti(path: str | Path, times: str | Path | None = None, rate: float | 
 
 def read_euroc(path: str | Path) -> Trajectory:
     """Read an EuRoC MAV ``state_groundtruth_estimate0/data.csv`` (ns timestamps)."""
-    from evo.tools import file_interface
-
-    path = require_text_file(path, "trajectory file")
-    try:
-        evo_traj = file_interface.read_euroc_csv_trajectory(str(path))
-    except (file_interface.FileInterfaceException, ValueError) as exc:
-        raise InputError(f"{path}: not an EuRoC csv trajectory ({exc})") from None
+    path, evo_traj = _read_with_evo(path, "read_euroc_csv_trajectory", "EuRoC csv trajectory")
     stamps = np.asarray(evo_traj.timestamps, dtype=float)
     poses = np.asarray(evo_traj.poses_se3, dtype=float)
     _check_poses(path, poses)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aeromap_fg.pipeline.rundir import copy_run_dir
+from aeromap_fg.io.rundir import copy_run_dir
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 log = logging.getLogger(__name__)

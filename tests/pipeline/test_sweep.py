@@ -83,7 +83,7 @@ def test_dask_local_cluster(tmp_path):
 
 
 def test_directory_hash_follows_content_and_is_memoised(tmp_path):
-    from aeromap_fg.pipeline.hashing import sha256_tree
+    from aeromap_fg.io.hashing import sha256_tree
 
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "a.txt").write_text("one")
