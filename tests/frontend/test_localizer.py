@@ -214,3 +214,198 @@ def test_prior_covariance_sizes_the_search_region(relief_world, camera, relief_f
     assert m.status == "ok" and m.extras["search_radius_m"] == pytest.approx(45.0)
     with pytest.raises(InputError):
         loc.localize(img, 0.0, g, prior, prior_cov=np.eye(3))
+
+
+class RecordingMatcher:
+    """Records the image sizes it is given and returns no matches (geometry-only tests)."""
+
+    rotation_invariant = False
+
+    def __init__(self):
+        self.sizes = []
+
+    def match(self, uav_rgb, tile_rgb):
+        from aeromap_fg.frontend.matchers import Matches
+
+        self.sizes.append((uav_rgb.shape[1], uav_rgb.shape[0], tile_rgb.shape[1]))
+        return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+
+
+class FixedAdapter:
+    def __init__(self, scale, yaw, confidence=0.9):
+        self.scale, self.yaw, self.confidence, self.calls = scale, yaw, confidence, []
+
+    def estimate(self, uav_rgb, tile_rgb, prior):
+        from types import SimpleNamespace
+
+        self.calls.append(prior)
+        return SimpleNamespace(scale=self.scale, yaw_rad=self.yaw, confidence=self.confidence)
+
+
+def test_an_adapter_scale_outside_the_altitude_band_is_refused(relief_world, camera, relief_frames):
+    """Issue 12's crash: near a map corner an adapter said scale 0.016 (a 2 m footprint for a
+    69 m one), the match scale fell below the config's own 0.05 and XFeat got a 38 x 21 px image
+    (ZeroDivisionError).  The band refuses such a scale and the altitude prior's is used."""
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[0]
+    for scale, expect in ((0.016, "refused"), (5.9, "refused"), (None, "adapter")):
+        matcher = RecordingMatcher()
+        loc = Localizer(site, camera, {"adapter": "fixed"}, matcher=matcher, adapter=FixedAdapter(1.0, 0.3))
+        agl = prior[2, 3] - loc.ground_height(prior[0, 3], prior[1, 3])
+        width = loc.nadir_gsd_m(agl) * camera.width
+        size0 = loc.config.adapter_tile_margin * loc.nadir_gsd_m(agl) * math.hypot(camera.width, camera.height)
+        loc.adapter.scale = 1.1 * width / size0 if scale is None else scale
+        m = loc.localize(img, 0.0, g, prior)
+        assert m.status == "too_few_matches" and m.extras["rectification"] == f"adapter/{expect}"
+        assert m.extras["adapter_scale"] == pytest.approx(loc.adapter.scale)
+        w = width * (1.1 if scale is None else 1.0)
+        assert m.extras["tile_size_m"] == pytest.approx(1.4 * w + 2 * 25.0)
+        assert min(wh for s in matcher.sizes for wh in s[:2]) >= 100  # never a 38 x 21 px image
+    # even with the band opened, the UAV image is never shrunk below min_match_image_px
+    matcher = RecordingMatcher()
+    loc = Localizer(site, camera, {"adapter": "fixed", "adapter_scale_band": [0.001, 1000]}, matcher=matcher, adapter=FixedAdapter(0.016, 0.3))
+    m = loc.localize(img, 0.0, g, prior)
+    assert m.extras["rectification"] == "adapter/adapter" and min(s[0] for s in matcher.sizes) >= min(camera.width, 256)
+    with pytest.raises(ConfigError, match="adapter_scale_band"):
+        LocalizerConfig(adapter_scale_band=(1.5, 2.0))
+
+
+def test_matching_resolution_rule():
+    from aeromap_fg.frontend.localizer import match_gsd_m
+
+    cfg = LocalizerConfig()
+    # 5 cm frames 1000 px wide over a 0.5 m map: the map upsampled 2x at most, but the frame kept 256 px wide
+    assert match_gsd_m(0.05, 0.5, 50.0, cfg) == pytest.approx(50.0 / 256)
+    # 7 cm frames (issue 12's photos): 0.25 m, the map upsampled 2x, not 3.5x
+    assert match_gsd_m(0.07, 0.5, 70.0, cfg) == pytest.approx(0.25)
+    # 30 cm frames over a 0.15 m map: the UAV's own resolution, never finer
+    assert match_gsd_m(0.30, 0.15, 300.0, cfg) == pytest.approx(0.30)
+    assert match_gsd_m(0.30, 0.15, 300.0, LocalizerConfig(match_scale=0.5)) == pytest.approx(0.60)
+
+
+def test_pnp_threshold_follows_the_matching_resolution(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[0]
+    m = Localizer(site, camera, {"matcher": "sift"}).localize(img, 0.0, g, prior)
+    assert m.status == "ok"
+    ratio = m.extras["match_gsd_m"] / m.extras["uav_gsd_m"]
+    assert m.extras["pnp_threshold_uav_px"] == pytest.approx(4.0 * ratio)
+    assert m.extras["match_scale"] == pytest.approx(1 / ratio)
+    assert m.extras["map_gsd_m"] == site.grid.gsd_m and ratio >= 1.0
+
+
+def test_no_heading_withholds_every_heading_and_the_yaw_check_turns_the_tile(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    adapter = FixedAdapter(1.0, 0.0, confidence=0.0)  # finds no yaw
+    loc = Localizer(site, camera, {"adapter": "fixed", "no_heading": True}, matcher=RecordingMatcher(), adapter=adapter)
+    m = loc.localize(img, 0.0, g, prior)
+    assert adapter.calls[0].heading_rad is None
+    assert m.extras["rectification"].startswith("north/") and m.extras["adapter_yaw_deg"] == 0.0
+    assert m.extras["yaw_hypotheses"] == 4  # the check runs for every adapter, none included
+    loc = Localizer(site, camera, {"no_heading": True}, matcher=RecordingMatcher())
+    m = loc.localize(img, 0.0, g, prior)
+    assert m.extras["rectification"] == "north/prior" and m.extras["yaw_hypotheses"] == 4
+
+
+def test_half_turned_metadata_heading_is_recovered_without_an_adapter(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    flipped = prior.copy()
+    flipped[:3, :3] = np.diag([-1.0, -1.0, 1.0]) @ prior[:3, :3]  # heading a half turn off
+    matcher = UprightOnlyMatcher()
+    m = Localizer(site, camera, {}, matcher=matcher).localize(img, 0.0, g, flipped)
+    assert m.status == "ok" and m.extras["yaw_offset_deg"] == 180.0
+    assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 3.0
+
+
+def test_trusted_prior_heading_replaces_the_adapter_yaw(relief_world, camera, relief_frames):
+    from aeromap_fg.frontend.priors import prior_covariance
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    adapter = FixedAdapter(1.0, 2.0)
+    loc = Localizer(site, camera, {"adapter": "fixed"}, matcher=RecordingMatcher(), adapter=adapter)
+    tight = loc.localize(img, 0.0, g, prior, prior_cov=prior_covariance(prior, 20.0, 5.0))
+    loose = loc.localize(img, 0.0, g, prior, prior_cov=prior_covariance(prior, 20.0, 60.0))
+    none = loc.localize(img, 0.0, g, prior)
+    assert tight.extras["heading_sigma_deg"] == pytest.approx(5.0, rel=1e-3)
+    assert tight.extras["rectification"].startswith("prior/") and loose.extras["rectification"].startswith("adapter/")
+    assert none.extras["rectification"].startswith("adapter/")
+    assert loose.extras["adapter_yaw_deg"] == pytest.approx(math.degrees(2.0))
+
+
+def test_prior_outside_map_is_decided_by_the_footprint(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[0]
+    loc = Localizer(site, camera, {}, matcher=RecordingMatcher())
+    grid = site.grid
+    agl = prior[2, 3] - loc.ground_height(prior[0, 3], prior[1, 3])
+    width = loc.nadir_gsd_m(agl) * camera.width
+    edge = prior.copy()
+    edge[0, 3] = grid.e_max + 0.1 * width  # centre off the map, most of the footprint on it
+    m = loc.localize(img, 0.0, g, edge)
+    assert m.status != "prior_outside_map" and 0.3 < m.extras["footprint_on_map"] < 0.5
+    edge[0, 3] = grid.e_max + 0.45 * width  # a sliver on the map
+    assert loc.localize(img, 0.0, g, edge).status == "prior_outside_map"
+
+
+def test_camera_heading_includes_the_gimbal_yaw(camera):
+    from aeromap_fg.frontend.localizer import camera_heading
+
+    T = body_pose(0.0, 0.0, 100.0, 0.4)
+    assert camera_heading(T[:3, :3], camera.T_body_camera((0.0, 0.0, 0.0))) == pytest.approx(heading_of(T[:3, :3]))
+    turned = camera_heading(T[:3, :3], camera.T_body_camera((0.0, 0.0, 30.0)))
+    assert abs(abs(math.remainder(turned - 0.4, 2 * math.pi)) - math.radians(30.0)) < 1e-6
+
+
+def test_a_large_prior_region_is_searched_as_several_tiles(relief_world, camera, relief_frames):
+    from aeromap_fg.frontend.localizer import search_layout
+
+    cfg = LocalizerConfig(max_tile_px=400, max_search_tiles=15)
+    single = search_layout(100.0, (20.0, 20.0), 0.5, cfg)
+    assert single.mode == "single" and single.offsets_m == ((0.0, 0.0),)
+    tiles = search_layout(100.0, (150.0, 60.0), 0.5, cfg)  # capacity (400 x 0.5 - 140) / 2 = 30 m per tile
+    assert tiles.mode == "tiles" and tiles.offsets_m[0] == (0.0, 0.0) and len(tiles.offsets_m) == 5 * 3
+    assert tiles.half_extent_m <= 30.0 + 1e-9
+    coarse = search_layout(100.0, (150.0, 60.0), 0.5, LocalizerConfig(max_tile_px=400, max_search_tiles=9))
+    assert coarse.mode == "coarse" and coarse.gsd_m == pytest.approx((140.0 + 300.0) / 400)
+    # end to end: a prior 1.5 footprint widths off, with a covariance that says so, is found in a
+    # side tile (the centre tile then holds only a sliver of the footprint)
+    from aeromap_fg.frontend.localizer import match_gsd_m
+
+    site, dsm = relief_world
+    g = (0.0, 0.0, 0.0)
+    T = body_pose(-100.0, 50.0, site.height(-100.0, 50.0) + 320.0, 0.8)  # a ~400 m footprint: room to be off on this map
+    img = render(site, dsm, camera, T @ camera.T_body_camera(g))
+    prior = T.copy()
+    probe = Localizer(site, camera, {"matcher": "sift"})
+    w = probe.nadir_gsd_m(T[2, 3] - probe.ground_height(T[0, 3], T[1, 3])) * camera.width
+    gsd = match_gsd_m(w / camera.width, site.grid.gsd_m, w, probe.config)
+    psi = heading_of(prior[:3, :3])
+    off = prior.copy()
+    off[:2, 3] = T[:2, 3] - 1.5 * w * np.array([math.cos(psi), -math.sin(psi)])  # along the tile's right axis
+    cov = np.diag([1e-4, 1e-4, 1e-4, (0.5 * w) ** 2, (0.5 * w) ** 2, 1.0])
+    config = {"matcher": "sift", "search_sigma_k": 2.5, "max_search_radius_m": 5 * w, "max_tile_px": int(2.3 * w / gsd)}
+    m = Localizer(site, camera, config).localize(img, 0.0, g, off, prior_cov=cov)
+    assert m.extras["search_mode"] == "tiles" and m.extras["search_tiles"] >= 2, (m.status, m.extras)
+    assert m.status == "ok" and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 5.0
+    coarse = Localizer(site, camera, {**config, "search_mode": "coarse"}).localize(img, 0.0, g, off, prior_cov=cov)
+    assert coarse.extras["search_mode"] == "coarse" and coarse.extras["search_tiles"] == 1
+    assert coarse.extras["match_gsd_m"] > m.extras["match_gsd_m"]
+
+
+def test_vegetation_mask_drops_matches_on_tree_crowns(relief_world, camera, relief_frames):
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[0]
+    vegetation = np.zeros(site.grid.shape, bool)
+    vegetation[:, : site.grid.width // 2] = True  # the west half is "forest"
+    site.vegetation = vegetation
+    try:
+        with_mask = Localizer(site, camera, {"matcher": "sift"}).localize(img, 0.0, g, prior)
+        without = Localizer(site, camera, {"matcher": "sift", "vegetation_mask": False}).localize(img, 0.0, g, prior)
+    finally:
+        del site.vegetation
+    assert without.extras.get("n_vegetation", 0) == 0
+    assert with_mask.extras["n_vegetation"] > 0
+    assert with_mask.extras["n_masked"] == without.extras["n_masked"] - with_mask.extras["n_vegetation"]
