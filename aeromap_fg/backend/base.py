@@ -10,10 +10,14 @@ same way, so that their outputs differ only by the estimation method:
   capture time; when they differ it is moved there along the odometry increment
   (``Z_k = Z @ D``), its covariance transported and widened by that fraction of the
   increment's covariance;
-* the effective measurement noise ``R = cov_scale * cov + diag(floor)``;
+* the effective measurement noise ``R = cov_scale * cov + diag(floor)``
+  (``MeasurementNoise.apply``);
 * the chi2 gate on ``gamma = e^T (H P H^T + R)^-1 e`` with ``e = Log(Z^-1 T_k)``
   against the estimator's predicted marginal covariance ``P`` at the capture time;
-* gate lock-out recovery (covariance inflation after N consecutive refusals);
+* re-acquisition: when the estimate is lost (horizontal sigma too large, or refusals
+  for too long a time) single measurements are no longer trusted; the estimate is
+  re-anchored only on several fixes that agree with each other through the odometry
+  between them (``ReacquireConfig``), which a burst of outliers cannot fake;
 * the causal record (the estimate of each odometry time while it was the newest),
   statistics and per-update timings.
 
@@ -23,7 +27,7 @@ Subclasses implement the ``_hook`` methods.  Adding an estimator::
 
     @register_estimator("my-filter")
     class MyFilter(Estimator):
-        ...  # implement _on_initialize, _on_odometry, _predict, _apply, _inflate,
+        ...  # implement _on_initialize, _on_odometry, _predict, _apply, _widen,
              # _current, _oldest_index, _smoothed_poses
 
 or expose the class in the ``aeromap_fg.estimators`` entry-point group of a package.
@@ -41,15 +45,13 @@ import numpy as np
 from aeromap_fg import lie
 from aeromap_fg.backend.config import BackendConfig, as_config
 from aeromap_fg.errors import InputError
+from aeromap_fg.io.covariance import check_covariance
 from aeromap_fg.io.trajectory import Trajectory
-from aeromap_fg.plugins import Registry
+from aeromap_fg.plugins import ESTIMATORS
 from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
 
-ENTRY_POINT_GROUP = "aeromap_fg.estimators"
+ENTRY_POINT_GROUP = ESTIMATORS.group
 TIME_TOL = 1e-6
-
-ESTIMATORS: Registry["Estimator"] = Registry("estimator", ENTRY_POINT_GROUP)
-
 
 def register_estimator(name: str) -> Callable[[type["Estimator"]], type["Estimator"]]:
     """Class decorator: make an Estimator subclass available to ``make_estimator(name)``."""
@@ -78,22 +80,8 @@ def _validate_pose(T: np.ndarray, where: str) -> np.ndarray:
 
 
 def _validate_cov(cov: np.ndarray, where: str, allow_psd: bool = False) -> np.ndarray:
-    cov = np.asarray(cov, dtype=float)
-    if cov.shape != (6, 6) or not np.isfinite(cov).all():
-        raise InputError(f"{where}: covariance must be a finite 6x6 matrix")
-    scale = max(float(np.abs(cov).max()), 1e-300)
-    if float(np.abs(cov - cov.T).max()) > 1e-6 * scale:
-        raise InputError(f"{where}: covariance is not symmetric")
-    cov = 0.5 * (cov + cov.T)
-    try:
-        np.linalg.cholesky(cov)  # fast path: positive definite
-        return cov
-    except np.linalg.LinAlgError:
-        pass
-    eig_min = float(np.min(np.linalg.eigvalsh(cov)))
-    if eig_min < -1e-12 * scale or not allow_psd:
-        raise InputError(f"{where}: covariance is not positive {'semi-' if allow_psd else ''}definite (min eigenvalue {eig_min:.3g})")
-    return cov
+    # the package's one covariance check (aeromap_fg.io.covariance), so the back end accepts what the readers accept
+    return check_covariance(cov, where, semidefinite=allow_psd)
 
 
 _I3 = np.eye(3)
@@ -160,11 +148,16 @@ class Estimator:
         self.causal_covs: list[np.ndarray] = []
         self._pending: list[PoseMeasurement] = []
         self._initialized = False
-        self._consecutive_refusals = 0
+        self._t_last_accept = -math.inf  # capture time of the newest accepted measurement
+        self._candidates: list[dict] = []  # measurements held while lost (see _reacquire)
+        self._cand_index = 0  # the odometry index all candidates are moved to
+        self._lost_since: float | None = None
         self._last_cov_record_t = -math.inf
         self.gammas: list[float] = []
-        self.counts = {"received": 0, "accepted": 0, "rejected": 0, "dropped_late": 0, "dropped_before_start": 0,
-                       "deferred": 0, "lockout_inflations": 0, "lockout_recoveries": 0, "refused_added_robust": 0}
+        self.counts = {"received": 0, "accepted": 0, "rejected": 0, "held": 0, "dropped_late": 0,
+                       "dropped_before_start": 0, "deferred": 0, "lost_episodes": 0, "reanchors": 0,
+                       "reanchor_widenings": 0, "refused_added_robust": 0}
+        self.reanchors: list[dict] = []  # per re-anchoring: time, fixes used, span, time lost
         self._max_assoc_offset = 0.0
         self._update_s: list[float] = []
         self._odom_s: list[float] = []
@@ -185,6 +178,7 @@ class Estimator:
         if not math.isfinite(initial.t):
             raise InputError("initial estimate: non-finite time")
         self.times.append(float(initial.t))
+        self._t_last_accept = float(initial.t)
         self.increments.append(np.eye(4))
         self.inc_covs.append(np.zeros((6, 6)))
         self._on_initialize(T0, P0)
@@ -264,9 +258,15 @@ class Estimator:
             arr.reserve(n_odometry + 1)
 
     def finish(self) -> None:
-        """End of the flight: let a smoother converge its final estimate (no-op for filters).
+        """End of the flight: fixes still kept as evidence are refused (a smoother may add
+        them robustly), then a smoother converges its final estimate (``_on_finish``).
 
         Does not change the causal record."""
+        self._discard_candidates(lambda c: True)
+        self._on_finish()
+
+    def _on_finish(self) -> None:
+        """Hook: converge the final estimate (no-op for filters)."""
 
     def causal_covariances(self) -> tuple[np.ndarray, np.ndarray]:
         """(times, (M,6,6)) marginal covariances of the causal estimate, every covariance_record_s."""
@@ -307,10 +307,7 @@ class Estimator:
             raise InputError("estimator not initialized: call initialize(Estimate) first")
 
     def _effective_R(self, cov: np.ndarray) -> np.ndarray:
-        c = self.config.measurement
-        R = c.cov_scale * cov
-        floor = np.r_[[math.radians(c.floor_rot_deg) ** 2] * 3, [c.floor_pos_m**2] * 3]
-        return R + np.diag(floor)
+        return self.config.measurement.apply(cov)
 
     def _associate(self, m: PoseMeasurement) -> tuple[int, np.ndarray, np.ndarray] | None:
         """(index, Z moved to that odometry time, its covariance), None before the start."""
@@ -379,33 +376,191 @@ class Estimator:
         gate = self.config.gate
         T_k, P_k = self._predict(k)
         gamma, _, _ = self._gate_stat(T_k, P_k, Z, R)
-        accepted = gate.chi2 <= 0 or gamma < gate.chi2
-        if not accepted and gate.lockout_after > 0 and self._consecutive_refusals + 1 >= gate.lockout_after:
-            # Lock-out: the estimate has coasted away and refuses everything; widen its
-            # covariance at the measurement (once per refusal from now on) and re-gate.
-            if self._inflate(k, gate.lockout_inflate):
-                self.counts["lockout_inflations"] += 1
-                T_k, P_k = self._predict(k)
-                gamma, _, _ = self._gate_stat(T_k, P_k, Z, R)
-                accepted = gamma < gate.chi2
-                if accepted:
-                    self.counts["lockout_recoveries"] += 1
         self.gammas.append(gamma)
         event["gamma"] = gamma
-        if accepted:
-            self._consecutive_refusals = 0
-            self.counts["accepted"] += 1
-            self._apply(k, Z, R, gamma, accepted=True)
-        else:
-            self._consecutive_refusals += 1
-            self.counts["rejected"] += 1
-            if self.can_use_refused and self.config.robust.refused_to_smoother and self.config.robust.kernel != "none":
-                self.counts["refused_added_robust"] += 1
-                self._apply(k, Z, R, gamma, accepted=False)
-        event["outcome"] = "accepted" if accepted else "rejected"
         self.events.append(event)
+        passes = gate.chi2 <= 0 or gamma < gate.chi2
+        fix = {"t": float(m.t_capture), "k": k, "Z": Z, "R": R, "gamma": gamma, "event": event}
+        accepted = False
+        if gate.chi2 <= 0 or not self.config.reacquire.enabled:
+            if passes:
+                self._accept(fix)
+                accepted = True
+            else:
+                self._refuse(fix)
+        elif self._is_lost(fix["t"], T_k, P_k, passes):
+            accepted = self._reacquire(fix)
+        elif passes:
+            self._accept(fix)
+            accepted = True
+            self._discard_candidates(lambda c: True)  # the run of refusals is broken
+        else:
+            self._refuse(fix)
+            self._add_candidate(fix)  # evidence, should the estimate turn out to be lost
         self._update_s.append(self.timer() - t0)
         return accepted
+
+    def _accept(self, fix: dict) -> None:
+        self.counts["accepted"] += 1
+        self._t_last_accept = max(self._t_last_accept, fix["t"])
+        self._lost_since = None
+        fix["event"]["outcome"] = "accepted"
+        self._apply(fix["k"], fix["Z"], fix["R"], fix["gamma"], accepted=True)
+
+    def _refuse(self, fix: dict) -> None:
+        self.counts["rejected"] += 1
+        fix["counted"] = "rejected"
+        fix["event"]["outcome"] = "rejected"
+
+    def _add_refused_robust(self, fix: dict) -> None:
+        """Smoothers may keep a refused fix under a robust kernel (once it is no candidate)."""
+        if self.can_use_refused and self.config.robust.refused_to_smoother and self.config.robust.kernel != "none" \
+                and fix["k"] >= self._oldest_index():
+            self.counts["refused_added_robust"] += 1
+            self._apply(fix["k"], fix["Z"], fix["R"], fix["gamma"], accepted=False)
+
+    # ------------------------------------------------------------------ re-acquisition
+    @staticmethod
+    def horizontal_sigma(T: np.ndarray, P: np.ndarray) -> float:
+        """Largest 1-sigma of the world-frame horizontal position under ``P`` (right errors)."""
+        Rw = T[:3, :3]
+        C = Rw @ P[3:, 3:] @ Rw.T  # position error in the world frame is R @ d_t
+        return float(math.sqrt(max(np.linalg.eigvalsh(C[:2, :2])[-1], 0.0)))
+
+    def _is_lost(self, t: float, T_k: np.ndarray, P_k: np.ndarray, passes: bool) -> bool:
+        rc = self.config.reacquire
+        # A wide prediction opens the gate to outliers: then only agreeing fixes count.  A
+        # tight one that passes the gate is the gate's business (it ends a lost episode);
+        # a refusal counts once refusals have lasted lost_after_s (or the episode began).
+        wide = self.horizontal_sigma(T_k, P_k) > rc.lost_sigma_m
+        lost = wide or (not passes and (self._lost_since is not None
+                                        or t - self._t_last_accept >= rc.lost_after_s - TIME_TOL))
+        if lost and self._lost_since is None:
+            self._lost_since = t
+            self.counts["lost_episodes"] += 1
+        return bool(lost)
+
+    def _add_candidate(self, fix: dict) -> list[dict]:
+        """Keep ``fix`` as evidence; return the kept fixes that agree with it.
+
+        Every kept fix is moved along the odometry to one common index (``_cand_index``,
+        the newest one's), its covariance widened by the odometry's, so that each
+        agreement test is a chi2 test between two poses at the same time.
+        """
+        rc = self.config.reacquire
+        self._discard_candidates(lambda c: c["t"] < fix["t"] - rc.window_s)
+        k, Z, R = fix["k"], fix["Z"], fix["R"]
+        q = rc.agree_odometry_scale
+        if not self._candidates:
+            self._cand_index = k
+            fix["Zm"], fix["Rm"] = Z, R
+        elif k >= self._cand_index:
+            D, C = self._segment(self._cand_index, k)
+            C = q * C
+            for c in self._candidates:
+                c["Zm"], c["Rm"] = c["Zm"] @ D, lie.propagate_cov(c["Rm"], D, C)
+            self._cand_index = k
+            fix["Zm"], fix["Rm"] = Z, R
+        else:  # captured before the newest kept fix (latencies vary): move it forward
+            D, C = self._segment(k, self._cand_index)
+            fix["Zm"], fix["Rm"] = Z @ D, lie.propagate_cov(R, D, q * C)
+        # a fix whose odometry to the common index is too uncertain agrees with anything:
+        # it is no evidence (the odometry, not the fixes, would be doing the agreeing)
+        def usable(c: dict) -> bool:
+            return self.horizontal_sigma(c["Zm"], c["Rm"]) <= rc.agree_max_sigma_m
+
+        scored = sorted((self._gate_stat(c["Zm"], c["Rm"], fix["Zm"], fix["Rm"])[0], i)
+                        for i, c in enumerate(self._candidates) if usable(c)) if usable(fix) else []
+        # the agreeing set must agree pairwise, not only with the newest fix (greedy, best first)
+        agree: list[dict] = []
+        for g, i in scored:
+            if g >= rc.agree_chi2:
+                break
+            c = self._candidates[i]
+            if all(self._gate_stat(a["Zm"], a["Rm"], c["Zm"], c["Rm"])[0] < rc.agree_chi2 for a in agree):
+                agree.append(c)
+        self._candidates.append(fix)
+        return agree
+
+    def _discard_candidates(self, which: Callable[[dict], bool]) -> None:
+        """Drop kept fixes: a held one becomes refused; both may go to a smoother robustly."""
+        keep = []
+        for c in self._candidates:
+            if not which(c):
+                keep.append(c)
+                continue
+            if c["counted"] == "held":
+                self.counts["held"] -= 1
+                self._refuse(c)
+            self._add_refused_robust(c)
+        self._candidates = keep
+
+    def _reacquire(self, fix: dict) -> bool:
+        """Lost: hold the fix; re-anchor once enough kept fixes agree through the odometry."""
+        rc = self.config.reacquire
+        agree = self._add_candidate(fix)
+        fix["counted"] = "held"
+        fix["event"]["outcome"] = "held"
+        self.counts["held"] += 1
+        cluster = sorted([*agree, fix], key=lambda c: c["t"])
+        span = cluster[-1]["t"] - cluster[0]["t"]
+        if len(cluster) < rc.min_fixes or span < rc.min_span_s - TIME_TOL:
+            return False
+        self._reanchor(cluster)
+        return True
+
+    def _reanchor(self, cluster: list[dict]) -> None:
+        """Widen the covariance at the oldest usable agreeing fix until it passes the gate,
+        then apply every usable agreeing fix in time order (the others were only evidence)."""
+        chi2 = self.config.gate.chi2
+        oldest = self._oldest_index()
+        usable = sorted((c for c in cluster if c["k"] >= oldest), key=lambda c: (c["k"], c["t"]))
+        anchor = None
+        for c in usable:
+            T_k, P_k = self._predict(c["k"])
+            gamma, e, _ = self._gate_stat(T_k, P_k, c["Z"], c["R"])
+            tries = 0
+            while gamma >= chi2 and tries < 3:
+                # widen by the residual itself, axis by axis (rotation apart from translation:
+                # the odometry's correlations would otherwise explain a position offset by a
+                # turn), twice over so that the fix lands well inside the gate
+                r = max(float(np.linalg.norm(e[:3])), 1e-3) * 2.0 ** (tries + 1)
+                p = max(float(np.linalg.norm(e[3:])), 1.0) * 2.0 ** (tries + 1)
+                if not self._widen(c["k"], np.diag([r * r] * 3 + [p * p] * 3)):
+                    break
+                self.counts["reanchor_widenings"] += 1
+                T_k, P_k = self._predict(c["k"])
+                gamma, e, _ = self._gate_stat(T_k, P_k, c["Z"], c["R"])
+                tries += 1
+            if gamma < chi2:
+                anchor = c
+                break
+        lost_since = self._lost_since if self._lost_since is not None else cluster[0]["t"]
+        record = {"t": float(cluster[-1]["t"]), "fixes": len(cluster), "applied": 0,
+                  "span_s": float(cluster[-1]["t"] - cluster[0]["t"]),
+                  "refused_s": float(cluster[-1]["t"] - max(self._t_last_accept, -1e300)),
+                  "lost_s": float(cluster[-1]["t"] - lost_since)}
+        applied = set()
+        if anchor is not None:
+            for c in usable[usable.index(anchor):]:
+                self.counts[c["counted"]] -= 1
+                self._accept(c)
+                c["event"]["outcome"] = "reanchored"
+                applied.add(id(c))
+                record["applied"] += 1
+        for c in cluster:  # evidence only (too old for the estimator to use)
+            if id(c) not in applied and c["counted"] == "held":
+                self.counts["held"] -= 1
+                self._refuse(c)
+            if id(c) not in applied:
+                c["event"]["outcome"] = "evidence"
+        used = {id(c) for c in cluster}
+        self._discard_candidates(lambda c: id(c) not in used)  # those that disagreed: refused
+        self._candidates = []
+        self._t_last_accept = max(self._t_last_accept, cluster[-1]["t"])
+        self._lost_since = None
+        self.counts["reanchors"] += 1
+        self.reanchors.append(record)
 
     def _record_causal(self, force_cov: bool = False) -> None:
         n = self.times.n - 1
@@ -449,8 +604,8 @@ class Estimator:
     def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
         raise NotImplementedError
 
-    def _inflate(self, k: int, factor: float) -> bool:
-        """Widen the covariance at index k by ``factor``; False if impossible there."""
+    def _widen(self, k: int, extra: np.ndarray) -> bool:
+        """Add ``extra`` (6x6) to the covariance at index k (re-anchoring); False if impossible there."""
         raise NotImplementedError
 
     def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:

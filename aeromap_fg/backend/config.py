@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from aeromap_fg.config import from_dict, load_yaml, merge, resolve_preset, to_dict
 from aeromap_fg.errors import ConfigError
@@ -11,26 +14,79 @@ from aeromap_fg.errors import ConfigError
 
 @dataclass
 class MeasurementNoise:
-    """Effective pose-prior covariance ``R = cov_scale * cov_pnp + diag(floor)``."""
+    """Effective pose-prior covariance ``R = cov_scale * cov_pnp + diag(floor)``.
+
+    The one place this formula lives: the estimators (``backend.base``) and the
+    calibration (``backend.consistency.fit_covariance_scale``) both call ``apply``.
+    """
 
     cov_scale: float = 1.0
     floor_rot_deg: float = 0.0
     floor_pos_m: float = 0.0
 
+    def floor(self) -> np.ndarray:
+        """The 6x6 floor ``diag(rot^2 x3, pos^2 x3)`` (tangent order [rx, ry, rz, tx, ty, tz])."""
+        return np.diag(np.r_[[math.radians(self.floor_rot_deg) ** 2] * 3, [self.floor_pos_m**2] * 3])
+
+    def apply(self, cov: np.ndarray) -> np.ndarray:
+        """``cov_scale * cov + floor`` for one 6x6 covariance or a stack (..., 6, 6)."""
+        return self.cov_scale * np.asarray(cov, dtype=float) + self.floor()
+
 
 @dataclass
 class GateConfig:
-    """Mahalanobis gate on the innovation and gate lock-out recovery.
+    """Mahalanobis gate on the innovation.
 
-    ``chi2``: threshold on ``gamma = e^T S^-1 e`` (chi2(6, 0.95) = 12.59); 0 disables.
-    ``lockout_after``: after this many consecutive refusals the estimate is presumed
-    lost; the covariance at the measurement is multiplied by ``lockout_inflate`` (again
-    for each further refusal) and the measurement gated again.  0 disables recovery.
+    ``chi2``: threshold on ``gamma = e^T S^-1 e`` (chi2(6, 0.95) = 12.59); 0 disables
+    the gate (and with it re-acquisition: every measurement is accepted).
     """
 
     chi2: float = 12.59
-    lockout_after: int = 5
-    lockout_inflate: float = 10.0
+
+
+@dataclass
+class ReacquireConfig:
+    """When the estimate counts as lost, and the evidence that re-anchors it.
+
+    *Lost* (checked at each measurement, against the prediction at its capture time):
+    the horizontal 1-sigma of the predicted position exceeds ``lost_sigma_m`` (the gate
+    is then so wide that a single outlier could pass it), or the measurement fails the
+    gate and the last accepted one was captured at least ``lost_after_s`` seconds
+    earlier (refusals and front-end failures in a row, counted in time, not in
+    measurements).  While the prediction is tight, a fix that passes the gate is
+    accepted as usual and ends the episode.
+
+    Refused fixes, and every fix while lost, are kept as evidence for ``window_s``
+    seconds.  A lost estimate is re-anchored when at least ``min_fixes`` kept fixes,
+    spanning at least ``min_span_s`` seconds of capture time, agree pairwise through
+    the odometry between them: each moved along the odometry to one common time, its
+    covariance widened by the odometry's (times ``agree_odometry_scale``), the pairs
+    pass ``agree_chi2``.  Then the covariance at the oldest usable agreeing fix is
+    widened by the residual until that fix passes the gate, and every usable agreeing
+    fix is applied in time order.  Outliers in random directions do not agree with each
+    other, so a burst of them is refused however long it lasts.  A consistent offset
+    cannot be told from a real drift: it is accepted once it has been refused for
+    ``lost_after_s`` and ``min_fixes`` fixes over ``min_span_s`` agree on it
+    (docs/reacquisition.md).  ``enabled: false``: a refused fix is refused for good
+    (the gate can lock out).
+
+    ``agree_odometry_scale``: odometry covariances are often optimistic (the demo's
+    odometry-only ANEES is 19, about 3x the variance claimed); a few seconds of
+    odometry are still far more certain than an outlier's 100 m.
+    ``agree_max_sigma_m``: a kept fix takes part in agreement tests only while its
+    horizontal 1-sigma, moved along the scaled odometry, stays below this: over long
+    spans the odometry alone would make random outliers agree.
+    """
+
+    enabled: bool = True
+    lost_sigma_m: float = 30.0
+    lost_after_s: float = 5.0
+    min_fixes: int = 3
+    min_span_s: float = 2.0
+    window_s: float = 30.0
+    agree_chi2: float = 12.59
+    agree_odometry_scale: float = 4.0
+    agree_max_sigma_m: float = 15.0
 
 
 @dataclass
@@ -93,6 +149,7 @@ class BackendConfig:
 
     measurement: MeasurementNoise = field(default_factory=MeasurementNoise)
     gate: GateConfig = field(default_factory=GateConfig)
+    reacquire: ReacquireConfig = field(default_factory=ReacquireConfig)
     robust: RobustConfig = field(default_factory=RobustConfig)
     ekf: EkfConfig = field(default_factory=EkfConfig)
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
@@ -109,8 +166,14 @@ class BackendConfig:
             raise ConfigError(f"fixed_lag.method must be incremental or batch, not {self.fixed_lag.method!r}")
         if self.isam2.factorization not in ("CHOLESKY", "QR"):
             raise ConfigError("isam2.factorization must be CHOLESKY or QR")
-        if self.gate.chi2 < 0 or self.gate.lockout_inflate < 1 or self.gate.lockout_after < 0:
-            raise ConfigError("gate: chi2 >= 0, lockout_after >= 0 and lockout_inflate >= 1 required")
+        if self.gate.chi2 < 0:
+            raise ConfigError("gate: chi2 >= 0 required")
+        r = self.reacquire
+        if (r.lost_sigma_m <= 0 or r.lost_after_s <= 0 or r.min_fixes < 2 or r.min_span_s < 0
+                or r.window_s <= r.min_span_s or r.agree_chi2 <= 0 or r.agree_odometry_scale < 1
+                or r.agree_max_sigma_m <= 0):
+            raise ConfigError("reacquire: lost_sigma_m > 0, lost_after_s > 0, min_fixes >= 2, min_span_s >= 0, "
+                              "window_s > min_span_s, agree_chi2 > 0, agree_odometry_scale >= 1 and agree_max_sigma_m > 0 required")
         if self.measurement.cov_scale <= 0 or self.measurement.floor_pos_m < 0 or self.measurement.floor_rot_deg < 0:
             raise ConfigError("measurement: cov_scale > 0 and non-negative floors required")
         if self.fixed_lag.lag_s < 0 or self.keyframe_interval_s < 0 or self.ekf.buffer_s <= 0:
@@ -143,5 +206,5 @@ def as_config(config: BackendConfig | dict | None) -> BackendConfig:
 
 __all__ = [
     "BackendConfig", "EkfConfig", "FixedLagConfig", "GateConfig", "Isam2Config", "MeasurementNoise",
-    "RobustConfig", "as_config", "load_backend_config", "to_dict",
+    "ReacquireConfig", "RobustConfig", "as_config", "load_backend_config", "to_dict",
 ]

@@ -10,6 +10,7 @@ from scipy.optimize import brentq
 from scipy.stats import chi2
 
 from aeromap_fg import lie
+from aeromap_fg.backend.config import MeasurementNoise
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
 from aeromap_fg.types import PoseMeasurement
@@ -63,10 +64,10 @@ def fit_covariance_scale(measurements: Sequence[PoseMeasurement], gt: Trajectory
     Z = np.asarray([m.T_world_body for m in ok])[inside]
     C = np.asarray([m.cov_xi for m in ok])[inside]
     e = pose_errors(Z, ref[inside])
-    floor = np.diag(np.r_[[math.radians(floor_rot_deg) ** 2] * 3, [floor_pos_m**2] * 3])
 
     def nees_at(c: float) -> np.ndarray:
-        return np.asarray([x @ np.linalg.solve(c * S + floor, x) for x, S in zip(e, C)])
+        R = MeasurementNoise(c, floor_rot_deg, floor_pos_m).apply(C)  # the estimators' own model
+        return np.einsum("ni,ni->n", e, np.linalg.solve(R, e[..., None])[..., 0])
 
     target = chi2.ppf(0.5, 6)
     f = lambda log_c: float(np.median(nees_at(math.exp(log_c)))) - target  # noqa: E731

@@ -13,7 +13,8 @@ Delayed states: the filter keeps the states, increments and applied measurements
 the last ``ekf.buffer_s`` seconds.  A measurement captured at odometry index ``k`` and
 arriving at ``j > k`` updates the state at ``k``; the states ``k+1 .. j`` are then
 re-propagated with the buffered increments, re-applying the measurements already used
-there (their gate decisions are kept: causal decisions are final).
+there (their gate decisions are kept: causal decisions are final) and any widening of
+the covariance a re-anchoring made there (``P_k <- P_k + W``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class DelayedStateEKF(Estimator):
         self._T: list[np.ndarray] = [T0]
         self._P: list[np.ndarray] = [P0]
         self._applied: dict[int, list[tuple[np.ndarray, np.ndarray, float]]] = {}
-        self._inflated: dict[int, float] = {}
+        self._widened: dict[int, np.ndarray] = {}
         self._repropagated_steps = 0
 
     def _on_odometry(self, n: int) -> None:
@@ -48,7 +49,7 @@ class DelayedStateEKF(Estimator):
         if drop > 64 or (drop and drop * 4 > len(self._T)):
             del self._T[:drop]
             del self._P[:drop]
-            for book in (self._applied, self._inflated):
+            for book in (self._applied, self._widened):
                 for i in [i for i in book if i < self._first + drop]:
                     del book[i]
             self._first += drop
@@ -79,8 +80,8 @@ class DelayedStateEKF(Estimator):
             inc = self.increments[idx]
             self._T[i] = self._T[i - 1] @ inc
             self._P[i] = lie.propagate_cov(self._P[i - 1], inc, self.inc_covs[idx])
-            if idx in self._inflated:
-                self._P[i] = self._P[i] * self._inflated[idx]
+            if idx in self._widened:
+                self._P[i] = self._P[i] + self._widened[idx]
             for Z, R, _ in self._applied.get(idx, ()):
                 self._update(i, Z, R)
         self._repropagated_steps += n - k
@@ -92,11 +93,11 @@ class DelayedStateEKF(Estimator):
         self._applied.setdefault(k, []).append((Z, R_eff, gamma))
         self._repropagate(k)
 
-    def _inflate(self, k: int, factor: float) -> bool:
+    def _widen(self, k: int, extra: np.ndarray) -> bool:
         i = k - self._first
-        self._P[i] = self._P[i] * factor
+        self._P[i] = self._P[i] + extra
         # remembered, so that a re-propagation from an older late measurement keeps it
-        self._inflated[k] = self._inflated.get(k, 1.0) * factor
+        self._widened[k] = self._widened.get(k, 0.0) + extra
         self._repropagate(k)
         return True
 

@@ -16,9 +16,9 @@ closure error at the second spread along the segment in proportion to the
 accumulated odometry variance.  ``keyframe_interval_s: 0`` makes every step a key (the
 tests show both give the same answer).
 
-Gate lock-out inflation in a graph: the covariance of the odometry segment that ends
-at the measurement's key is widened by ``(factor - 1) * P_k`` (``P_k`` its marginal),
-the graph analogue of the EKF's ``P_k <- factor * P_k``.
+Re-anchoring in a graph: the covariance of the odometry segment that ends at the
+anchoring fix's key is widened by ``W``, the graph analogue of the EKF's
+``P_k <- P_k + W``: the key may then move to where the agreeing fixes put it.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class GraphSmoother(Estimator):
     def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:
         self._keys: list[int] = [0]
         self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
-        self._seg_extra: dict[int, np.ndarray] = {}  # key b -> lock-out covariance added to (a, b)
+        self._seg_extra: dict[int, np.ndarray] = {}  # key b -> re-anchoring covariance added to (a, b)
         self._pend_T = np.eye(4)
         self._pend_Q = np.zeros((6, 6))
         self._L_T = T0
@@ -137,7 +137,7 @@ class GraphSmoother(Estimator):
         remove = [self._factor_index(a, b)]
         g = gtsam.NonlinearFactorGraph()
         g.add(self._between(a, k, D_ak, Q_ak))
-        g.add(self._between(k, b, D_kb, Q_kb))  # keeps any lock-out widening of the segment into b
+        g.add(self._between(k, b, D_kb, Q_kb))  # keeps any re-anchoring widening of the segment into b
         v = gtsam.Values()
         v.insert(X(k), gtsam.Pose3(self._estimate(a) @ D_ak))
         self._keys.insert(j, k)
@@ -178,13 +178,12 @@ class GraphSmoother(Estimator):
     def _extra_updates(self) -> int:
         return 0
 
-    def _inflate(self, k: int, factor: float) -> bool:
+    def _widen(self, k: int, extra: np.ndarray) -> bool:
         j = self._keys.index(k)
         if j == 0 or not self._alive(self._keys[j - 1]):
             return False
         a = self._keys[j - 1]
-        P_k = self._marginal(k)
-        self._seg_extra[k] = self._seg_extra.get(k, 0.0) + (factor - 1.0) * P_k
+        self._seg_extra[k] = self._seg_extra.get(k, 0.0) + extra
         D, Q = self._segment(a, k)
         g = gtsam.NonlinearFactorGraph()
         g.add(self._between(a, k, D, Q))
@@ -392,7 +391,7 @@ class Isam2Smoother(GraphSmoother):
     def _extra_updates(self) -> int:
         return self.config.isam2.extra_updates
 
-    def finish(self) -> None:
+    def _on_finish(self) -> None:
         """Iterate iSAM2 (forced relinearisation) until the graph error settles: the final
         estimate is then the batch optimum of the whole flight's graph."""
         c = self.config.isam2

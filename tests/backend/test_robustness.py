@@ -67,13 +67,13 @@ def test_gate_lockout_is_detected_and_recovered_on_real_trajectories(traj):
     t_gap = gt.timestamps[0] + 0.4 * (gt.timestamps[-1] - gt.timestamps[0])
     meas = [m for m in meas if not (t_gap <= m.t_capture < t_gap + 20.0)]  # a front-end outage
     # the lock-out itself (all three estimators lock out alike: eval/backend_bench.py --lockout)
-    _, locked = run("ekf", gt, steps, meas, {"gate": {"lockout_after": 0}})
+    _, locked = run("ekf", gt, steps, meas, {"reacquire": {"enabled": False}})
     assert locked.stats["accepted"] < 0.1 * len(meas), "scenario must lock the gate out"
     assert pos_err(locked.causal, gt).mean() > 50.0
     for name in ESTIMATORS:
-        _, recovered = run(name, gt, steps, meas, {"gate": {"lockout_after": 5, "lockout_inflate": 10.0}})
+        _, recovered = run(name, gt, steps, meas)  # re-acquisition is on by default
         e_rec = pos_err(recovered.causal, gt)
-        assert recovered.stats["lockout_recoveries"] > 0
+        assert recovered.stats["reanchors"] > 0
         assert recovered.stats["accepted"] > 0.25 * len(meas)
         assert e_rec.mean() < 10.0 and e_rec[-1] < 15.0, (name, e_rec.mean(), e_rec[-1])
 

@@ -1,8 +1,18 @@
 # The paper's set-up: chi2(6, 0.95) gate, no robust kernel, PnP covariance as given.
 gate:
   chi2: 12.59
-  lockout_after: 5
-  lockout_inflate: 10.0
+# Lost: horizontal sigma above 30 m, or refusals for 5 s since the last accepted fix;
+# re-anchored on 3 fixes over at least 2 s that agree through the odometry.
+reacquire:
+  enabled: true
+  lost_sigma_m: 30.0
+  lost_after_s: 5.0
+  min_fixes: 3
+  min_span_s: 2.0
+  window_s: 30.0
+  agree_chi2: 12.59
+  agree_odometry_scale: 4.0
+  agree_max_sigma_m: 15.0
 robust:
   kernel: none
 measurement:

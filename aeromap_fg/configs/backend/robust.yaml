@@ -2,8 +2,12 @@
 # that in hindsight they can use a good measurement the causal gate refused.
 gate:
   chi2: 12.59
-  lockout_after: 5
-  lockout_inflate: 10.0
+# re-acquisition as in paper.yaml
+reacquire:
+  lost_sigma_m: 30.0
+  lost_after_s: 5.0
+  min_fixes: 3
+  min_span_s: 2.0
 robust:
   kernel: cauchy
   k: 2.5
