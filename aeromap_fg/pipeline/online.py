@@ -1,7 +1,10 @@
 """The online loop (the paper's): the estimator's prediction centres the next map tile.
 
 Odometry drives the estimator forward in time.  At each map-update frame the current
-causal estimate is the prior the front end localizes against; the resulting measurement
+causal estimate and its 6x6 marginal covariance (tangent ``[rx, ry, rz, tx, ty, tz]``,
+right perturbation, body frame: ``aeromap_fg.types``) are the prior the front end
+localizes against, so that it can size its search region from the estimator's
+uncertainty; the resulting measurement
 reaches the estimator only after its processing latency (the measured wall time of the
 front end, or a configured constant), by which time more odometry has been applied, so
 the estimator has to treat it as a delayed measurement.
@@ -10,6 +13,7 @@ the estimator has to treat it as a delayed measurement.
 from __future__ import annotations
 
 import heapq
+import inspect
 import itertools
 import logging
 import time
@@ -24,8 +28,9 @@ from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
 
 log = logging.getLogger(__name__)
 
-#: ``localize(frame, prior_T_world_body) -> PoseMeasurement`` (capture time from the frame).
-LocalizeFn = Callable[[object, np.ndarray], PoseMeasurement]
+#: ``localize(frame, prior_T_world_body, prior_cov=P) -> PoseMeasurement`` (capture time from
+#: the frame; ``P`` the estimator's 6x6 marginal covariance at the prior, or None).
+LocalizeFn = Callable[..., PoseMeasurement]
 
 
 @dataclass(frozen=True)
@@ -76,7 +81,7 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
         while next_frame is not None and frame_time(next_frame) <= t_state + 1e-6:
             prior = estimator.current()
             start = time.perf_counter()
-            measurement = localize(next_frame, prior.T_world_body)
+            measurement = localize(next_frame, prior.T_world_body, prior_cov=prior.cov_xi)
             wall = time.perf_counter() - start
             latency = (wall if config.latency_s is None else config.latency_s) + config.extra_latency_s
             arrival = measurement.t_capture + latency
@@ -140,8 +145,14 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     est = make_estimator(estimator, backend_config)
     localizer = Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides))
 
-    def localize(frame, prior_T):
-        return localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior_T)
+    # the front end sizes its search region from the covariance where it can take it
+    takes_cov = "prior_cov" in inspect.signature(localizer.localize).parameters
+
+    def localize(frame, prior_T, prior_cov=None):
+        image = flight.read_image(frame)
+        if takes_cov:
+            return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T, prior_cov=prior_cov)
+        return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T)
 
     start = time.perf_counter()
     online = run_online(est, initial_estimate(flight.gt, steps), steps, flight.frames, lambda f: f.t, localize, config,

@@ -30,8 +30,8 @@ def test_online_loop_uses_predictions_and_latency():
     priors_seen = []
     cov = np.diag([1e-4] * 3 + [4.0] * 3)
 
-    def localize(t, prior_T):
-        priors_seen.append((t, prior_T.copy()))
+    def localize(t, prior_T, prior_cov=None):
+        priors_seen.append((t, prior_T.copy(), prior_cov))
         i = int(np.argmin(np.abs(gt.timestamps - t)))
         T = gt.poses[i] @ exp_se3(rng.normal(size=6) * np.sqrt(np.diag(cov)))
         return PoseMeasurement(float(t), T, cov)
@@ -41,8 +41,11 @@ def test_online_loop_uses_predictions_and_latency():
                         OnlineConfig(latency_s=0.35), progress=False)
     assert len(result.measurements) == len(frames)
     assert all(abs(m.t_arrival - m.t_capture - 0.35) < 1e-9 for m in result.measurements)
-    # each prior is the estimator's estimate at (the odometry time at) the frame time
+    # each prior is the estimator's estimate at (the odometry time at) the frame time, and
+    # the front end is handed its marginal covariance too
     assert all(abs(p.t - m.t_capture) < 1e-6 for p, m in zip(result.priors, result.measurements))
+    assert all(c is not None and c.shape == (6, 6) and np.allclose(c, p.cov_xi)
+               for (_, _, c), p in zip(priors_seen, result.priors))
     stats = est.stats()
     assert stats["accepted"] >= 0.8 * len(frames)
     causal = est.trajectory("causal")
@@ -61,7 +64,7 @@ def test_measured_latency_is_the_front_end_wall_time():
     gt = _circle(n=100)
     steps = ref_odometry(gt, seed=1)
 
-    def slow_localize(t, prior_T):
+    def slow_localize(t, prior_T, prior_cov=None):
         time.sleep(0.02)
         return PoseMeasurement(float(t), prior_T, np.eye(6))
 
@@ -69,3 +72,19 @@ def test_measured_latency_is_the_front_end_wall_time():
                         OnlineConfig(latency_s=None, extra_latency_s=0.1), progress=False)
     lat = np.array(result.latencies_s)
     assert np.all(lat >= 0.12) and np.all(lat < 1.0)
+
+
+def test_the_front_end_sees_the_uncertainty_grow_while_no_fix_is_accepted():
+    gt = _circle(n=400)
+    steps = ref_odometry(gt, seed=2)
+    frames = list(gt.timestamps[::10])
+    sigmas = []
+
+    def failing(t, prior_T, prior_cov=None):
+        sigmas.append(float(np.sqrt(np.linalg.eigvalsh(prior_cov[3:, 3:])[-1])))
+        return PoseMeasurement(float(t), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, "too_few_matches")
+
+    run_online(make_estimator("ekf"), Estimate(0.0, gt.poses[0]), steps, frames, lambda f: f, failing,
+               OnlineConfig(latency_s=0.2), progress=False)
+    assert len(sigmas) == len(frames)
+    assert np.all(np.diff(sigmas) > 0) and sigmas[-1] > 3 * sigmas[1]
