@@ -42,6 +42,8 @@ class Run:
 def find_runs(root: str | Path) -> list[Path]:
     """Every directory under ``root`` (itself included) holding a ``run.json``, sorted."""
     root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise InputError(f"runs directory {root} is a file, not a directory")
     if not root.is_dir():
         raise InputError(f"runs directory not found: {root}")
     # hidden folders are skipped: ``.NAME.tmp-*`` is a run being written (aeromap_fg.io.outdir)

@@ -11,13 +11,13 @@ are ``<estimator> [<config>]/<output>``.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from aeromap_fg.config import from_dict, load_yaml
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.files import slug
+from aeromap_fg.io.outdir import atomic_output_dir
 from aeromap_fg.io.rundir import copy_run_dir
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
@@ -107,10 +107,10 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
     s2 = run_sweep(fuse, cache, scheduler=scheduler, workers=workers, progress=progress)
     s2.raise_failures()
     runs = out / "runs"
-    if runs.exists():
-        shutil.rmtree(runs)
-    for r in s2.results:
-        copy_run_dir(r.out_dir / "run", runs / Path(*[slug(p) for p in r.job.label.split("/")]))
+    # swapped in whole: an interrupted collection never leaves runs of two sweeps side by side
+    with atomic_output_dir(runs, force=True, what="runs directory") as tmp:
+        for r in s2.results:
+            copy_run_dir(r.out_dir / "run", tmp / Path(*[slug(p) for p in r.job.label.split("/")]))
     # each (flight, seed) is one trajectory of the pooled table and one trace of the drift figure
     ev = spec.evaluation
     metrics = evaluate_runs(runs, out / "evaluation", lengths=ev.get("lengths", [100, 200, 500, 1000]),
