@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from aeromap_fg.errors import PluginError
+from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
 
 
@@ -28,41 +30,51 @@ class SiftMatcher(Matcher):
     rotation_invariant = True  # descriptors in the keypoint's dominant orientation
 
     def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02):
+        if not (0.0 < ratio <= 1.0) or int(max_keypoints) < 2:
+            raise PluginError(f"sift: ratio must be in (0, 1] and max_keypoints >= 2, got {ratio}, {max_keypoints}")
         self.ratio = float(ratio)
-        self.sift = cv2.SIFT_create(nfeatures=int(max_keypoints), contrastThreshold=float(contrast_threshold))
-        self.bf = cv2.BFMatcher(cv2.NORM_L2)
+        self.max_keypoints = int(max_keypoints)
+        self.sift = cv2.SIFT_create(nfeatures=self.max_keypoints, contrastThreshold=float(contrast_threshold))
+        self.uav_cache = LastImageCache()
 
-    def _one_way(self, d0: np.ndarray, d1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Best index in d1 for each row of d0 and the ratio best/second (1 when no second)."""
-        knn = self.bf.knnMatch(d0, d1, k=2)
-        best = np.full(len(d0), -1, dtype=np.int64)
-        ratio = np.ones(len(d0))
-        for i, pair in enumerate(knn):
-            if not pair:
-                continue
-            best[i] = pair[0].trainIdx
-            if len(pair) > 1:
-                ratio[i] = pair[0].distance / max(pair[1].distance, 1e-9)
-        return best, ratio
+    def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift)
 
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
-        g0 = cv2.cvtColor(as_rgb(uav_rgb), cv2.COLOR_RGB2GRAY)
-        g1 = cv2.cvtColor(as_rgb(tile_rgb), cv2.COLOR_RGB2GRAY)
-        p0, d0 = _rootsift(g0, self.sift)
-        p1, d1 = _rootsift(g1, self.sift)
+        p0, d0 = self.uav_cache.get(uav_rgb, self._features)
+        p1, d1 = self._features(tile_rgb)
         if len(p0) < 2 or len(p1) < 2:
             return Matches.empty()
-        fwd, r_fwd = self._one_way(d0, d1)
-        bwd, r_bwd = self._one_way(d1, d0)
-        i0 = np.arange(len(p0))
-        ok = fwd >= 0
-        ok[ok] = bwd[fwd[ok]] == i0[ok]  # mutual nearest neighbours
-        ok &= r_fwd < self.ratio
-        ok[ok] &= r_bwd[fwd[ok]] < self.ratio
-        i0 = i0[ok]
-        i1 = fwd[ok]
-        confidence = np.clip(1.0 - r_fwd[ok], 0.0, 1.0)
+        i0, i1, r_fwd = mutual_ratio_matches(d0, d1, self.ratio)
+        confidence = np.clip(1.0 - r_fwd, 0.0, 1.0)
         return _unique_locations(Matches(p0[i0], p1[i1], confidence))
+
+
+def _two_nearest(sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of a similarity matrix of unit vectors: the best column and the ratio of the
+    best to the second-best Euclidean distance (||a - b||^2 = 2 - 2 a.b)."""
+    rows = np.arange(sim.shape[0])
+    best = np.argmax(sim, axis=1)
+    s1 = sim[rows, best]
+    saved = s1.copy()
+    sim[rows, best] = -np.inf  # in place (and restored): a copy of a 4000 x 4000 matrix costs more
+    s2 = sim.max(axis=1)
+    sim[rows, best] = saved
+    d1 = np.sqrt(np.maximum(2.0 - 2.0 * s1, 0.0))
+    d2 = np.sqrt(np.maximum(2.0 - 2.0 * s2, 0.0))
+    return best, d1 / np.maximum(d2, 1e-9)
+
+
+def mutual_ratio_matches(d0: np.ndarray, d1: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(i0, i1, forward ratio) of the mutual nearest neighbours of unit descriptors that pass
+    the ratio test both ways.  One matrix product serves both directions (the brute-force
+    k-NN it replaces searched twice and looped over its results in Python)."""
+    sim = d0 @ d1.T
+    fwd, r_fwd = _two_nearest(sim)
+    bwd, r_bwd = _two_nearest(sim.T)
+    i0 = np.arange(len(d0))
+    ok = (bwd[fwd] == i0) & (r_fwd < ratio) & (r_bwd[fwd] < ratio)
+    return i0[ok], fwd[ok], r_fwd[ok]
 
 
 def _unique_locations(m: Matches) -> Matches:
