@@ -233,3 +233,11 @@ def test_site_build_is_atomic_and_refuses_a_non_empty_out(rasters, capsys, tmp_p
     _fails(capsys, ["site", "build", "--satellite", str(tmp_path / "site" / "site.yaml"), "--dem",
                     str(rasters / "dem.tif"), "--out", str(tmp_path / "s2")], "site.yaml", "not a readable raster")
 
+
+
+def test_leftovers_of_a_killed_writer_are_cleared_by_the_next(tmp_path):
+    for name in (".out.tmp-dead1", ".out.old-dead2", ".other.tmp-live"):
+        (tmp_path / name).mkdir()
+    with atomic_output_dir(tmp_path / "out") as tmp:
+        (tmp / "a.txt").write_text("a")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".other.tmp-live", "out"]

@@ -98,6 +98,9 @@ def atomic_output_dir(target: str | Path, *, force: bool = False, what: str = "o
     check_output_dir(target, force=force, what=what)
     with output_lock(target, what):
         check_output_dir(target, force=force, what=what)  # again, now that no one else writes
+        for stale in target.parent.glob(f".{target.name}.[to][ml][pd]-*"):
+            # left by a writer that was killed (SIGKILL, power loss); we hold the lock, so none is live
+            shutil.rmtree(stale, ignore_errors=True)
         try:
             tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
         except OSError as exc:
