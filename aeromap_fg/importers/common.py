@@ -103,10 +103,11 @@ def check_inside_site(site, e, n, where: str) -> None:
 def write_flight_directory(out: str | Path, *, site, camera, t: np.ndarray, lat, lon, h, R_world_body: np.ndarray,
                            gimbal_rpy_deg: np.ndarray, images: list, metadata: dict, vo_images: list | None = None,
                            vo_t: np.ndarray | None = None, vo_gimbal_rpy_deg: np.ndarray | None = None,
-                           gnss: tuple | None = None) -> Path:
+                           gnss: tuple | None = None, move_vo: bool = False) -> Path:
     """Write an imported flight: frames (+ vo), camera.yaml, gnss.csv, gt.tum (GNSS reference), flight.yaml.
 
-    ``images``: per frame a source path (copied) or an RGB array (written as JPEG, quality 95).
+    ``images``: per frame a source path (copied) or an RGB array (written as JPEG, quality 95);
+    ``move_vo``: the vo images are files of a staging folder, moved rather than copied.
     ``gnss`` (t, lat, lon, h): the GNSS track when it is denser than the frames (video);
     default: the frames' own fixes. The reference trajectory ``gt.tum`` holds
     ``T_world_body`` at the times of ``gnss`` (or of the frames).
@@ -122,13 +123,13 @@ def write_flight_directory(out: str | Path, *, site, camera, t: np.ndarray, lat,
         raise InputError(f"output flight directory {out} exists and is not empty")
     out.mkdir(parents=True, exist_ok=True)
 
-    def put(folder: Path, items, times, rpys, prefix):
+    def put(folder: Path, items, times, rpys, prefix, move=False):
         folder.mkdir(parents=True, exist_ok=True)
         rows = []
         for k, (src, ti, rpy) in enumerate(zip(items, times, rpys)):
             if isinstance(src, (str, Path)):
                 name = Path(src).name
-                shutil.copy2(src, folder / name)
+                (shutil.move if move else shutil.copy2)(src, folder / name)
             else:
                 name = f"{prefix}{k:06d}.jpg"
                 cv2.imwrite(str(folder / name), cv2.cvtColor(np.asarray(src), cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])
@@ -137,7 +138,7 @@ def write_flight_directory(out: str | Path, *, site, camera, t: np.ndarray, lat,
 
     put(out / "frames", images, t, gimbal_rpy_deg, "frame_")
     if vo_images is not None:
-        put(out / "vo", vo_images, vo_t, vo_gimbal_rpy_deg, "vo_")
+        put(out / "vo", vo_images, vo_t, vo_gimbal_rpy_deg, "vo_", move=move_vo)
     (out / "camera.yaml").write_text(yaml.safe_dump(camera.to_dict(), sort_keys=False))
     g_t, g_lat, g_lon, g_h, g_R = gnss if gnss is not None else (t, lat, lon, h, R_world_body)
     write_gnss_csv(out / "gnss.csv", g_t, g_lat, g_lon, g_h)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import re
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +91,8 @@ def _interp_angle(t, tp, deg):
     return np.mod(np.interp(t, tp, np.degrees(np.unwrap(np.radians(deg)))) + 180.0, 360.0) - 180.0
 
 
-def _read_video(path: Path):
+def _probe_video(path: Path) -> tuple[float, int, int, int]:
+    """(fps, frame count as the container states it, width, height)."""
     import cv2
 
     if not path.is_file():
@@ -98,18 +101,45 @@ def _read_video(path: Path):
     if not cap.isOpened():
         raise InputError(f"{path}: OpenCV cannot open this video")
     fps = float(cap.get(cv2.CAP_PROP_FPS))
-    frames = []
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    cap.release()
+    if not (fps > 0 and np.isfinite(fps)):
+        raise InputError(f"{path}: field frame rate missing from the video")
+    if n <= 0:
+        raise InputError(f"{path}: field frame count missing from the video")
+    return fps, n, w, h
+
+
+def _extract_frames(path: Path, folder: Path) -> list[Path]:
+    """Decode every frame to ``folder/vo_NNNNNN.jpg`` (quality 95), one at a time (a long video never sits in memory)."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    files = []
     while True:
         ok, img = cap.read()
         if not ok:
             break
-        frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+        f = folder / f"vo_{len(files):06d}.jpg"
+        cv2.imwrite(str(f), img, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        files.append(f)
     cap.release()
-    if not frames:
+    if not files:
         raise InputError(f"{path}: no frames could be decoded")
-    if not (fps > 0 and np.isfinite(fps)):
-        raise InputError(f"{path}: field frame rate missing from the video")
-    return frames, fps
+    return files
+
+
+def _check_step(srt: Path, video: Path, tel: dict, n: int, fps: float) -> None:
+    """InputError when the SRT does not belong to this video (its extent or its per-frame count differ)."""
+    duration = n / fps
+    srt_end = float(np.nanmax(tel["end"]))
+    if abs(srt_end - duration) > max(STEP_TOLERANCE_S, 2.0 / fps):
+        raise InputError(f"{srt}: field time: the SRT covers {srt_end:.2f} s but {video.name} lasts {duration:.2f} s "
+                         f"({n} frames at {fps:g} fps): out of step (another flight's SRT?)")  # fmt: skip
+    if len(tel["start"]) > 1 and np.median(np.diff(tel["start"])) < 1.5 / fps:  # one subtitle per frame
+        if abs(len(tel["start"]) - n) > 1:
+            raise InputError(f"{srt}: field FrameCnt: {len(tel['start'])} subtitles for {n} frames of {video.name}: out of step")
 
 
 def import_video(video: str | Path, srt: str | Path, site_path: str | Path, out: str | Path, *, rate_hz: float,
@@ -122,25 +152,43 @@ def import_video(video: str | Path, srt: str | Path, site_path: str | Path, out:
     video, srt = Path(video), Path(srt)
     site = load_site(site_path)
     tel = parse_srt(srt)
-    frames, fps = _read_video(video)
-    n = len(frames)
-    duration = n / fps
-    srt_end = float(np.nanmax(tel["end"]))
-    if abs(srt_end - duration) > max(STEP_TOLERANCE_S, 2.0 / fps):
-        raise InputError(f"{srt}: field time: the SRT covers {srt_end:.2f} s but {video.name} lasts {duration:.2f} s "
-                         f"({n} frames at {fps:g} fps): out of step (another flight's SRT?)")  # fmt: skip
-    if len(tel["start"]) > 1 and np.median(np.diff(tel["start"])) < 1.5 / fps:  # one subtitle per frame
-        if abs(len(tel["start"]) - n) > 1:
-            raise InputError(f"{srt}: field FrameCnt: {len(tel['start'])} subtitles for {n} frames of {video.name}: out of step")
+    fps, n, width, height = _probe_video(video)
+    _check_step(srt, video, tel, n, fps)  # before decoding anything
     rate_hz = float(rate_hz)
     if not (rate_hz > 0):
         raise InputError(f"--rate must be positive, got {rate_hz}")
     camera = read_calibration(calibration)
-    if (camera.width, camera.height) != (frames[0].shape[1], frames[0].shape[0]):
+    if (camera.width, camera.height) != (width, height):
         raise InputError(f"{calibration}: field image_width/image_height {camera.width}x{camera.height} differs from "
-                         f"the video's {frames[0].shape[1]}x{frames[0].shape[0]}")  # fmt: skip
+                         f"the video's {width}x{height}")  # fmt: skip
     camera = with_gimbal_offset(camera, gimbal_offset_m)
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise InputError(f"output flight directory {out} exists and is not empty")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    args = (video, srt, site, out, tel, fps, rate_hz, height_datum, calibration, camera, geoid_separation_m, takeoff,
+            assume_nadir, name)
+    plan = _plan(n, *args)  # every telemetry refusal before the (long) decoding
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        files = _extract_frames(video, staging)
+        if len(files) != n:  # the container's count was an estimate: check again with the decoded count
+            n = len(files)
+            _check_step(srt, video, tel, n, fps)
+            plan = _plan(n, *args)
+        t, lat, lon, h, R_wb, gimbal, pick, meta = plan
+        log.info("importing %d video frames at %g fps (%d map-update frames) from %s", n, fps, len(pick), video)
+        return write_flight_directory(out, site=site, camera=camera, t=t[pick], lat=lat[pick], lon=lon[pick], h=h[pick],
+                                      R_world_body=R_wb[pick], gimbal_rpy_deg=gimbal[pick], images=[files[i] for i in pick],
+                                      metadata=meta, vo_images=files, vo_t=t, vo_gimbal_rpy_deg=gimbal,
+                                      gnss=(t, lat, lon, h, R_wb), move_vo=True)  # fmt: skip
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
+
+def _plan(n, video, srt, site, out, tel, fps, rate_hz, height_datum, calibration, camera, geoid_separation_m, takeoff,
+          assume_nadir, name):
+    """Telemetry at the n frame times: (t, lat, lon, h, R_world_body, gimbal rpy, map-update indices, flight.yaml extras)."""
     t = np.arange(n) / fps
     tp = tel["start"]
     lat = np.interp(t, tp, tel["latitude"])
@@ -198,8 +246,4 @@ def import_video(video: str | Path, srt: str | Path, site_path: str | Path, out:
     }  # fmt: skip
     if not have_gimbal:
         meta["assumptions"] = ["camera nadir (no gimbal angles in the SRT); heading = course over ground"]
-    log.info("importing %d video frames at %g fps (%d map-update frames) from %s", n, fps, len(pick), video)
-    return write_flight_directory(out, site=site, camera=camera, t=t[pick], lat=lat[pick], lon=lon[pick], h=h[pick],
-                                  R_world_body=R_wb[pick], gimbal_rpy_deg=gimbal[pick], images=[frames[i] for i in pick],
-                                  metadata=meta, vo_images=frames, vo_t=t, vo_gimbal_rpy_deg=gimbal,
-                                  gnss=(t, lat, lon, h, R_wb))  # fmt: skip
+    return t, lat, lon, h, R_wb, gimbal, pick, meta

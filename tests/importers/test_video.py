@@ -68,6 +68,22 @@ def test_srt_out_of_step_is_refused(tmp_path, tiny_world, video):
         import_video(v, short, site, tmp_path / "f", rate_hz=0.25, height_datum="ellipsoid", calibration=cal)
     msg = str(err.value)
     assert "short.SRT" in msg and "field time" in msg and "out of step" in msg and "\n" not in msg
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.SRT"]  # refused before writing anything
+
+
+def test_srt_out_of_step_via_cli_is_one_line(tmp_path, tiny_world, video, capsys):
+    from aeromap_fg.cli import main
+
+    site, _ = tiny_world
+    v, s, cal, _ = video
+    other = tmp_path / "other.SRT"
+    blocks = s.read_text().split("\n\n")
+    other.write_text("\n\n".join(blocks + [b.replace(b.split("\n")[0], str(int(b.split("\n")[0]) + len(blocks)), 1)
+                                            .replace("00:00:", "00:01:") for b in blocks]))  # a longer flight's SRT
+    rc = main(["flight", "import", "video", str(v), "--srt", str(other), "--rate", "0.25", "--site", str(site), "--out",
+               str(tmp_path / "f"), "--height-datum", "ellipsoid", "--calibration", str(cal)])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and len(err.splitlines()) == 1 and "other.SRT" in err and "out of step" in err
 
 
 def test_srt_without_gimbal_needs_assume_nadir(tmp_path, tiny_world, video):
@@ -92,3 +108,23 @@ def test_cli_video(tmp_path, tiny_world, video, capsys):
     rc = main(["flight", "import", "video", str(v), "--srt", str(s), "--rate", "0.25", "--site", str(site), "--out",
                str(tmp_path / "f"), "--height-datum", "orthometric", "--geoid-separation", str(GEOID_N), "--calibration", str(cal)])  # fmt: skip
     assert rc == 0 and "vo frames" in capsys.readouterr().out
+
+
+def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
+    from aeromap_fg.pipeline.steps import frontend_config, localize_flight
+    from aeromap_fg.site import load_site
+
+    site_dir, flight = tiny_world
+    v, s, cal, truth = video
+    sim = load_flight(flight)
+    imported = load_flight(import_video(v, s, site_dir, tmp_path / "f", rate_hz=0.25, height_datum="orthometric",
+                                        geoid_separation_m=GEOID_N, calibration=cal,
+                                        gimbal_offset_m=sim.camera.T_body_gimbal[:3, 3]))  # fmt: skip
+    # the map-update frames fall at the simulator's own frame times
+    np.testing.assert_allclose([f.t for f in imported.frames], [f.t - sim.frames[0].t for f in sim.frames], atol=1e-6)
+    site = load_site(site_dir)
+    config = frontend_config("default", {"matcher": "sift"})
+    a = localize_flight(site, sim, config, seed=0, progress=False)
+    b = localize_flight(site, imported, config, seed=0, progress=False)
+    assert sum(m.status == "ok" for m in a) >= len(a) // 2
+    assert [m.status for m in b] == [m.status for m in a]
