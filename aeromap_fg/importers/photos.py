@@ -155,6 +155,8 @@ def import_photos(folder: str | Path, site_path: str | Path, out: str | Path, *,
     }  # fmt: skip
     if any(s == "assumed nadir" for s in sources):
         meta["assumptions"] = ["camera nadir (no attitude tags); heading from EXIF GPSImgDirection where present, else the course over ground"]
+        if any(m.image_direction_ref and m.image_direction_ref.upper().startswith("M") for m in mds):
+            meta["assumptions"].append("GPSImgDirectionRef M: a magnetic heading, used as true (off by the declination)")
     log.info("importing %d photos from %s (%s; heights %s)", len(mds), folder, meta["attitude_source"], height_datum)
     return write_flight_directory(out, site=site, camera=camera, t=t, lat=lat, lon=lon, h=h, R_world_body=R_wb,
                                   gimbal_rpy_deg=gimbal, images=[m.path for m in mds], metadata=meta)
