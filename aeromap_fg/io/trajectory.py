@@ -140,6 +140,12 @@ def read_kitti(path: str | Path, times: str | Path | None = None, rate: float | 
     path, evo_path = _read_with_evo(path, "read_kitti_poses_file", "KITTI pose file")
     poses = np.asarray(evo_path.poses_se3, dtype=float)
     _check_poses(path, poses)
+    R = poses[:, :3, :3]
+    # KITTI stores R as 9 printed numbers: rounding leaves ~1e-6; more is a wrong file, not a pose
+    err = np.abs(R.transpose(0, 2, 1) @ R - np.eye(3)).max(axis=(1, 2))
+    bad = np.nonzero((err > 1e-3) | (np.linalg.det(R) < 0))[0]
+    if bad.size:
+        raise InputError(f"{path}:{bad[0] + 1}: rotation is not orthonormal (|R^T R - I| = {err[bad[0]]:.2g})")
     if times is not None:
         stamps = read_times(times)
         if len(stamps) != len(poses):

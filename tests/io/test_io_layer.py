@@ -86,6 +86,10 @@ def test_every_trajectory_format_through_one_reader(tmp_path):
     assert np.allclose(read_trajectory(kitti, "kitti", rate=10.0).timestamps, np.arange(5) / 10.0)
     with pytest.raises(InputError, match="unknown trajectory format"):
         read_trajectory(kitti, "bag")
+    lines = kitti.read_text().splitlines()
+    (tmp_path / "b.txt").write_text("\n".join(lines[:2] + ["2 0 0 1 0 1 0 2 0 0 1 3"] + lines[3:]) + "\n")
+    with pytest.raises(InputError, match=r"b\.txt:3: rotation is not orthonormal"):
+        read_trajectory(tmp_path / "b.txt", "kitti")
 
 
 def test_tum_reader_edge_cases(tmp_path):
