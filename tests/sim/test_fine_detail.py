@@ -234,3 +234,14 @@ def test_older_presets_do_not_opt_in():
             assert not s.fine_detail.enabled and s.layout.sand_fraction == 0.0 and s.osm.vegetation_completeness == 1.0
             assert all(a.gamma == 1.0 and a.haze == 0.0 for a in (s.map_appearance, s.frame_appearance))
         assert not any(f.metadata_heading or f.heading_flip_fraction for f in cfg.flights)
+
+
+def test_lowalt_frames_hold_more_texture_than_their_map(lowalt_sim):
+    """The preset's frames against the map rendered from the same poses (sim.gap)."""
+    from aeromap_fg.sim.gap import flight_gap
+
+    data, res = lowalt_sim
+    rows = flight_gap(res.flights["lowalt_flight"], every=3)
+    ratios = np.array([r["ratio"] for r in rows])
+    assert np.median(ratios) > 5.0 and ratios.min() > 2.0, ratios
+    assert all(0.03 < r["gsd_m"] < 0.10 for r in rows)
