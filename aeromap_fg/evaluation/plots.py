@@ -53,6 +53,13 @@ PLANES = {"xy": ([0, 1], (2, 1.0)), "xz": ([0, 2], (1, -1.0))}
 # Log-scale the RPE axis when the methods' medians at one length differ by more than this.
 LOG_SPREAD = 10.0
 
+# Beyond this many boxes a box plot is drawn at double-column width (7.16 in, IEEE/ACM figure*).
+MAX_BOXES_PER_COLUMN = 40
+DOUBLE_COLUMN_IN = 7.16
+
+# Share of a causal-vs-smoothed panel's height kept free of curves for the measurement rug.
+RUG_SHARE = 0.16
+
 QUANTILE_KEYS = ("p5", "p25", "median", "p75", "p95")
 EVENT_KINDS = ("accepted", "rejected", "late")
 
@@ -163,8 +170,12 @@ def rpe_box_figure(q: dict[str, dict[float, dict]], *, styles: dict[str, MethodS
     lengths = sorted({L for n in names for L in q[n]})
     log = spread_needs_log({n: q[n] for n in names}) if log is None else log
     drawn: dict[tuple[str, float], dict] = {}
+    w, h = fs.size(0.62 + 0.02 * len(names))
+    if len(names) * len(lengths) > MAX_BOXES_PER_COLUMN:
+        # Too many boxes for one column: the figure spans both (a LaTeX figure*), same fonts.
+        w = DOUBLE_COLUMN_IN * fs.width_in / 3.5
     with context(fs) as plt:
-        fig, ax = plt.subplots(figsize=fs.size(0.62 + 0.02 * len(names)), layout="constrained")
+        fig, ax = plt.subplots(figsize=(w, h), layout="constrained")
         n = max(1, len(names))
         width = 0.8 / n
         handles = []
@@ -205,7 +216,8 @@ def rpe_box_figure(q: dict[str, dict[float, dict]], *, styles: dict[str, MethodS
         if not names:
             ax.text(0.5, 0.5, "no segment of the requested lengths", transform=ax.transAxes, ha="center")
         ax.set_title(title or "RPE per segment length (box 25-75 %, whiskers 5-95 %)")
-        legend_below(fig, [h for h in handles if h is not None], [nm for nm, h in zip(names, handles) if h is not None])
+        legend_below(fig, [h for h in handles if h is not None], [nm for nm, h in zip(names, handles) if h is not None],
+                     ncol=2 if w < 5 else 4)
     return fig, drawn
 
 
@@ -249,7 +261,7 @@ def plot_rpe_lines(q: dict[str, dict[float, dict]], out_stem: str | Path, *, sty
             Ls = sorted(q[name])
             med = [q[name][L]["median"] for L in Ls]
             band = ax.fill_between(Ls, [q[name][L]["p25"] for L in Ls], [q[name][L]["p75"] for L in Ls],
-                                   color=st.color, alpha=0.13, linewidth=0)
+                                   color=st.color, alpha=0.13 if len(names) <= 6 else 0.07, linewidth=0)
             lines = ax.plot(Ls, med, color=st.color, linestyle=st.linestyle, marker=st.marker,
                             markersize=2.2 * fs.line_pt, markerfacecolor="white" if st.dashed else st.color, label=name)
             _tag([band, *lines], name)
@@ -308,13 +320,16 @@ def plot_causal_vs_smoothed(series: dict[str, tuple[np.ndarray, np.ndarray, np.n
     with context(fs) as plt:
         fig, axes = plt.subplots(n, 1, figsize=(fs.width_in, fs.width_in * (0.2 + 0.34 * n)), sharex=True,
                                  squeeze=False, layout="constrained")
-        positive = [float(np.min(e[e > 0])) for _, _, e in series.values() if np.any(e > 0)]
+        positive = [float(np.percentile(e[e > 0], 1)) for _, _, e in series.values() if np.any(e > 0)]
         ymin = max(0.05, 0.7 * min(positive)) if positive else 0.1
         ymax = max([float(np.max(e)) for _, _, e in series.values() if len(e)] + [1.0]) * 1.5
         if success_m is not None and success_m > 3 * ymax:
             success_m = None  # far above every error: the line would only stretch the axis
         elif success_m is not None:
             ymax = max(ymax, 1.3 * success_m)
+        # A strip at the foot of each panel (RUG_SHARE of its height) holds the measurement
+        # rug; errors below ymin are drawn at ymin, so no curve enters the strip.
+        floor = ymin / (ymax / ymin) ** (RUG_SHARE / (1 - RUG_SHARE))
         handles: dict[str, Any] = {}
         for ax, (est, members) in zip(axes[:, 0], groups.items()):
             for name in members:
@@ -332,7 +347,7 @@ def plot_causal_vs_smoothed(series: dict[str, tuple[np.ndarray, np.ndarray, np.n
                 marks = {"accepted": dict(marker="|", color=styles[members[0]].color, s=14 * fs.line_pt),
                          "rejected": dict(marker="x", color="black", s=8 * fs.line_pt),
                          "late": dict(marker="v", color="0.45", s=8 * fs.line_pt)}
-                rows = {"accepted": 0.07, "rejected": 0.07, "late": 0.16}
+                rows = {"accepted": 0.045, "rejected": 0.045, "late": 0.12}
                 for kind in EVENT_KINDS:
                     times = np.asarray(ev.get(kind, []), dtype=float)
                     if times.size == 0:
@@ -344,7 +359,8 @@ def plot_causal_vs_smoothed(series: dict[str, tuple[np.ndarray, np.ndarray, np.n
             if success_m is not None:
                 ax.axhline(success_m, color="0.5", linestyle=":", linewidth=0.7)
             ax.set_yscale("log")
-            ax.set_ylim(ymin, ymax)
+            ax.set_ylim(floor, ymax)
+            ax.axhspan(floor, ymin, color="0.96", zorder=0, linewidth=0)
             ax.grid(True, which="major")
             ax.set_title(est, loc="left", color=styles[members[0]].color, fontweight="bold", pad=2)
             ax.set_ylabel("error (m)")
@@ -549,8 +565,13 @@ def plot_trajectories(
         fig, ax = plt.subplots(figsize=fs.size(min(1.4, max(0.5, aspect)) + 0.25), layout="constrained")
         _draw_background(ax, image, extent, view)
         if g is not None:
-            ax.plot(g[:, 0], g[:, 1], color="white" if image is not None else "0.6", linewidth=2.4 * fs.line_pt,
-                    alpha=0.9, zorder=1, label="ground truth")
+            from matplotlib import patheffects
+
+            # white with a dark rim: visible on the orthophoto, on paper and in the legend
+            ax.plot(g[:, 0], g[:, 1], color="white" if image is not None else "0.8", linewidth=2.2 * fs.line_pt,
+                    zorder=1, label="ground truth",
+                    path_effects=[patheffects.Stroke(linewidth=2.2 * fs.line_pt + 1.2, foreground="0.25"),
+                                  patheffects.Normal()])
             ax.plot(g[0, 0], g[0, 1], marker="o", color="black", markersize=3 * fs.line_pt, zorder=4)
         for name in order(est2):
             p, st = est2[name], styles[name]
@@ -590,12 +611,13 @@ def plot_error_map(
 ) -> list[Path]:
     """Each method's trajectory ``{name: ((N, 3) positions, (N,) error)}`` coloured by its error.
 
-    One panel per method, shared colour scale (cividis, log, capped at ``lost_m``); lost
+    One panel per method, shared colour scale (viridis, log, capped at ``lost_m``); lost
     stretches (error above ``lost_m``) are drawn over it as black-and-white dashes, so
     they stand out without relying on colour.
     """
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
 
     fs = figure_style(style)
     image, extent = _resolve_background(site, image, extent)
@@ -618,11 +640,13 @@ def plot_error_map(
         for ax, name in zip(axes.ravel(), names):
             p, err = pos[name], np.asarray(series[name][1], dtype=float)
             _draw_background(ax, image, extent, view)
+            if image is not None:  # wash the photo out: the error colours must dominate
+                ax.add_patch(Rectangle((view[0], view[2]), view[1] - view[0], view[3] - view[2], color="white",
+                                       alpha=0.55, zorder=0.5, linewidth=0))
             if g is not None:
-                ax.plot(g[:, 0], g[:, 1], color="white" if image is not None else "0.75", linewidth=0.6 * fs.line_pt,
-                        zorder=2)
+                ax.plot(g[:, 0], g[:, 1], color="0.3", linewidth=0.5 * fs.line_pt, linestyle=(0, (1, 1.5)), zorder=2)
             seg = np.stack([p[:-1], p[1:]], axis=1)
-            lc = LineCollection(seg, cmap="cividis", norm=norm, linewidths=1.3 * fs.line_pt, zorder=3)
+            lc = LineCollection(seg, cmap="viridis", norm=norm, linewidths=1.8 * fs.line_pt, zorder=3)
             lc.set_array(np.clip(0.5 * (err[:-1] + err[1:]), norm.vmin, lost_m))
             ax.add_collection(lc)
             mappable = lc

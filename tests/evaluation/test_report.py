@@ -1,0 +1,118 @@
+"""LaTeX tables, re-rendering a saved metrics.json, and the new CLI options' bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from aeromap_fg.cli import main
+from aeromap_fg.evaluation.style import select
+from aeromap_fg.evaluation.tables import latex_escape, to_latex
+from aeromap_fg.io.trajectory import write_tum
+from tests.evaluation.helpers import flight, perturbed
+
+ROWS = [
+    {"method": "ours + EKF/causal", "success_pct": 75.48, "mean_3d_m": 12.28, "p95_3d_m": 42.49, "rpe_100m": 35.9,
+     "rpe_500m": 178.3},
+    {"method": "ours + iSAM2/smoothed", "success_pct": 89.38, "mean_3d_m": 9.739, "p95_3d_m": 37.70, "rpe_100m": 13.57,
+     "rpe_500m": None},
+    {"method": "retrieval_baseline #2", "success_pct": 94.19, "mean_3d_m": 17.07, "p95_3d_m": 38.0, "rpe_100m": 38.88,
+     "rpe_500m": 153.0},
+]
+
+
+def test_latex_table_is_booktabs_with_the_best_in_bold():
+    tex = to_latex(ROWS, [100, 500], caption="Trajectory, 8 flights", label="tab:traj")
+    lines = tex.splitlines()
+    assert lines.count(r"\toprule") == 1 and lines.count(r"\midrule") == 1 and lines.count(r"\bottomrule") == 1
+    assert r"\begin{tabular}{lrrrrr}" in tex and r"\caption{Trajectory, 8 flights}" in tex
+    body = {ln.split(" & ")[0]: ln.split(" & ")[1:] for ln in lines if ln.endswith(r"\\") and " & " in ln}
+    isam = body[latex_escape("ours + iSAM2/smoothed")]
+    assert isam[1] == r"\textbf{9.74}" and isam[3] == r"\textbf{13.6}" and isam[4].startswith("--")
+    retr = body[r"retrieval\_baseline \#2"]
+    assert retr[0] == r"\textbf{94.2}"  # success: higher is better
+    assert retr[2] == "38.00" and retr[4].startswith(r"\textbf{153.0}")
+    assert r"\cmidrule(lr){2-4}\cmidrule(lr){5-6}" in tex
+
+
+def test_select_patterns_and_errors():
+    from aeromap_fg.errors import InputError
+
+    names = ["ekf/causal", "isam2/causal", "isam2/smoothed", "odometry-only/causal"]
+    assert select(names, "isam2/*") == ["isam2/causal", "isam2/smoothed"]
+    assert select(names, preset="headline") == names  # one of each family: all are headline rows
+    with pytest.raises(InputError, match="matches no method"):
+        select(names, "orb*")
+    with pytest.raises(InputError, match="unknown preset"):
+        select(names, preset="best")
+
+
+@pytest.fixture(scope="module")
+def runs_eval(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    for k, name in enumerate(["f1", "f2"]):
+        gt = flight(700, seed=k)
+        write_tum(root / "data" / name / "gt.tum", gt.timestamps, gt.poses)
+        for est, sig in (("ekf", 2.0), ("isam2", 1.0)):
+            d = root / "runs" / name / est
+            d.mkdir(parents=True)
+            c = perturbed(gt, sig, walk=True, seed=10 * k + 1)
+            write_tum(d / "causal.tum", c.timestamps, c.poses)
+            s = c if est == "ekf" else perturbed(gt, 0.3, walk=True, seed=10 * k + 2)
+            write_tum(d / "smoothed.tum", s.timestamps, s.poses)
+            (d / "stats.json").write_text(json.dumps({"updates": {"accepted": gt.timestamps[::40].tolist(),
+                                                                  "rejected": gt.timestamps[3::200].tolist()}}))
+            (d / "run.json").write_text(json.dumps({"estimator": est, "flight": name,
+                                                    "gt": str(root / "data" / name / "gt.tum")}))
+    out = root / "ev"
+    assert main(["evaluate", "--runs", str(root / "runs"), "--lengths", "100,200,500", "--out", str(out)]) == 0
+    return out
+
+
+def test_runs_report_has_pooled_figures_and_flight_pages(runs_eval):
+    out = runs_eval
+    for stem in ("rpe_boxes", "rpe_vs_length", "smoothing_gain"):
+        assert (out / f"{stem}.pdf").is_file() and (out / f"{stem}.svg").is_file(), stem
+    page = (out / "report.html").read_text()
+    assert "flights/f1/report.html" in page and "id='perflight'" in page
+    assert (out / "flights" / "f1" / "report.html").is_file()
+    assert (out / "flights" / "f1" / "causal_vs_smoothed.png").is_file()
+    assert r"\toprule" in (out / "table.tex").read_text()
+
+
+def test_metrics_json_alone_re_renders_the_same_boxes(runs_eval, tmp_path, capsys):
+    out = runs_eval
+    pooled_csv = list(csv.DictReader((out / "rpe_boxes.csv").open()))  # drawn from the pooled raw pairs
+    again = tmp_path / "again"
+    assert main(["evaluate", "--metrics", str(out / "metrics.json"), "--out", str(again)]) == 0
+    redrawn = list(csv.DictReader((again / "rpe_boxes.csv").open()))  # drawn from metrics.json statistics
+    assert len(redrawn) == len(pooled_csv) == 3 * 3  # ekf/causal, isam2/causal, isam2/smoothed x 3 lengths
+    for a, b in zip(sorted(pooled_csv, key=lambda r: (r["method"], r["length_m"])),
+                    sorted(redrawn, key=lambda r: (r["method"], r["length_m"]))):
+        assert a["method"] == b["method"] and a["length_m"] == b["length_m"]
+        for k in ("p5", "p25", "median", "p75", "p95"):
+            assert float(a[k]) == pytest.approx(float(b[k]), rel=1e-5)
+    assert (again / "smoothing_gain.png").is_file() and (again / "per_flight.md").is_file()
+    assert (again / "report.html").is_file()
+    capsys.readouterr()
+
+
+def _err(capsys):
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    return err
+
+
+def test_bad_figure_options_are_one_line(tmp_path, runs_eval, capsys):
+    m = str(runs_eval / "metrics.json")
+    assert main(["evaluate", "--metrics", m, "--methods", "nothing*", "--out", str(tmp_path / "o")]) == 1
+    assert "matches no method" in _err(capsys)
+    assert main(["evaluate", "--metrics", str(tmp_path / "missing.json"), "--out", str(tmp_path / "o")]) == 1
+    assert "not found" in _err(capsys)
+    (tmp_path / "x.json").write_text("[1, 2]")
+    assert main(["evaluate", "--metrics", str(tmp_path / "x.json"), "--out", str(tmp_path / "o")]) == 1
+    assert "no 'methods'" in _err(capsys)
+    assert main(["evaluate", "--metrics", m, "--table-lengths", "abc", "--out", str(tmp_path / "o")]) == 1
+    assert "--lengths" in _err(capsys)
