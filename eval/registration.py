@@ -71,6 +71,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
@@ -79,11 +80,13 @@ sys.path.insert(0, str(REPO))
 from aeromap_fg.frontend.localizer import (  # noqa: E402
     LocalizerConfig,
     adapter_estimate_usable,
+    adapter_scale_in_band,
     build_adapter_prior,
+    tile_geometry,
     heading_of,
     yaw_check_attempts,
 )
-from aeromap_fg.frontend.matchers import make_matcher  # noqa: E402
+from aeromap_fg.frontend.matchers import Matches, make_matcher  # noqa: E402
 from aeromap_fg.frontend.verification import centre_error_m, image_center, verify  # noqa: E402
 
 NAIP_YEARS = {"2009": "m_4709963_se_14_1_20090818.tif", "2012": "m_4709963_se_14_1_20120731.tif",
@@ -198,7 +201,17 @@ class Rectifier:
         extras = {k: v for k, v in r.extras.items() if isinstance(v, (int, float, str, bool, list, tuple))}
         if not usable:
             return Rectification(1.0, prior_yaw, conf, True, scale, yaw, ms, extras)
-        return Rectification(scale, yaw, conf, False, scale, yaw, ms, extras, self.yaw_check_offsets)
+        # the localizer's altitude band: an adapter footprint too far from the expected one is refused
+        expected = footprint_m if footprint_m is not None else (None if agl_m is None or K is None else agl_m / float(K[0, 0]) * uav.shape[1])
+        used = scale
+        if expected is not None and not adapter_scale_in_band(scale * size0_m, expected, LocalizerConfig().adapter_scale_band):
+            used, extras = expected / size0_m, {**extras, "scale_refused": True}
+        return Rectification(used, yaw, conf, False, scale, yaw, ms, extras, self.yaw_check_offsets)
+
+
+def _scaled(tile, match_scale: float):
+    """A rectified tile with the factor the UAV image is resampled by before matching (1: none)."""
+    return (tile, float(match_scale)) if abs(match_scale - 1.0) > 1e-3 else tile
 
 
 # --------------------------------------------------------------------------- one pair
@@ -233,7 +246,14 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
         ta = time.perf_counter()
         tile = render()
         tm = time.perf_counter()
-        m = matcher.match(uav, tile.image)
+        if isinstance(tile, tuple):  # the localizer's matching resolution: the UAV image resampled too
+            tile, f = tile
+            small = cv2.resize(uav, (max(16, round(uav.shape[1] * f)), max(16, round(uav.shape[0] * f))), interpolation=cv2.INTER_AREA)
+            m = matcher.match(small, tile.image)
+            sx, sy = uav.shape[1] / small.shape[1], uav.shape[0] / small.shape[0]
+            m = Matches((m.kpts_uav + 0.5) * [sx, sy] - 0.5, m.kpts_tile, m.confidence)
+        else:
+            m = matcher.match(uav, tile.image)
         t_match = time.perf_counter() - tm
         if len(m):
             kt = np.round(m.kpts_tile).astype(int).clip(0, tile.out_px - 1)
@@ -411,8 +431,10 @@ def naip_match_tile(map_site, prior_en, view_m: float, view_px: int, scale: floa
     width = scale * view_m
     if margin <= 0:
         return map_site.tile(prior_en, view_m, view_px, yaw_rad=yaw, scale=scale)
-    side = margin * width + 2 * prior_sigma_m
-    return map_site.tile(prior_en, side, int(np.clip(round(side / (width / view_px)), 128, 1024)), yaw_rad=yaw)
+    # the localizer's tile geometry (its matching-resolution rule) with this bench's margin and
+    # radius; at the protocol's 5 m views over a 0.6-1 m map it matches at the view's own GSD
+    geo = tile_geometry(width, prior_sigma_m, view_px, map_site.grid.gsd_m, LocalizerConfig(footprint_margin=margin))
+    return _scaled(map_site.tile(prior_en, geo.side_m, geo.px, yaw_rad=yaw), geo.match_scale)
 
 
 def run_naip(args) -> dict:
@@ -532,10 +554,9 @@ def run_flights(args) -> dict:
                 site, p, size0, W = case["site"], case["prior"], case["size0"], case["image"].shape[1]
 
                 def rectified(sc, yw, site=site, p=p, size0=size0, W=W):
-                    # as the localizer: margin around the estimated footprint, at the estimated UAV resolution
-                    width = sc * size0
-                    side = 1.4 * width + 2 * args.prior_sigma
-                    return site.tile(p, side, int(np.clip(round(side / (width / W)), 128, 1024)), yaw_rad=yw)
+                    # the localizer's tile geometry and matching resolution, with this bench's radius
+                    geo = tile_geometry(sc * size0, args.prior_sigma, W, site.grid.gsd_m, LocalizerConfig())
+                    return _scaled(site.tile(p, geo.side_m, geo.px, yaw_rad=yw), geo.match_scale)
 
                 north_up = lambda site=site, p=p, size0=size0, px=case["px"]: site.tile(p, size0, px)  # noqa: E731
                 row = evaluate_pair(matcher, rect, case["image"], north_up, rectified, size0, case["scale"], case["yaw"],

@@ -355,3 +355,21 @@ def test_adapter_options_in_the_mode_string():
     assert rect.adapter.zooms == (1.0,) and rect.min_confidence == 0.2 and rect.base == "fourier-mellin:zooms=[1.0]"
     with pytest.raises(ValueError, match="KEY=VALUE"):
         reg.split_adapter_options("fourier-mellin:zooms")
+
+
+def test_bench_tiles_use_the_localizers_geometry_and_scale_band():
+    """Issue 15: the bench calls the localizer's tile geometry and refuses the same adapter scales."""
+    from aeromap_fg.frontend.localizer import LocalizerConfig, tile_geometry
+    from aeromap_fg.site import MapGrid, Site, SiteFrame
+
+    n = 400
+    site = Site(path=None, name="t", frame=SiteFrame(47.0, -99.0, 0.0), grid=MapGrid(n, n, 1.0, -n / 2, n / 2), satellite=_rgb(3, n),
+                dem=np.zeros((n, n), np.float32), buildings=np.zeros((n, n), bool), metadata={})
+    tile = reg.naip_match_tile(site, (0.0, 0.0), 150.0, 300, 0.9, 0.2, 1.4, 20.0)
+    geo = tile_geometry(0.9 * 150.0, 20.0, 300, 1.0, LocalizerConfig())
+    tile = tile[0] if isinstance(tile, tuple) else tile
+    assert tile.out_px == geo.px and tile.gsd_m * tile.out_px == pytest.approx(geo.side_m)
+    wild = reg.Rectifier("fourier-mellin", adapter=FixedAdapter(0.016, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
+    assert wild.scale == pytest.approx(1.0) and wild.extras.get("scale_refused") and not wild.fallback
+    fine = reg.Rectifier("fourier-mellin", adapter=FixedAdapter(0.8, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
+    assert fine.scale == pytest.approx(0.8) and not fine.extras.get("scale_refused")

@@ -278,6 +278,36 @@ def search_extents_m(cov_en: np.ndarray | None, yaw_rad: float, config: "Localiz
     return float(ext[0]), float(ext[1])
 
 
+def adapter_scale_in_band(adapter_width_m: float, prior_width_m: float, band: tuple[float, float]) -> bool:
+    """Whether an adapter's footprint width is within ``band`` (low, high) of the one the
+    altitude prior expects (``adapter_scale_band``); outside it the prior's is used."""
+    ratio = adapter_width_m / prior_width_m if prior_width_m > 0 else float("nan")
+    return bool(math.isfinite(ratio) and band[0] <= ratio <= band[1])
+
+
+@dataclass(frozen=True)
+class TileGeometry:
+    """The rectified tile that is matched: ground side, pixels, metres per pixel (both images),
+    and the factor the UAV image is resampled by (matching GSD over the UAV's)."""
+
+    side_m: float
+    px: int
+    gsd_m: float
+    match_scale: float
+
+
+def tile_geometry(width_m: float, radius_m: float, image_width_px: int, map_gsd_m: float, config: "LocalizerConfig",
+                  gsd_m: float | None = None) -> TileGeometry:
+    """Side = ``footprint_margin`` x footprint width + 2 x ``radius_m``, at ``gsd_m`` (default
+    ``match_gsd_m``), the pixels clipped to [min_tile_px, max_tile_px] (the GSD follows)."""
+    uav_gsd = width_m / int(image_width_px)
+    if gsd_m is None:
+        gsd_m = match_gsd_m(uav_gsd, map_gsd_m, width_m, config)
+    side = config.footprint_margin * width_m + 2 * radius_m
+    px = int(min(max(config.min_tile_px, round(side / gsd_m)), max(config.max_tile_px, config.min_tile_px)))
+    return TileGeometry(side, px, side / px, uav_gsd / (side / px))
+
+
 @dataclass(frozen=True)
 class SearchLayout:
     """How a search region is matched: ``mode`` single | tiles | coarse, the matching GSD, and
@@ -422,9 +452,8 @@ class Localizer:
         if not adapter_estimate_usable(result.scale, result.yaw_rad, result.confidence, cfg.min_adapter_confidence):
             return Rectification(width_m, fallback_yaw, float("nan"), float(result.confidence), f"{fallback_src}/prior")
         # Adapter contract: tile(centre, size0, ., yaw, scale) covers the UAV image's ground.
-        lo, hi = cfg.adapter_scale_band
         adapter_width = float(result.scale) * size0
-        in_band = lo <= adapter_width / width_m <= hi
+        in_band = adapter_scale_in_band(adapter_width, width_m, cfg.adapter_scale_band)
         if trust_heading and heading_rad is not None:
             yaw, yaw_src = heading_rad, "prior"
         elif result.confidence > 0:
@@ -448,12 +477,8 @@ class Localizer:
 
         radius_m = cfg.prior_radius_m if radius_m is None else radius_m
         uav_gsd = width_m / int(self.camera.width)
-        if gsd_m is None:
-            gsd_m = match_gsd_m(uav_gsd, self.site.grid.gsd_m, width_m, cfg)
-        side = cfg.footprint_margin * width_m + 2 * radius_m
-        px = int(min(max(cfg.min_tile_px, round(side / gsd_m)), max(cfg.max_tile_px, cfg.min_tile_px)))
-        gsd_m = side / px  # the tile's own; the UAV image is resampled to the same
-        match_scale = uav_gsd / gsd_m
+        geo = tile_geometry(width_m, radius_m, int(self.camera.width), self.site.grid.gsd_m, cfg, gsd_m)
+        side, px, gsd_m, match_scale = geo.side_m, geo.px, geo.gsd_m, geo.match_scale  # the UAV image is resampled to the tile's GSD
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
         thr_uav = cfg.pnp_threshold_px * gsd_m / uav_gsd  # matching pixels -> full-resolution UAV pixels
         extras.update(tile_size_m=side, tile_px=px, match_scale=match_scale, match_gsd_m=gsd_m, pnp_threshold_uav_px=thr_uav)
