@@ -51,6 +51,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _common(cs)
     cs.set_defaults(handler=_csv)
 
+    dr = sub.add_parser("to-drone", help="write a simulated flight as a drone's files: DJI-style photos and/or a video + SRT")
+    dr.add_argument("flight", metavar="SIMFLIGHT", help="a flight directory written by aeromap-fg simulate")
+    dr.add_argument("--photos", metavar="DIR", help="write the map-update frames as JPEGs with EXIF/XMP (+ calibration.yaml)")
+    dr.add_argument("--video", metavar="VIDEO.AVI", help="write the vo stream as an MJPG video with a DJI SRT beside it")
+    dr.add_argument("--geoid-separation", type=float, default=0.0, metavar="N",
+                    help="write absolute altitudes orthometric, h - N (default 0: ellipsoidal)")
+    dr.set_defaults(handler=_to_drone)
+
     def usage(_args, parser=p):
         parser.print_help()
         return 2
@@ -95,3 +103,17 @@ def _csv(args: argparse.Namespace) -> int:
                      geoid_separation_m=args.geoid_separation, takeoff=tuple(args.takeoff) if args.takeoff else None,
                      gimbal_offset_m=args.gimbal_offset, name=args.name)  # fmt: skip
     return _report(out)
+
+
+def _to_drone(args: argparse.Namespace) -> int:
+    from aeromap_fg.errors import InputError
+    from aeromap_fg.sim.photos import write_photos, write_video
+
+    if not (args.photos or args.video):
+        raise InputError("give --photos DIR and/or --video VIDEO.AVI")
+    if args.photos:
+        print(write_photos(args.flight, args.photos, geoid_separation_m=args.geoid_separation))
+    if args.video:
+        for f in write_video(args.flight, args.video, geoid_separation_m=args.geoid_separation):
+            print(f)
+    return 0

@@ -113,6 +113,7 @@ def test_tiny_world_relative_and_wrong_datum(tmp_path, tiny_world):
     np.testing.assert_allclose(truth["h"] - wrong.gt.poses[:, 2, 3], GEOID_N, atol=0.1)
 
 
+@pytest.mark.slow
 def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world):
     from aeromap_fg.site import load_site
     from aeromap_fg.pipeline.steps import frontend_config, localize_flight

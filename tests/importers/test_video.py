@@ -110,6 +110,7 @@ def test_cli_video(tmp_path, tiny_world, video, capsys):
     assert rc == 0 and "vo frames" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
     from aeromap_fg.pipeline.steps import frontend_config, localize_flight
     from aeromap_fg.site import load_site
@@ -128,3 +129,13 @@ def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
     b = localize_flight(site, imported, config, seed=0, progress=False)
     assert sum(m.status == "ok" for m in a) >= len(a) // 2
     assert [m.status for m in b] == [m.status for m in a]
+
+
+def test_cli_to_drone(tmp_path, tiny_world, capsys):
+    from aeromap_fg.cli import main
+
+    _, flight = tiny_world
+    assert main(["flight", "to-drone", str(flight), "--photos", str(tmp_path / "p"), "--video", str(tmp_path / "v.AVI")]) == 0
+    assert (tmp_path / "p" / "calibration.yaml").is_file() and len(list((tmp_path / "p").glob("*.JPG"))) == len(load_flight(flight).frames)
+    assert (tmp_path / "v.SRT").is_file()
+    assert main(["flight", "to-drone", str(flight)]) == 1
