@@ -15,6 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--format", action="append", choices=("geojson", "kml", "gpx", "csv", "geotiff"), metavar="FORMAT",
                    help="geojson, kml, gpx, csv or geotiff (quick-look over the orthophoto); repeat for several (default: all)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: RUN/export)")
+    p.add_argument("--site", metavar="SITE", help="site directory (default: the one named in RUN/run.json)")
     p.add_argument("--geoid-separation", type=float, metavar="N", help="geoid separation (m) for KML/GPX heights, H = h - N")
     p.add_argument("--time-origin", metavar="ISO8601", help="UTC time of t = 0 (default: the flight's flight.yaml time.origin_utc)")
     p.set_defaults(handler=run)
@@ -36,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
         if origin.tzinfo is None:
             origin = origin.replace(tzinfo=dt.timezone.utc)
     out = Path(args.out) if args.out else Path(args.run) / "export"
-    for f in export_run(args.run, out, tuple(args.format or FORMATS), geoid_separation_m=args.geoid_separation, time_origin=origin):
+    for f in export_run(args.run, out, tuple(args.format or FORMATS), geoid_separation_m=args.geoid_separation, time_origin=origin,
+                        site=args.site):
         print(f)
     return 0

@@ -76,7 +76,8 @@ def _ellipse(cov_en: np.ndarray, k: int = 36) -> tuple[float, float, float, np.n
 class RunExport:
     """A run directory's contents in WGS84, ready to be written in each format."""
 
-    def __init__(self, run_dir: str | Path, *, geoid_separation_m: float | None = None, time_origin: dt.datetime | None = None):
+    def __init__(self, run_dir: str | Path, *, geoid_separation_m: float | None = None, time_origin: dt.datetime | None = None,
+                 site: str | Path | None = None):
         from aeromap_fg.io.trajectory import read_tum
         from aeromap_fg.lie import interpolate_poses
         from aeromap_fg.site import load_site
@@ -90,9 +91,10 @@ class RunExport:
         except json.JSONDecodeError as exc:
             raise InputError(f"{info_path}: invalid JSON ({exc})") from None
         self.run, self.info = run, info
-        if not info.get("site"):
-            raise InputError(f"{info_path}: field site is empty: the run names no site, so its poses cannot be placed on the Earth")
-        self.site = load_site((run / info["site"]).resolve())
+        if site is None and not info.get("site"):
+            raise InputError(f"{info_path}: field site is empty: the run names no site, so its poses cannot be placed on the "
+                             "Earth (pass --site)")  # fmt: skip
+        self.site = load_site(Path(site) if site is not None else (run / info["site"]).resolve())
         frame = self.site.frame
         gt = None
         if info.get("gt") and (run / info["gt"]).is_file():
@@ -366,12 +368,13 @@ class RunExport:
 
 
 def export_run(run_dir: str | Path, out_dir: str | Path, formats=("geojson", "kml", "gpx", "csv", "geotiff"), *,
-               geoid_separation_m: float | None = None, time_origin: dt.datetime | None = None) -> list[Path]:
+               geoid_separation_m: float | None = None, time_origin: dt.datetime | None = None,
+               site: str | Path | None = None) -> list[Path]:
     """Write a run directory in each of ``formats`` into ``out_dir`` (``<label>.<ext>``); returns the files."""
     bad = [f for f in formats if f not in FORMATS]
     if bad:
         raise InputError(f"unknown export format {bad[0]!r} (choose from {', '.join(FORMATS)})")
-    ex = RunExport(run_dir, geoid_separation_m=geoid_separation_m, time_origin=time_origin)
+    ex = RunExport(run_dir, geoid_separation_m=geoid_separation_m, time_origin=time_origin, site=site)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in ex.label)

@@ -126,7 +126,7 @@ def test_export_without_geoid_has_no_orthometric_heights(tmp_path, run_dir, smal
     assert "<ele>" in gpx2.read_text()
 
 
-def test_export_refuses_a_run_without_site(tmp_path, run_dir, capsys):
+def test_export_refuses_a_run_without_site(tmp_path, run_dir, orthometric_site, capsys):
     from aeromap_fg.cli import main
 
     run, _ = run_dir
@@ -136,3 +136,5 @@ def test_export_refuses_a_run_without_site(tmp_path, run_dir, capsys):
     assert main(["export", str(run), "--format", "geojson"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "run.json" in err and "site" in err
+    assert main(["export", str(run), "--format", "geojson", "--site", str(orthometric_site), "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "ekf.geojson").is_file()
