@@ -52,14 +52,13 @@ class _Output:
 
 
 def _read_cov(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """A run's marginal covariances (``aeromap_fg.io.covariance``, the one reader), None without the file."""
+    from aeromap_fg.io.covariance import read_covariances
+
     if not path.is_file():
         return None
-    data = np.atleast_2d(np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float))
-    if data.size == 0:
-        return None
-    if data.shape[1] != 37 or not np.isfinite(data).all():
-        raise InputError(f"{path}: expected t + 36 finite covariance columns per row")
-    return data[:, 0], data[:, 1:].reshape(-1, 6, 6)
+    t, cov = read_covariances(path)
+    return (t, cov) if len(t) else None
 
 
 def _ellipse(cov_en: np.ndarray, k: int = 36) -> tuple[float, float, float, np.ndarray]:
