@@ -8,6 +8,17 @@ Writes ``results/paper_tables.{md,json}``, ``results/single_frame.{md,csv,json}`
 ``results/trajectory/table.{md,csv,json}`` and the drift figure
 ``results/trajectory/rpe_vs_length.{png,pdf}``.  Jobs are cached under ``results/cache``:
 a re-run skips finished work and an interrupted run resumes.
+
+The trajectory rows in the online loop of ``aeromap-fg run`` (prediction-centred tiles, the
+estimator's covariance handed to the front end, delayed updates)::
+
+    python eval/paper_tables.py --online --every 3 --latency 1.0            # all 20 flights
+    python eval/paper_tables.py --online --flights 3 --work runs/paper_online  # the first 3
+
+write ``results/paper_tables_online.{md,json}`` (pooled rows, per-flight rows with the seconds
+above 50 m, and the offline rows of ``results/paper_tables.json`` for comparison).  With
+``--online``, ``--flights N`` simulates only the sites of the first N flights; ``--work`` holds
+the world, the job cache and the run directories (default: the output directory).
 """
 
 from __future__ import annotations
@@ -34,8 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
     parser.add_argument("--workers", type=int, default=None, help="local worker processes")
     parser.add_argument("--out", default="results", help="output directory (default results/)")
+    parser.add_argument("--online", action="store_true", help="the trajectory rows in the online loop (aeromap-fg run)")
+    parser.add_argument("--latency", default="1.0",
+                        help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
+    parser.add_argument("--work", help="online: world, cache and runs directory (default: --out)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(message)s")
+    if args.online:
+        return main_online(args)
 
     from aeromap_fg.errors import AeromapError
     from aeromap_fg.pipeline.paper import PaperConfig, run_paper_tables, subset_sim_config
@@ -59,6 +76,94 @@ def main(argv: list[str] | None = None) -> int:
     (out / "paper_tables.json").write_text(json.dumps(summary, indent=2, default=float))
     print(text)
     return 0
+
+
+def main_online(args) -> int:
+    """``--online``: the loop's rows, per-flight lost time, and the offline rows beside them."""
+    from aeromap_fg.errors import AeromapError
+    from aeromap_fg.pipeline.paper import OnlinePaperConfig, run_paper_tables_online, subset_sim_config
+
+    try:
+        latency = None if args.latency == "measured" else float(args.latency)
+    except ValueError:
+        print(f"paper_tables: error: --latency must be seconds or 'measured', not {args.latency!r}", file=sys.stderr)
+        return 1
+    sim = subset_sim_config(args.sim, n_flights=args.flights, max_length_m=None) if args.flights else args.sim
+    overrides = {"matcher": args.matcher or "sift", **({"adapter": args.adapter} if args.adapter else {})}
+    lags = tuple(float(x) for x in args.lags.split(",") if x) if args.lags != "1,5,20" else (5.0,)
+    config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags)
+    out = Path(args.out)
+    start = time.perf_counter()
+    try:
+        summary = run_paper_tables_online(config, args.work or out, scheduler=args.scheduler, workers=args.workers)
+    except AeromapError as exc:
+        print(f"paper_tables: error: {exc}", file=sys.stderr)
+        return 1
+    seconds = time.perf_counter() - start
+    offline = out / "paper_tables.json"
+    summary["offline"] = json.loads(offline.read_text()) if offline.is_file() else None
+    summary["seconds"] = seconds
+    summary["command"] = " ".join(["python eval/paper_tables.py", *sys.argv[1:]])
+    text = render_online_markdown(summary, seconds)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "paper_tables_online.md").write_text(text)
+    (out / "paper_tables_online.json").write_text(json.dumps(summary, indent=2, default=float))
+    print(text)
+    return 0
+
+
+def render_online_markdown(summary: dict, seconds: float) -> str:
+    """The online page: pooled rows, the issue's targets, per-flight rows, the offline rows."""
+    def cell(v, nd=2):
+        return "–" if v is None else f"{v:.{nd}f}"
+
+    cfg = summary["config"]
+    latency = "the front end's measured wall time" if cfg["latency_s"] is None else f"{cfg['latency_s']:g} s"
+    lines = [f"# Paper tables in the online loop ({len(summary['flights'])} flights, {summary['total_km']:.1f} km)", "",
+             f"Run: `{summary['command']}`. It took {seconds / 60:.1f} min (jobs finished by earlier invocations "
+             "come from the cache).", "",
+             f"The loop of `aeromap-fg run` with `{cfg['loop_estimator']}`: each map-update frame (every "
+             f"{cfg['every']}-th 1 Hz frame, i.e. {1.0 / cfg['every']:.2f} Hz) is localized on a tile centred on the "
+             "estimator's own prediction, with its covariance handed to the front end; the measurement arrives "
+             f"{latency} after capture, as a delayed update. Matcher: `{cfg['frontend_overrides'].get('matcher')}`; "
+             f"back end `{cfg['backend']}` (re-acquisition on). The smoothers' rows replay the loop's measurements "
+             "(same arrival times) offline.", "",
+             "## Continuous trajectories", "",
+             "| method | success < 50 m (%) | mean 3D (m) | p95 3D (m) | RPE@100 m | RPE@500 m | seconds > 50 m | flights > 30 s |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    per_flight = summary["per_flight"]
+    for name, m in summary["trajectory"].items():
+        ape = m.get("ape_successful") or {}
+        rpe = m.get("rpe") or {}
+
+        def rpe_at(k):
+            v = rpe.get(k)
+            return cell(v.get("mean") if isinstance(v, dict) else None)
+        n_bad = sum(1 for f in per_flight.values() if name in f and f[name]["lost_s"] > 30.0)
+        lines.append(f"| {name} | {cell(100 * m['success_rate'])} | {cell(ape.get('mean'))} | {cell(ape.get('p95'))} | "
+                     f"{rpe_at('100')} | {rpe_at('500')} | {cell(summary['lost_s_total'].get(name), 0)} | {n_bad} |")
+    lines += ["", "## Per flight: success < 50 m (%) / mean (m) / seconds > 50 m", ""]
+    methods = list(summary["trajectory"])
+    lines += ["| flight | duration (s) | " + " | ".join(methods) + " |", "|---|---:|" + "---:|" * len(methods)]
+    for flight, rows in sorted(per_flight.items()):
+        dur = next(iter(rows.values()))["duration_s"]
+        cells = [f"{cell(rows[m]['success_pct'], 1)} / {cell(rows[m]['mean_m'], 1)} / {cell(rows[m]['lost_s'], 0)}"
+                 if m in rows else "–" for m in methods]
+        lines.append(f"| {flight} | {dur:.0f} | " + " | ".join(cells) + " |")
+    loop = summary.get("loop") or {}
+    if loop:
+        lines += ["", "Loop statistics (EKF): " + "; ".join(
+            f"{f}: {v.get('accepted')} accepted, {v.get('rejected')} refused, {v.get('reanchors')} re-anchorings, "
+            f"{cell(v.get('wall_s'), 0)} s" for f, v in sorted(loop.items()))]
+    off = summary.get("offline")
+    if off:
+        lines += ["", f"## Offline rows (`results/paper_tables.json`: {len(off['flights'])} flights, "
+                  f"{off['total_km']:.1f} km, its own command on `results/paper_tables.md`)", "",
+                  "| method | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|"]
+        for name, m in off["trajectory"].items():
+            ape = m.get("ape_successful") or {}
+            lines.append(f"| {name} | {cell(100 * m['success_rate'])} | {cell(ape.get('mean'))} | {cell(ape.get('p95'))} |")
+    return "\n".join(lines) + "\n"
 
 
 def render_markdown(summary: dict, seconds: float) -> str:

@@ -256,3 +256,126 @@ def _jsonable(config: PaperConfig) -> dict:
     from aeromap_fg.config import to_dict
 
     return to_dict(config)
+
+
+# ---------------------------------------------------------------- the online tables (issue 13)
+#: seconds above this error count as lost time in the per-flight rows
+LOST_M = 50.0
+
+
+@dataclass
+class OnlinePaperConfig:
+    """The trajectory rows in the loop of ``aeromap-fg run``: each map-update frame is localized
+    on a tile centred on the loop estimator's own prediction (its covariance handed to the front
+    end), and its measurement arrives ``latency_s`` after capture (None: the front end's measured
+    wall time), as a delayed update.  The smoothers' rows replay the loop's measurements (the
+    same arrival times) offline: a smoother's prediction would centre the tiles within
+    centimetres of the EKF's (their causal outputs agree), at three times the front-end cost."""
+
+    sim: object = "terra3d"
+    seed: int = 0
+    frontend: str = "default"
+    frontend_overrides: dict = field(default_factory=lambda: {"matcher": "sift"})
+    every: int = 3                  # map updates: every N-th 1 Hz frame
+    latency_s: float | None = 1.0
+    odometry_seed: int = 0
+    backend: str = "paper"
+    loop_estimator: str = "ekf"
+    lags_s: tuple = (5.0,)
+    max_flights: int | None = None
+
+
+def online_job(params: dict, out_dir: Path) -> dict:
+    """The online loop on one flight -> a run directory with the loop's ``measurements.csv``."""
+    from aeromap_fg.pipeline.online import OnlineConfig, run_flight_online
+
+    run = run_flight_online(params["site"], params["flight"], out_dir / "run", estimator=params["estimator"],
+                            label=params["label"], backend=params["backend"], frontend=params["frontend"],
+                            frontend_overrides=params["overrides"], odometry="ref-odom",
+                            odometry_seed=params["odometry_seed"],
+                            config=OnlineConfig(latency_s=params["latency_s"], every=params["every"]),
+                            evaluate=False, progress=False)
+    stats = json.loads((run / "stats.json").read_text())
+    return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"),
+            "reanchors": stats.get("reanchors"), "wall_s": stats.get("wall_s"), "latency_s": stats.get("latency_s")}
+
+
+def lost_seconds(traj, gt, threshold_m: float = LOST_M) -> float:
+    """Seconds of ``traj`` with position error above ``threshold_m`` (each sample holds until the next)."""
+    from aeromap_fg.lie import interpolate_poses
+
+    ref, inside = interpolate_poses(gt.timestamps, gt.poses, traj.timestamps)
+    err = np.linalg.norm(traj.positions - ref[:, :3, 3], axis=1)
+    dt = np.diff(traj.timestamps, append=traj.timestamps[-1])
+    return float(dt[(err > threshold_m) & inside].sum())
+
+
+def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, scheduler: str | None = None,
+                            workers: int | None = None, progress: bool = True) -> dict:
+    """Simulate (cached), run the online loop per flight, replay its measurements through the
+    smoothers, evaluate; per-flight rows with lost time.  Everything is cached under ``work_dir``."""
+    from aeromap_fg.pipeline.steps import simulate_world
+
+    work = Path(work_dir)
+    world = simulate_world(config.sim, work / "world", seed=config.seed, progress=progress)
+    flights = _flights(world, config.max_flights)
+    cache = work / "cache"
+    loop_label = {"ekf": "ours + EKF", "isam2": "ours + iSAM2"}.get(config.loop_estimator, f"ours + {config.loop_estimator}")
+    stage1 = [Job("aeromap_fg.pipeline.paper:online_job",
+                  {"site": str(site), "flight": str(flight), "estimator": config.loop_estimator, "label": loop_label,
+                   "backend": config.backend, "frontend": config.frontend, "overrides": dict(config.frontend_overrides),
+                   "odometry_seed": config.odometry_seed, "latency_s": config.latency_s, "every": config.every},
+                  inputs=("site", "flight"), label=f"{name}/{loop_label}")
+              for name, flight, site in flights]
+    s1 = run_sweep(stage1, cache, scheduler=scheduler, workers=workers, progress=progress)
+    _raise_failures(s1)
+    by_flight = {r.job.label.split("/", 1)[0]: r for r in s1.results}
+    stage2: list[Job] = []
+    for name, flight, site in flights:
+        meas = str(by_flight[name].out_dir / "run" / "measurements.csv")
+        base = {"gt": str(flight / "gt.tum"), "flight": str(flight), "flight_name": name, "site": str(site),
+                "backend": config.backend, "odometry_seed": config.odometry_seed, "odometry": "ref-odom"}
+        specs = [("Ref-Odom", "ekf", None, None)]
+        specs += [(f"ours + fixed-lag {lag:g} s", "fixed-lag", meas, {"fixed_lag": {"lag_s": float(lag)}})
+                  for lag in config.lags_s]
+        if config.loop_estimator != "isam2":
+            specs.append(("ours + iSAM2", "isam2", meas, None))
+        for label, estimator, m, overrides in specs:
+            stage2.append(Job("aeromap_fg.pipeline.paper:fuse_job",
+                              {**base, "label": label, "estimator": estimator, "measurements": m, "overrides": overrides},
+                              inputs=("gt", "measurements"), label=f"{name}/{label}"))
+    s2 = run_sweep(stage2, cache, scheduler=scheduler, workers=workers, progress=progress)
+    _raise_failures(s2)
+    return _online_summary(work, config, flights, s1, s2)
+
+
+def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2) -> dict:
+    from aeromap_fg.evaluation.runs import evaluate_runs, find_runs, load_run
+    from aeromap_fg.io.trajectory import read_tum
+
+    runs = work / "runs_online"
+    if runs.exists():
+        shutil.rmtree(runs)
+    for r in [*s1.results, *s2.results]:
+        name, label = r.job.label.split("/", 1)
+        copy_run_dir(r.out_dir / "run", runs / name / _slug(label))
+    trajectory = evaluate_runs(runs, work / "trajectory_online", lengths=[100, 200, 500, 1000], success_m=LOST_M)
+    per_flight: dict[str, dict] = {}
+    lost_total: dict[str, float] = {}
+    for path in find_runs(runs):
+        run = load_run(path)
+        gt = read_tum(run.gt_path)
+        for method, traj in run.trajectories.items():
+            m = trajectory["flights"].get(run.flight, {}).get(method, {})
+            ape = m.get("ape_successful") or {}
+            row = {"success_pct": None if m.get("success_rate") is None else 100.0 * m["success_rate"],
+                   "mean_m": ape.get("mean"), "lost_s": lost_seconds(traj, gt),
+                   "duration_s": float(gt.timestamps[-1] - gt.timestamps[0])}
+            per_flight.setdefault(run.flight, {})[method] = row
+            lost_total[method] = lost_total.get(method, 0.0) + row["lost_s"]
+    loop = {r.job.label.split("/", 1)[0]: r.result["value"] for r in s1.results}
+    km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
+    summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
+               "trajectory": trajectory["methods"], "per_flight": per_flight, "lost_s_total": lost_total,
+               "loop": loop}
+    return summary
