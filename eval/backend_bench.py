@@ -9,7 +9,7 @@ and the error and consistency (ANEES) of the outputs.
 
     python eval/backend_bench.py            # full replay (target: all three < 5 min)
     python eval/backend_bench.py --quick    # 10 minutes of flight
-    python eval/backend_bench.py --lockout  # gate lock-out and its recovery on the real
+    python eval/backend_bench.py --lockout  # gate lock-out and re-acquisition on the real
                                             # trajectories in ../shared/data/trajectories
 """
 
@@ -77,7 +77,7 @@ def _worker(name: str, args, queue) -> None:
     queue.put({
         "estimator": name, "total_s": wall, "cpu_s": cpu, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
-        "lockout_inflations": s["lockout_inflations"], "keys": s.get("keys"),
+        "reanchors": s["reanchors"], "keys": s.get("keys"),
         "update_ms": s["update_ms"], "odometry_ms": s["odometry_ms"],
         "update_tenths": _tenths(upd), "odometry_tenths": _tenths(odo),
         "peak_rss_mb": _rss_mb("VmHWM"), "rss_before_mb": rss0,
@@ -90,7 +90,7 @@ def _worker(name: str, args, queue) -> None:
 
 def lockout_demo(out_path: Path) -> None:
     """ref-odom on georeferenced.tum and KITTI 00 with an optimistic covariance (3x the noise
-    it claims) and a 20 s front-end outage: without recovery the gate locks out."""
+    it claims) and a 20 s front-end outage: without re-acquisition the gate locks out."""
     from aeromap_fg.backend import fuse, make_estimator
     from aeromap_fg.backend.simulate import simulate_measurements
     from aeromap_fg.io.trajectory import read_tum
@@ -115,19 +115,19 @@ def lockout_demo(out_path: Path) -> None:
             t_gap = gt.timestamps[0] + 0.4 * (gt.timestamps[-1] - gt.timestamps[0])
             meas = [m for m in meas if not (t_gap <= m.t_capture < t_gap + 20.0)]
             for name in ("ekf", "fixed-lag", "isam2"):
-                for after in (0, 5):
-                    est = make_estimator(name, {"gate": {"lockout_after": after}})
+                for on in (False, True):
+                    est = make_estimator(name, {"reacquire": {"enabled": on}})
                     r = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]), gt=gt)
                     e = np.linalg.norm(r.causal.positions - gt.positions, axis=1)
-                    rows.append({"trajectory": tname, "odometry": odo_name, "estimator": name, "lockout_after": after,
+                    rows.append({"trajectory": tname, "odometry": odo_name, "estimator": name, "reacquire": on,
                                  "mean_m": float(e.mean()), "final_m": float(e[-1]), "max_m": float(e.max()),
                                  "accepted": r.stats["accepted"], "rejected": r.stats["rejected"],
-                                 "recoveries": r.stats["lockout_recoveries"], "n": len(meas)})
-    print("| trajectory | odometry covariance | estimator | recovery | causal err mean / final / max m | accepted / rejected | recoveries |")
+                                 "reanchors": r.stats["reanchors"], "n": len(meas)})
+    print("| trajectory | odometry covariance | estimator | recovery | causal err mean / final / max m | accepted / rejected | re-anchorings |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['trajectory']} | {r['odometry']} | {r['estimator']} | {'after 5' if r['lockout_after'] else 'off'} | "
-              f"{r['mean_m']:.2f} / {r['final_m']:.2f} / {r['max_m']:.2f} | {r['accepted']} / {r['rejected']} | {r['recoveries']} |")
+        print(f"| {r['trajectory']} | {r['odometry']} | {r['estimator']} | {'on' if r['reacquire'] else 'off'} | "
+              f"{r['mean_m']:.2f} / {r['final_m']:.2f} / {r['max_m']:.2f} | {r['accepted']} / {r['rejected']} | {r['reanchors']} |")
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(json.dumps(rows, indent=2))
     print(f"wrote {out_path}")
