@@ -60,8 +60,20 @@ def vegetation_from_truth(site) -> np.ndarray | None:
     return (np.asarray(dsm) - np.asarray(site.dem) - np.nan_to_num(np.asarray(bh)) > 1.5) & ~(np.nan_to_num(np.asarray(bh)) > 0)
 
 
+def with_heading(T: np.ndarray, heading_deg: float) -> np.ndarray:
+    """``T`` turned about the world z axis so that its body heading is ``heading_deg`` (clockwise from north)."""
+    from scipy.spatial.transform import Rotation
+
+    from aeromap_fg.frontend.localizer import heading_of
+
+    out = np.array(T, float)
+    dpsi = np.radians(heading_deg) - heading_of(out[:3, :3])
+    out[:3, :3] = Rotation.from_rotvec([0.0, 0.0, -dpsi]).as_matrix() @ out[:3, :3]  # heading is clockwise
+    return out
+
+
 def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, heading_sigma: float, seed: int, site_arg=None,
-                offset: int = 0):
+                offset: int = 0, metadata_heading: bool = False):
     from aeromap_fg.flight import load_flight
     from aeromap_fg.frontend.priors import interpolate_pose, noisy_prior
     from aeromap_fg.site import load_site
@@ -77,7 +89,10 @@ def load_frames(flight_dirs, every: int, limit: int | None, prior_sigma: float, 
         items = []
         for f in frames:
             T = interpolate_pose(flight.gt.timestamps, flight.gt.poses, f.t)
-            items.append((f, T, noisy_prior(T, rng, prior_sigma, heading_sigma)))
+            prior = noisy_prior(T, rng, prior_sigma, heading_sigma)
+            if metadata_heading and f.heading_deg is not None:  # the recorded heading (may be a half turn off)
+                prior = with_heading(prior, f.heading_deg)
+            items.append((f, T, prior))
         groups.append((flight, site, items))
     return groups
 
@@ -108,7 +123,8 @@ def run_flights(args) -> dict:
     from aeromap_fg.frontend.localizer import Localizer
     from aeromap_fg.frontend.matchers import make_matcher
 
-    groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site, args.offset)
+    groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site, args.offset,
+                         args.metadata_heading)
     matcher = make_matcher(args.matcher, **({"num_threads": args.threads} if args.matcher not in ("sift",) else {}))
     methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
     for solver in args.solvers or []:
@@ -156,7 +172,7 @@ def run_flights(args) -> dict:
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
     return {"dataset": "flights", "load_average": list(os.getloadavg()), "flights": [str(f) for f in args.flight], "every": args.every, "offset": args.offset, "limit": args.limit,
             "matcher": args.matcher, "adapter": args.adapter, "settings": dict(args.set or []), "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
-            "heading_sigma_deg": args.heading_sigma, "prior_cov": args.prior_cov,
+            "heading_sigma_deg": args.heading_sigma, "prior_cov": args.prior_cov, "metadata_heading": args.metadata_heading,
             "vegetation_from_truth": args.vegetation_from_truth, "success_m": args.success_m, "seed": args.seed, "results": results}
 
 
@@ -285,6 +301,7 @@ def main(argv=None) -> int:
     f.add_argument("--set", action="append", type=frontend_setting, metavar="KEY=VALUE",
                    help="a front-end setting for every method (LocalizerConfig key, YAML value), e.g. yaw_check_inliers=0")
     f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--metadata-heading", action="store_true", help="prior heading = the frame's recorded heading_deg where it has one")
     f.add_argument("--prior-cov", action="store_true", help="pass the priors' covariance (--prior-sigma, --heading-sigma) as `localize` does")
     f.add_argument("--vegetation-from-truth", action="store_true",
                    help="sites without a vegetation layer: take the simulator's tree crowns from truth/ (measurement only)")

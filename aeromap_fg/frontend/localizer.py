@@ -89,6 +89,9 @@ class LocalizerConfig:
     # semi-major axis (sqrt of the largest eigenvalue of R Sigma_t R^T, upper-left 2x2),
     # clipped to [min_search_radius_m, max_search_radius_m]
     search_sigma_k: float = 3.0
+    # the footprint may stick out of the tile by this fraction of its width and still match:
+    # the extents shrink by it (a 200 m footprint needs no tile holding its whole 3-sigma region)
+    search_overlap_fraction: float = 0.0
     min_search_radius_m: float = 5.0
     max_search_radius_m: float = 150.0
     # a search region larger than one tile of max_tile_px at the matching resolution:
@@ -152,6 +155,8 @@ class LocalizerConfig:
         for name, v in positive.items():
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"frontend.{name} must be a positive number, got {v}")
+        if not (0.0 <= self.search_overlap_fraction <= 0.5):
+            raise ConfigError(f"frontend.search_overlap_fraction must be in [0, 0.5], got {self.search_overlap_fraction}")
         if not (self.max_search_radius_m >= self.min_search_radius_m):
             raise ConfigError("frontend.max_search_radius_m must be >= min_search_radius_m")
         if self.max_search_tiles < 1 or self.min_match_image_px < 16 or not (0 <= self.min_footprint_on_map <= 1):
@@ -264,16 +269,17 @@ def match_gsd_m(uav_gsd_m: float, map_gsd_m: float, footprint_width_m: float, co
     return float(max(g, finest))
 
 
-def search_extents_m(cov_en: np.ndarray | None, yaw_rad: float, config: "LocalizerConfig") -> tuple[float, float]:
+def search_extents_m(cov_en: np.ndarray | None, yaw_rad: float, config: "LocalizerConfig", width_m: float = 0.0) -> tuple[float, float]:
     """Half extents (m) of the search region along the rectified tile's right and up axes:
-    ``search_sigma_k`` sigma of the prior's horizontal covariance, each clipped to
-    [min_search_radius_m, max_search_radius_m]; ``prior_radius_m`` both without one."""
+    ``search_sigma_k`` sigma of the prior's horizontal covariance less ``search_overlap_fraction``
+    x the footprint width ``width_m``, each clipped to [min_search_radius_m,
+    max_search_radius_m]; ``prior_radius_m`` both without a covariance."""
     if cov_en is None:
         return float(config.prior_radius_m), float(config.prior_radius_m)
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     axes = np.array([[c, -s], [s, c]])  # tile right, tile up in (E, N)
     var = np.einsum("ij,jk,ik->i", axes, np.asarray(cov_en, np.float64), axes)
-    ext = config.search_sigma_k * np.sqrt(np.maximum(var, 0.0))
+    ext = config.search_sigma_k * np.sqrt(np.maximum(var, 0.0)) - config.search_overlap_fraction * width_m
     ext = np.clip(ext, config.min_search_radius_m, config.max_search_radius_m)
     return float(ext[0]), float(ext[1])
 
@@ -600,7 +606,7 @@ class Localizer:
         tried: list[tuple[float, RegistrationAttempt]] = []
         # a square tile turned by a quarter turn covers the same ground, so one layout serves
         # every hypothesis; the prior's centre is tried first, then the other tiles nearest first
-        layout = search_layout(width_m, search_extents_m(cov_en, yaw, cfg), gsd0, cfg)
+        layout = search_layout(width_m, search_extents_m(cov_en, yaw, cfg, width_m), gsd0, cfg)
         c, s = math.cos(yaw), math.sin(yaw)
         tiles_tried = 0
         for dx, dy in layout.offsets_m:
@@ -625,7 +631,7 @@ class Localizer:
 
         T_world_body = result.T_world_camera @ inv_T(T_body_camera)
         cov_body = camera_to_body_covariance(result.cov_camera, T_body_camera)
-        gate = cfg.max_prior_offset_m or 0.5 * cfg.footprint_margin * width_m + max(search_extents_m(cov_en, yaw, cfg))
+        gate = cfg.max_prior_offset_m or 0.5 * cfg.footprint_margin * width_m + max(search_extents_m(cov_en, yaw, cfg, width_m))
         if np.linalg.norm(T_world_body[:2, 3] - prior_T[:2, 3]) > gate:
             return failed("pose_far_from_prior")
         lat, lon, h = self.site.frame.enu_to_wgs84(*T_world_body[:3, 3])

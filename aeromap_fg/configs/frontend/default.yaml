@@ -3,21 +3,37 @@ matcher: auto              # auto | sift | aliked-lightglue | xfeat-lighterglue 
 matcher_config: {}
 adapter: none              # none (prior heading) | fourier-mellin | learned
 adapter_config: {}
-use_prior_heading: true
+use_prior_heading: true    # false: adapter none rectifies north-up (the yaw check still turns it)
+no_heading: false          # withhold every heading (adapter and fallback): the adapter's yaw or north-up, then the yaw check
+heading_trust_sigma_deg: 15.0  # prior covariance heading sigma at most this: rectify with the prior heading, not the adapter's yaw
 min_adapter_confidence: 0.0
-yaw_check_inliers: 30      # adapter rectification with fewer PnP inliers: also match it turned by each offset, keep the best
+adapter_scale_band: [0.5, 2.0] # adapter footprint / altitude-prior footprint outside this: refused, the prior's used
+yaw_check_inliers: 30      # any rectification (adapter none too) with fewer PnP inliers: also match it turned by each offset, keep the best
 yaw_check_offsets_deg: [90.0, 180.0, 270.0]   # the adapter yaw ambiguities tried, in order ([180.0]: the spectrum's only)
 osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
+vegetation_mask: true      # also drop matches on the site's vegetation layer (tree crowns lift onto the bare earth like roofs)
+vegetation_dilate_m: 1.0
 osm_lean_height_m: 0.0     # > 0: sweep it along the map's building lean (site satellite_view) for roofs this tall (measured: no gain)
-footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x prior_radius_m
-prior_radius_m: 25.0
-match_scale: 1.0          # match at this fraction of the UAV resolution (faster below 1)
+footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x search radius
+prior_radius_m: 25.0       # search radius when localize() gets no prior covariance
+search_sigma_k: 3.0        # with one: k x the horizontal 1-sigma (per tile axis) ...
+search_overlap_fraction: 0.0  # ... less this fraction of the footprint width (it may stick out of the tile) ...
+min_search_radius_m: 5.0   # ... clipped to [min, max]
+max_search_radius_m: 150.0
+search_mode: auto          # region larger than one max_tile_px tile: auto (tiles while <= max_search_tiles, else coarse) | tiles | coarse
+max_search_tiles: 9
+min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outside_map
+# matching resolution: at about the map's, the map upsampled at most map_upsample_max times,
+# never finer than match_scale x the UAV's, the UAV image at least min_match_image_px wide
+match_scale: 1.0
+map_upsample_max: 2.0
+min_match_image_px: 256
 min_tile_px: 128
 max_tile_px: 1024
 baseline: none             # none (dense DEM-PnP) | homography | footprint-pnp
 pnp_solver: pycolmap       # chosen by measurement, see eval/single_frame.py --compare-solvers
-pnp_threshold_px: 4.0
+pnp_threshold_px: 4.0      # pixels at the matching resolution (ground: x match_gsd_m); extras pnp_threshold_uav_px
 min_matches: 12
 min_inliers: 12
 min_sigma_px: 0.5
