@@ -148,6 +148,8 @@ def write_flight_directory(out: str | Path, *, site, camera, t: np.ndarray, lat,
     T[:, :3, 3] = np.column_stack([e, n, u])
     write_tum(out / "gt.tum", np.asarray(g_t, float), T,
               header="reference T_world_body (site ENU, ellipsoidal U) from GNSS fixes and maker attitude: NOT ground truth")
+    metadata = dict(metadata)
+    imported = metadata.pop("imported", {})
     meta = {
         "name": metadata.pop("name", out.name),
         "site": os.path.relpath(Path(site.path).resolve(), out.resolve()) if site.path is not None else None,
@@ -161,8 +163,7 @@ def write_flight_directory(out: str | Path, *, site, camera, t: np.ndarray, lat,
         },
         **metadata,
         "imported": {"by": f"aeromap_fg {__version__}", "at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-                     **metadata.pop("imported", {})},
+                     **imported},
     }  # fmt: skip
-    meta.pop("imported_from", None)
     (out / "flight.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     return out

@@ -61,7 +61,7 @@ def _image_files(folder: Path) -> list[Path]:
 def _utc(md: PhotoMetadata, tz_offset_h: float | None) -> dt.datetime:
     t = md.time_utc
     if t.tzinfo is None:
-        # EXIF times without OffsetTimeOriginal are local camera time; DJI sets the camera to local time
+        # without OffsetTimeOriginal the time is the camera clock's, often local: UTC unless the user says (recorded)
         t = t.replace(tzinfo=dt.timezone(dt.timedelta(hours=tz_offset_h or 0.0)))
     return t.astimezone(dt.timezone.utc)
 
@@ -153,6 +153,8 @@ def import_photos(folder: str | Path, site_path: str | Path, out: str | Path, *,
         "camera": {**cam_record, "make": mds[0].make, "model": mds[0].model},
         "imported": {"command": "photos", "source": str(folder.resolve()), "n_photos": len(mds)},
     }  # fmt: skip
+    if any(m.time_utc.tzinfo is None for m in mds):
+        meta["time"]["zone"] = f"assumed UTC{utc_offset_h or 0:+g} h (no EXIF OffsetTimeOriginal; --utc-offset)"
     if any(s == "assumed nadir" for s in sources):
         meta["assumptions"] = ["camera nadir (no attitude tags); heading from EXIF GPSImgDirection where present, else the course over ground"]
         if any(m.image_direction_ref and m.image_direction_ref.upper().startswith("M") for m in mds):
