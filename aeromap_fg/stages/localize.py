@@ -57,7 +57,7 @@ def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, h
 
     from aeromap_fg.lie import interpolate_poses
     from aeromap_fg.frontend.localizer import Localizer
-    from aeromap_fg.frontend.priors import noisy_prior
+    from aeromap_fg.frontend.priors import noisy_prior, prior_covariance
 
     if every < 1:
         raise InputError("every must be >= 1")
@@ -78,7 +78,9 @@ def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, h
     bar = tqdm(frames, desc="localize", unit="frame", disable=not progress)
     for frame, T_ref in zip(bar, refs):
         prior = noisy_prior(T_ref, rng, prior_sigma_m, heading_sigma_deg)
-        m = localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior)
+        # the Localizer sizes its search region and trusts the heading from the priors' covariance
+        kw = {"prior_cov": prior_covariance(prior, prior_sigma_m, heading_sigma_deg)} if isinstance(localizer, Localizer) else {}
+        m = localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior, **kw)
         out.append(m)
         n_ok += m.status == "ok"
         bar.set_postfix(ok=f"{n_ok}/{len(out)}")
