@@ -6,6 +6,7 @@ import numpy as np
 
 from aeromap_fg.errors import PluginError
 from aeromap_fg.frontend.matchers._torch import image_to_tensor, import_torch
+from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
 
 
@@ -22,6 +23,8 @@ class AlikedLightGlueMatcher(Matcher):
         filter_threshold: float = 0.1,
         model_name: str = "aliked-n16",
         num_threads: int | None = None,
+        depth_confidence: float = 0.95,
+        width_confidence: float = 0.99,
     ):
         torch = import_torch("learned", num_threads)
         try:
@@ -34,7 +37,11 @@ class AlikedLightGlueMatcher(Matcher):
             model_name=model_name, max_num_keypoints=int(max_keypoints), detection_threshold=float(detection_threshold)
         ).eval().to(self.device)
         # flash attention only matters on CUDA; disabling it avoids a warning on the CPU.
-        self.glue = LightGlue(features="aliked", filter_threshold=float(filter_threshold), flash=False).eval().to(self.device)
+        # depth_confidence (early stopping) and width_confidence (point pruning): LightGlue's
+        # own defaults, -1 turns either off
+        self.glue = LightGlue(features="aliked", filter_threshold=float(filter_threshold), flash=False,
+                              depth_confidence=float(depth_confidence), width_confidence=float(width_confidence)).eval().to(self.device)
+        self.uav_cache = LastImageCache()
 
     def _features(self, rgb: np.ndarray) -> dict:
         # resize=None: the tile is already rendered at the UAV image's ground resolution.
@@ -43,7 +50,7 @@ class AlikedLightGlueMatcher(Matcher):
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
         torch = self.torch
         with torch.inference_mode():
-            f0 = self._features(as_rgb(uav_rgb))
+            f0 = self.uav_cache.get(as_rgb(uav_rgb), self._features)
             f1 = self._features(as_rgb(tile_rgb))
             if f0["keypoints"].shape[1] < 2 or f1["keypoints"].shape[1] < 2:
                 return Matches.empty()

@@ -10,10 +10,14 @@ from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
 
 
-def _rootsift(gray: np.ndarray, sift: cv2.SIFT) -> tuple[np.ndarray, np.ndarray]:
+def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     keypoints, desc = sift.detectAndCompute(gray, None)
     if desc is None or len(keypoints) == 0:
         return np.zeros((0, 2)), np.zeros((0, 128), np.float32)
+    if max_keypoints is not None and len(keypoints) > max_keypoints:
+        # OpenCV's nfeatures keeps ties with the last response (and orientation copies): a hard cap
+        keep = np.argsort([-kp.response for kp in keypoints], kind="stable")[:max_keypoints]
+        keypoints, desc = [keypoints[i] for i in keep], desc[keep]
     # RootSIFT (Arandjelovic & Zisserman 2012): L1-normalise then square-root, so that the
     # Euclidean distance of the results is the Hellinger kernel of the originals.
     desc = desc / (np.abs(desc).sum(axis=1, keepdims=True) + 1e-7)
@@ -38,7 +42,7 @@ class SiftMatcher(Matcher):
         self.uav_cache = LastImageCache()
 
     def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift)
+        return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints)
 
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
         p0, d0 = self.uav_cache.get(uav_rgb, self._features)
