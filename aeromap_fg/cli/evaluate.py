@@ -53,6 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--x", choices=["distance", "time"], default="distance",
                    help="x axis of the causal-vs-smoothed error figure")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--force", action="store_true",
+                   help="replace a non-empty output directory (as a whole: no earlier file survives)")
     p.set_defaults(handler=run)
 
 
@@ -104,9 +106,10 @@ def run(args: argparse.Namespace) -> int:
         fmt=args.format, gt_times=args.gt_times, covariances=parse_named(args.cov, "--cov"),
         updates=parse_named(args.updates, "--updates"), align=args.align, lengths=lengths, success_m=args.success_m,
         max_diff=args.t_max_diff, pairs_from=args.pairs_from, site=_load_site(args.site), plane=args.plane,
-        plots=not args.no_plots, figures=figures)
+        plots=not args.no_plots, figures=figures, force=args.force)
     _print_summary(methods, lengths, what)
-    print(f"wrote {args.out}/metrics.json, table.md, table.tex" + ("" if args.no_plots else ", figures and report.html"))
+    wrote = "table.md, table.tex" if args.metrics else "metrics.json, table.md, table.tex"
+    print(f"wrote {args.out}/{wrote}" + ("" if args.no_plots else ", figures and report.html"))
     return 0
 
 

@@ -71,8 +71,15 @@ def evaluate_to_dir(
     plane: str = "auto",
     plots: bool = True,
     figures: FigureOptions | None = None,
+    force: bool = True,
 ) -> tuple[dict[str, dict], str]:
-    """Evaluate and write the report (metrics.json, tables, figures, report.html) into ``out_dir``."""
+    """Evaluate and write the report (metrics.json, tables, figures, report.html) into ``out_dir``.
+
+    From files or runs, ``out_dir`` is written atomically and replaced as a whole (no file
+    of an earlier evaluation survives); ``force=False`` refuses a non-empty one.
+    """
+    from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
+
     from aeromap_fg.evaluation.evaluator import ALIGNMENTS
     from aeromap_fg.evaluation.loading import FORMATS
 
@@ -100,7 +107,7 @@ def evaluate_to_dir(
         if estimates or covariances or updates:
             raise InputError("--est/--cov/--updates go with --gt, not with --runs")
         m = evaluate_runs(runs, out_dir, align=align, lengths=lengths, success_m=success_m, site=site, plots=plots,
-                          figures=figures, **options)
+                          figures=figures, force=force, **options)
         return m["methods"], f"{len(m['flights'])} flight(s)"
 
     from aeromap_fg.evaluation.evaluator import evaluate_detailed
@@ -110,6 +117,7 @@ def evaluate_to_dir(
     estimates, covariances, updates = estimates or {}, covariances or {}, updates or {}
     if not estimates:
         raise InputError("--gt needs at least one --est NAME=PATH")
+    check_output_dir(out_dir, force=force, what="evaluation directory")
     _check_named(estimates, covariances, updates)
     events = {name: read_events(path) for name, path in updates.items()}
     gt_traj = load_trajectory(gt, fmt, role="gt", times=gt_times)
@@ -128,6 +136,7 @@ def evaluate_to_dir(
     settings = {"gt": str(gt), "estimates": estimates, "format": fmt, "align": align,
                 "lengths_m": [float(x) for x in lengths], "success_m": success_m, **options}
     plane = plane if plane != "auto" else ("xz" if fmt == "kitti" else "xy")
-    write_report(out_dir, results, lengths=lengths, settings=settings, site=site, plots=plots, plane=plane,
-                 updates=events, figures=figures)
+    with atomic_output_dir(out_dir, force=force, what="evaluation directory") as tmp:
+        write_report(tmp, results, lengths=lengths, settings=settings, site=site, plots=plots, plane=plane,
+                     updates=events, figures=figures)
     return {n: r.summary for n, r in results.items()}, str(gt)
