@@ -38,7 +38,9 @@ sites:
       map_supersample: 4
       map_psf_sigma_px: 0.7
       map_noise_sigma: 1.5
-    # the satellite: spring, high sun, hazy, flatter tone curve, cooler balance, less saturated
+    # the satellite: 6 deg off nadir (low roofs lean 0.5-2 m off their footprints), spring, high
+    # sun, hazy, flatter tone curve, cooler balance, less saturated
+    map_view: {off_nadir_deg: 6.0, azimuth_deg: 200.0}
     map_appearance:
       season: spring
       sun_azimuth_deg: 160.0
