@@ -135,11 +135,8 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     if site_path is None:
         raise InputError(f"{flight_path}: flight.yaml names no site; pass --site")
     site = load_site(site_path)
-    if flight.gt is None and odometry == "ref-odom":
-        raise InputError(f"{flight_path}: ref-odom needs the flight's reference trajectory (gt.tum)")
-    if flight.gt is None:
-        raise InputError(f"{flight_path}: the initial pose is taken from gt.tum, which this flight lacks")
-    steps = odometry_steps(odometry, flight.gt, flight=flight_path,
+    reference = flight.prior_reference()  # gt.tum, else the GNSS track of gnss.csv: initial pose and ref-odom
+    steps = odometry_steps(odometry, reference, flight=flight_path,
                            **({"seed": odometry_seed, "rate": odometry_rate} if odometry == "ref-odom" else {}))
     backend_config = load_backend_config(backend, backend_overrides)
     est = make_estimator(estimator, backend_config)
@@ -155,7 +152,7 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
         return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T)
 
     start = time.perf_counter()
-    online = run_online(est, initial_estimate(flight.gt, steps), steps, flight.frames, lambda f: f.t, localize, config,
+    online = run_online(est, initial_estimate(reference, steps), steps, flight.frames, lambda f: f.t, localize, config,
                         progress=progress)
     est.finish()
     stats = est.stats()
@@ -167,7 +164,7 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     with atomic_output_dir(out, force=force, what="run directory") as tmp:
         measurements = write_measurements(tmp / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS)
         label = label or estimator
-        gt_path = Path(flight_path) / "gt.tum"
+        gt_path = Path(flight_path) / "gt.tum" if flight.gt is not None else None
         write_run_files(tmp, anchor=out, label=label, result=result, estimator=est, gt=gt_path, flight=flight.name,
                         site=site_path, measurements=measurements,
                         config={"mode": "online", "estimator": estimator, "backend": backend_config, "frontend": frontend,
@@ -175,7 +172,7 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                                 "odometry_seed": odometry_seed, "online": config},
                         inputs={"gt": gt_path, "flight_frames": Path(flight_path) / "frames" / "frames.csv",
                                 "camera": Path(flight_path) / "camera.yaml", "site": site_path})
-        if evaluate:
+        if evaluate and flight.gt is not None:
             from aeromap_fg.evaluation.evaluator import evaluate as evaluate_trajectories
 
             metrics = evaluate_trajectories(flight.gt, {f"{label}/causal": result.causal, f"{label}/smoothed": result.smoothed})

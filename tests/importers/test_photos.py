@@ -220,3 +220,20 @@ def test_dji_calibrated_focal_length(tmp_path, small_site):
     fl = load_flight(import_photos(tmp_path / "photos", small_site, tmp_path / "f", height_datum="ellipsoid"))
     assert (fl.camera.fx, fl.camera.fy, fl.camera.cx, fl.camera.cy) == (55.125, 55.125, 32.25, 23.0)
     assert "CalibratedFocalLength" in fl.metadata["camera"]["source"]
+
+
+@pytest.mark.slow
+def test_run_on_a_flight_with_only_gnss(tmp_path, tiny_world):
+    """``run`` takes its initial pose and ref-odom from gnss.csv when there is no gt.tum; no metrics then."""
+    import json
+
+    from aeromap_fg.pipeline.online import run_flight_online
+
+    site, flight = tiny_world
+    photos = write_photos(flight, tmp_path / "photos")
+    out = import_photos(photos, site, tmp_path / "imported", height_datum="ellipsoid", calibration=photos / "calibration.yaml")
+    (out / "gt.tum").unlink()
+    run = run_flight_online(None, out, tmp_path / "run", estimator="ekf", frontend_overrides={"matcher": "sift"}, progress=False)
+    info = json.loads((run / "run.json").read_text())
+    assert info["gt"] is None and not (run / "metrics.json").exists()
+    assert (run / "causal.tum").is_file()
