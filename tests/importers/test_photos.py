@@ -13,7 +13,6 @@ from aeromap_fg.flight import Camera, load_flight
 from aeromap_fg.importers import conventions as cv
 from aeromap_fg.importers.calibration import write_opencv_yaml
 from aeromap_fg.importers.photos import import_photos
-from aeromap_fg.lie import interpolate_poses
 from aeromap_fg.sim.photos import SIM_EPOCH, flight_truth, write_photo, write_photos
 
 from .conftest import GEOID_N, rotation_error_deg
