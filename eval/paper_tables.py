@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--latency", default="1.0",
                         help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
     parser.add_argument("--work", help="online: world, cache and runs directory (default: --out)")
+    parser.add_argument("--world", help="online: use this already simulated world directory as it is (no simulation)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(message)s")
     if args.online:
@@ -91,7 +92,8 @@ def main_online(args) -> int:
     sim = subset_sim_config(args.sim, n_flights=args.flights, max_length_m=None) if args.flights else args.sim
     overrides = {"matcher": args.matcher or "sift", **({"adapter": args.adapter} if args.adapter else {})}
     lags = tuple(float(x) for x in args.lags.split(",") if x) if args.lags != "1,5,20" else (5.0,)
-    config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags)
+    config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags,
+                               world=args.world, max_flights=args.flights if args.world else None)
     out = Path(args.out)
     start = time.perf_counter()
     try:
@@ -121,7 +123,8 @@ def render_online_markdown(summary: dict, seconds: float) -> str:
     latency = "the front end's measured wall time" if cfg["latency_s"] is None else f"{cfg['latency_s']:g} s"
     lines = [f"# Paper tables in the online loop ({len(summary['flights'])} flights, {summary['total_km']:.1f} km)", "",
              f"Run: `{summary['command']}`. It took {seconds / 60:.1f} min (jobs finished by earlier invocations "
-             "come from the cache).", "",
+             f"come from the cache). World: `{(summary.get('world') or {}).get('name')}`, simulation key "
+             f"`{str((summary.get('world') or {}).get('key'))[:12]}`.", "",
              f"The loop of `aeromap-fg run` with `{cfg['loop_estimator']}`: each map-update frame (every "
              f"{cfg['every']}-th 1 Hz frame, i.e. {1.0 / cfg['every']:.2f} Hz) is localized on a tile centred on the "
              "estimator's own prediction, with its covariance handed to the front end; the measurement arrives "

@@ -236,7 +236,9 @@ def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
                      "mean 3D (m)": _r(stats["mean_m"]), "p95 3D (m)": _r(stats["p95_m"])})
     write_tables(rows, out / "single_frame", title="Single-frame localization (success within 50 m; errors over successes)")
     km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
+    world_record = json.loads((Path(flights[0][1]).parent.parent / "simulation.json").read_text()) if flights else {}
     summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
+               "world": {k: world_record.get(k) for k in ("name", "key", "seed")},
                "single_frame": single, "trajectory": trajectory["methods"]}
     (out / "paper_tables.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
@@ -283,6 +285,20 @@ class OnlinePaperConfig:
     loop_estimator: str = "ekf"
     lags_s: tuple = (5.0,)
     max_flights: int | None = None
+    world: str | None = None        # an already simulated world directory, used as it is
+
+
+def load_world(path: str | Path) -> dict:
+    """An already simulated world (its ``simulation.json``), whatever configuration made it."""
+    from aeromap_fg.errors import InputError
+    from aeromap_fg.stages.simulate import SIM_MARKER
+
+    out = Path(path)
+    marker = out / SIM_MARKER
+    if not marker.is_file():
+        raise InputError(f"{out}: not a simulated world (no {SIM_MARKER})")
+    record = json.loads(marker.read_text())
+    return {kind: {n: out / p for n, p in record[kind].items()} for kind in ("sites", "flights")}
 
 
 def online_job(params: dict, out_dir: Path) -> dict:
@@ -317,7 +333,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
     from aeromap_fg.pipeline.steps import simulate_world
 
     work = Path(work_dir)
-    world = simulate_world(config.sim, work / "world", seed=config.seed, progress=progress)
+    world = load_world(config.world) if config.world else simulate_world(config.sim, work / "world", seed=config.seed,
+                                                                          progress=progress)
     flights = _flights(world, config.max_flights)
     cache = work / "cache"
     loop_label = {"ekf": "ours + EKF", "isam2": "ours + iSAM2"}.get(config.loop_estimator, f"ours + {config.loop_estimator}")
@@ -375,7 +392,9 @@ def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2) -> d
             lost_total[method] = lost_total.get(method, 0.0) + row["lost_s"]
     loop = {r.job.label.split("/", 1)[0]: r.result["value"] for r in s1.results}
     km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
+    world_record = json.loads((Path(flights[0][1]).parent.parent / "simulation.json").read_text()) if flights else {}
     summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
+               "world": {k: world_record.get(k) for k in ("name", "key", "seed")},
                "trajectory": trajectory["methods"], "per_flight": per_flight, "lost_s_total": lost_total,
                "loop": loop}
     return summary
