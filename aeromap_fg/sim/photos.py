@@ -7,7 +7,7 @@ a simulated flight directory is written out as a maker would, DJI style —
   with SubSecTimeOriginal and OffsetTimeOriginal, FocalLength, FocalLengthIn35mmFilm,
   FocalPlaneX/YResolution; XMP ``drone-dji:`` Flight/Gimbal Yaw/Pitch/RollDegree,
   AbsoluteAltitude, RelativeAltitude;
-* video: the frames at their rate (OpenCV VideoWriter, MJPG in AVI) and an SRT subtitle
+* video: the frames at their rate (OpenCV VideoWriter, MJPG or lossless FFV1 in AVI) and an SRT subtitle
   per frame with DJI's fields (FrameCnt, DiffTime, date, latitude, longitude, rel_alt,
   abs_alt, gb_yaw, gb_pitch, gb_roll);
 * ``calibration.yaml``: the exact intrinsics (OpenCV FileStorage).
@@ -26,6 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from aeromap_fg.errors import InputError
+
+def _dji_yaw(yaw_deg: float) -> float:
+    """Yaw in (-180, 180], as DJI writes it (the importers take any range)."""
+    return float(-((-float(yaw_deg) + 180.0) % 360.0 - 180.0))
+
 
 #: The clock's origin: a frame at simulator time t was captured at SIM_EPOCH + t.
 SIM_EPOCH = dt.datetime(2026, 6, 1, 10, 0, 0, tzinfo=dt.timezone(dt.timedelta(hours=2)))
@@ -53,10 +58,10 @@ def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: fl
         tags["RelativeAltitude"] = float(relative_altitude)
     if camera_ypr_deg is not None:
         y, p, r = (float(a) for a in camera_ypr_deg)
-        tags.update(GimbalRollDegree=r, GimbalYawDegree=y, GimbalPitchDegree=p)
+        tags.update(GimbalRollDegree=r, GimbalYawDegree=_dji_yaw(y), GimbalPitchDegree=p)
     if body_ypr_deg is not None:
         y, p, r = (float(a) for a in body_ypr_deg)
-        tags.update(FlightRollDegree=r, FlightYawDegree=y, FlightPitchDegree=p)
+        tags.update(FlightRollDegree=r, FlightYawDegree=_dji_yaw(y), FlightPitchDegree=p)
     tags.update(extra_xmp or {})
     Image.fromarray(np.asarray(rgb, np.uint8)).save(path, "JPEG", quality=quality, exif=exif, xmp=build_dji_xmp(tags))
     return path
@@ -120,8 +125,13 @@ def _srt_time(s: float) -> str:
 
 
 def write_video(flight_dir: str | Path, video_path: str | Path, srt_path: str | Path | None = None, *,
-                stream: str = "vo", geoid_separation_m: float = 0.0, gimbal_angles: bool = True) -> tuple[Path, Path]:
-    """A simulated flight's stream as a video at the stream's rate with a DJI-style SRT beside it."""
+                stream: str = "vo", geoid_separation_m: float = 0.0, gimbal_angles: bool = True,
+                codec: str = "MJPG") -> tuple[Path, Path]:
+    """A simulated flight's stream as a video at the stream's rate with a DJI-style SRT beside it.
+
+    ``codec``: a FourCC OpenCV writes into AVI; MJPG (lossy, like a drone's video) by default,
+    FFV1 for a lossless video (tests that compare with the simulator's own frames).
+    """
     import cv2
 
     truth = flight_truth(flight_dir, stream)
@@ -135,9 +145,9 @@ def write_video(flight_dir: str | Path, video_path: str | Path, srt_path: str | 
     fps = 1.0 / float(dts[0])
     video_path = Path(video_path)
     srt_path = Path(srt_path) if srt_path is not None else video_path.with_suffix(".SRT")
-    writer = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (fl.camera.width, fl.camera.height))
+    writer = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*codec), fps, (fl.camera.width, fl.camera.height))
     if not writer.isOpened():
-        raise InputError(f"{video_path}: OpenCV cannot write an MJPG video here")
+        raise InputError(f"{video_path}: OpenCV cannot write a {codec} video here")
     rel = _relative(truth)
     blocks = []
     for k, f in enumerate(truth["frames"]):
@@ -149,7 +159,7 @@ def write_video(flight_dir: str | Path, video_path: str | Path, srt_path: str | 
                   f"[rel_alt: {rel[k]:.3f} abs_alt: {truth['h'][k] - geoid_separation_m:.3f}]")  # fmt: skip
         if gimbal_angles:
             y, p, r = truth["camera_ypr"][k]
-            fields += f" [gb_yaw: {y:.2f} gb_pitch: {p:.2f} gb_roll: {r:.2f}]"
+            fields += f" [gb_yaw: {_dji_yaw(y):.2f} gb_pitch: {p:.2f} gb_roll: {r:.2f}]"
         blocks.append(f"{k + 1}\n{_srt_time(start)} --> {_srt_time(end)}\n<font size=\"28\">FrameCnt: {k + 1}, "
                       f"DiffTime: {1000 / fps:.0f}ms\n{when.strftime('%Y-%m-%d %H:%M:%S.%f')[:-3]}\n{fields} </font>\n")  # fmt: skip
     writer.release()

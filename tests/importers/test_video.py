@@ -116,9 +116,14 @@ def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
     from aeromap_fg.site import load_site
 
     site_dir, flight = tiny_world
-    v, s, cal, truth = video
+    _, _, cal, _ = video
     sim = load_flight(flight)
-    imported = load_flight(import_video(v, s, site_dir, tmp_path / "f", rate_hz=0.25, height_datum="orthometric",
+    # the video of the map-update frames themselves (the vo stream is rendered separately, with its own sensor noise),
+    # lossless (MJPG's ~2 grey levels flip a frame the simulator's own images localize with 13 inliers): what is
+    # compared is the importer, not a codec
+    v, s = write_video(flight, tmp_path / "frames.AVI", stream="frames", geoid_separation_m=GEOID_N, codec="FFV1")
+    fps = 1.0 / (sim.frames[1].t - sim.frames[0].t)
+    imported = load_flight(import_video(v, s, site_dir, tmp_path / "f", rate_hz=fps, height_datum="orthometric",
                                         geoid_separation_m=GEOID_N, calibration=cal,
                                         gimbal_offset_m=sim.camera.T_body_gimbal[:3, 3]))  # fmt: skip
     # the map-update frames fall at the simulator's own frame times
