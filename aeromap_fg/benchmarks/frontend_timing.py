@@ -5,7 +5,8 @@ such as ``fast``) x one frame size x one heading condition, run through the real
 :class:`aeromap_fg.frontend.localizer.Localizer` on the same frames with the same seeded
 priors.  Stages are read from the measurement extras (every ``ms_*`` key the localizer
 writes: adapter, matching, PnP, total, and any it adds later); ``wall`` and ``cpu`` are the
-whole ``localize`` call measured here (``time.perf_counter`` and ``time.process_time``; on
+whole ``localize`` call measured here (``ms_rest``: ``ms_total`` less the named stages, i.e.
+tile rendering, lifting, masks, covariance) (``time.perf_counter`` and ``time.process_time``; on
 a shared machine CPU time is the steadier figure), with the 1-minute load average before
 and after each row.
 
@@ -45,6 +46,7 @@ PRESETS: dict[str, tuple[str, dict]] = {
     "xfeat-lighterglue": ("default", {"matcher": "xfeat-lighterglue"}),
     "aliked-lightglue": ("default", {"matcher": "aliked-lightglue"}),
     "fast": ("fast", {}),
+    "fast-sift": ("fast_sift", {}),
 }
 CONDITIONS = ("heading", "no-heading")
 PRIOR_SIGMA_M = 20.0
@@ -129,6 +131,8 @@ def run_row(name: str, condition: str, site, flight, n_frames: int, seed: int) -
             continue  # warm-up: first-call allocations, lazy imports, thread pools
         err = float(np.linalg.norm(m.T_world_body[:2, 3] - T_ref[:2, 3])) if m.status == "ok" else float("nan")
         stages = {k: float(v) for k, v in m.extras.items() if k.startswith("ms_") and isinstance(v, (int, float))}
+        if "ms_total" in stages:  # what no stage names: tile rendering, lifting, masks, covariance
+            stages["ms_rest"] = stages["ms_total"] - sum(v for k, v in stages.items() if k != "ms_total")
         per_frame.append({"t": frame.t, "status": m.status, "err_h_m": err, "wall_ms": wall, "cpu_ms": cpu, **stages,
                           **{k: m.extras.get(k) for k in ("yaw_hypotheses", "search_tiles", "search_mode", "match_gsd_m",
                                                           "tile_px", "n_raw", "n_inliers")}})
@@ -170,6 +174,17 @@ def git_commit() -> str:
         return "unknown"
 
 
+def write_json(out: Path, tag: str, rows: list[dict], command: str, preset: str, seed: int, frames: int, complete: bool) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    record = {"command": command, "commit": git_commit(), "complete": complete, "preset": preset, "seed": seed,
+              "frames_per_row": frames, "cpu_count": os.cpu_count(), "platform": platform.platform(),
+              "python": sys.version.split()[0], "torch_threads_env": os.environ.get("AEROMAP_TORCH_THREADS"),
+              "rows": rows, "table": format_table(rows)}
+    path = out / f"{tag}.json"
+    path.write_text(json.dumps(record, indent=1, default=float))
+    return path
+
+
 def main(matchers: list[str], sizes: list[tuple[int, int]], conditions: list[str], frames: int = 4, preset: str = "tiny",
          seed: int = 7, worlds: Path | None = None, out: Path | None = None, tag: str = "timing",
          command: str = "") -> list[dict]:
@@ -190,16 +205,14 @@ def main(matchers: list[str], sizes: list[tuple[int, int]], conditions: list[str
                 row = run_row(name, condition, site, flight, frames, seed)
                 rows.append(row)
                 print(format_table([row]).splitlines()[-1], flush=True)
+                if out is not None:  # after every row: a long run cut short keeps what it measured
+                    path = write_json(Path(out), tag, rows, command, preset, seed, frames, complete=False)
     table = format_table(rows)
     print(table)
     if out is not None:
         out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        record = {"command": command, "commit": git_commit(), "preset": preset, "seed": seed, "frames_per_row": frames,
-                  "cpu_count": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0],
-                  "torch_threads_env": os.environ.get("AEROMAP_TORCH_THREADS"), "rows": rows, "table": table}
-        path = out / f"{tag}.json"
-        path.write_text(json.dumps(record, indent=1, default=float))
+        path = write_json(out, tag, rows, command, preset, seed, frames, complete=True)
+        record = json.loads(path.read_text())
         manifest = out / "MANIFEST.md"
         if not manifest.exists():
             manifest.write_text("# results/frontend_timing\n\nfile -> command -> commit\n\n")

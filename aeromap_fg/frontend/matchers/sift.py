@@ -71,11 +71,12 @@ def _two_nearest(sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def mutual_ratio_matches(d0: np.ndarray, d1: np.ndarray, ratio: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(i0, i1, forward ratio) of the mutual nearest neighbours of unit descriptors that pass
-    the ratio test both ways.  One matrix product serves both directions (the brute-force
-    k-NN it replaces searched twice and looped over its results in Python)."""
-    sim = d0 @ d1.T
-    fwd, r_fwd = _two_nearest(sim)
-    bwd, r_bwd = _two_nearest(sim.T)
+    the ratio test both ways, from two matrix products (the brute-force k-NN they replace
+    looped over its results in Python)."""
+    fwd, r_fwd = _two_nearest(d0 @ d1.T)
+    # a second product rather than the transpose: row reductions of a transposed view are
+    # strided, and cost more than the product itself
+    bwd, r_bwd = _two_nearest(d1 @ d0.T)
     i0 = np.arange(len(d0))
     ok = (bwd[fwd] == i0) & (r_fwd < ratio) & (r_bwd[fwd] < ratio)
     return i0[ok], fwd[ok], r_fwd[ok]
