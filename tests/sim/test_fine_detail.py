@@ -245,3 +245,21 @@ def test_lowalt_frames_hold_more_texture_than_their_map(lowalt_sim):
     ratios = np.array([r["ratio"] for r in rows])
     assert np.median(ratios) > 5.0 and ratios.min() > 2.0, ratios
     assert all(0.03 < r["gsd_m"] < 0.10 for r in rows)
+
+
+@pytest.mark.parametrize("site_patch, flight_patch, match", [
+    ({"fine_detail": {"map_supersample": 0}}, {}, "map_supersample"),
+    ({"fine_detail": {"map_vehicle_keep": 1.5}}, {}, "map_vehicle_keep"),
+    ({"layout": {"sand_fraction": -0.1}}, {}, "sand_fraction"),
+    ({"osm": {"vegetation_completeness": 2.0}}, {}, "vegetation_completeness"),
+    ({"map_appearance": {"gamma": 0.0}}, {}, "gamma"),
+    ({}, {"heading_flip_fraction": 0.3}, "needs metadata_heading"),
+    ({}, {"metadata_heading": True, "heading_flip_fraction": 1.5}, "heading_flip_fraction"),
+])  # fmt: skip
+def test_new_keys_are_checked(site_patch, flight_patch, match):
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.sim.config import sim_config_from_dict
+
+    data = {"sites": [{"name": "s", **site_patch}], "flights": [{"name": "f", "site": "s", **flight_patch}]}
+    with pytest.raises(ConfigError, match=match):
+        sim_config_from_dict(data)
