@@ -19,29 +19,17 @@ import numpy as np
 from aeromap_fg.errors import InputError
 from aeromap_fg.evaluation.report import FigureOptions
 
-LATE_KEYS = ("late", "dropped_late")
-
-
 def read_events(stats_path: str | Path) -> dict[str, np.ndarray]:
-    """Accepted, rejected and late measurement times from a ``stats.json``.
-
-    Accepted / rejected as :func:`aeromap_fg.evaluation.runs.read_updates` reads them;
-    ``late`` from a ``late`` or ``dropped_late`` list of times (numbers or objects with
-    ``t``) beside them, when the file has one (a count is not a list and is ignored).
-    """
-    from aeromap_fg.evaluation.runs import _update_times, read_updates
+    """Accepted, rejected and late measurement times from a ``--updates`` ``stats.json`` (InputError if none)."""
+    from aeromap_fg.evaluation.events import update_events
 
     path = Path(stats_path)
     if not path.is_file():
         raise InputError(f"--updates: file not found: {path}")
-    found = read_updates(path)
+    found = update_events(path)
     if found is None:
         raise InputError(f"{path}: no 'accepted'/'rejected' update lists")
-    times, flags = found
-    stats = json.loads(path.read_text())
-    block = stats.get("updates") if isinstance(stats.get("updates"), dict) else stats
-    late = next((block[k] for k in LATE_KEYS if isinstance(block.get(k), list)), [])
-    return {"accepted": times[flags], "rejected": times[~flags], "late": _update_times(late)}
+    return found
 
 
 def _check_named(estimates: dict, covariances: dict, updates: dict) -> None:

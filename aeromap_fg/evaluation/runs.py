@@ -19,6 +19,7 @@ import numpy as np
 
 from aeromap_fg.errors import InputError
 from aeromap_fg.evaluation.evaluator import MethodEvaluation, evaluate_detailed
+from aeromap_fg.evaluation.events import update_events
 from aeromap_fg.io.files import safe_name
 from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
 from aeromap_fg.io.rundir import OUTPUTS, read_run_info, read_run_outputs, read_stats, run_gt_path
@@ -36,7 +37,7 @@ class Run:
     gt_path: Path
     trajectories: dict[str, Trajectory]  # method name -> trajectory
     covariances: dict[str, np.ndarray] = field(default_factory=dict)
-    updates: tuple[np.ndarray, np.ndarray] | None = None  # (times, accepted flags)
+    updates: dict[str, np.ndarray] | None = None  # {"accepted", "rejected", "late": times} (evaluation.events)
 
 
 def find_runs(root: str | Path) -> list[Path]:
@@ -106,7 +107,7 @@ def load_run(path: str | Path) -> Run:
     if not trajectories:
         raise InputError(f"{path}: neither causal.tum nor smoothed.tum")
     return Run(path=path, estimator=meta["estimator"], flight=str(flight), gt_path=gt_path,
-               trajectories=trajectories, covariances=covariances, updates=read_updates(path / "stats.json"))
+               trajectories=trajectories, covariances=covariances, updates=update_events(path / "stats.json"))
 
 
 def _expand_covariances(t_cov: np.ndarray, cov: np.ndarray, t_traj: np.ndarray, cov_file: Path, traj_name: str) -> np.ndarray:

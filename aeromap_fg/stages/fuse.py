@@ -56,10 +56,11 @@ def resolve_initial(init: str, steps: list[OdometryStep], gt: Trajectory | None,
 
 
 def update_record(estimator) -> dict:
-    """Capture times of accepted and rejected map updates (for the error-vs-distance plot)."""
-    accepted = [e["t_capture"] for e in estimator.events if e.get("outcome") == "accepted"]
-    rejected = [e["t_capture"] for e in estimator.events if e.get("outcome") == "rejected"]
-    return {"accepted": accepted, "rejected": rejected}
+    """Capture times of accepted, rejected and late (dropped) map updates, marked in the evaluation's figures."""
+    def times(outcome):
+        return [e["t_capture"] for e in estimator.events if e.get("outcome") == outcome]
+
+    return {"accepted": times("accepted"), "rejected": times("rejected"), "late": times("dropped_late")}
 
 
 def main(estimator_name: str, measurements_csv: str | Path | None, steps: list[OdometryStep], out_dir: str | Path, *,

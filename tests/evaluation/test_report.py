@@ -116,3 +116,24 @@ def test_bad_figure_options_are_one_line(tmp_path, runs_eval, capsys):
     assert "no 'methods'" in _err(capsys)
     assert main(["evaluate", "--metrics", m, "--table-lengths", "abc", "--out", str(tmp_path / "o")]) == 1
     assert "--lengths" in _err(capsys)
+
+
+def test_update_events_read_late_measurements(tmp_path):
+    from types import SimpleNamespace
+
+    from aeromap_fg.evaluation.events import update_events
+    from aeromap_fg.stages.fuse import update_record
+
+    est = SimpleNamespace(events=[{"t_capture": 1.0, "outcome": "accepted"}, {"t_capture": 2.0, "outcome": "rejected"},
+                                  {"t_capture": 3.0, "outcome": "dropped_late"}, {"t_capture": 4.0, "outcome": "accepted"},
+                                  {"t_capture": 5.0, "outcome": "before_start"}])
+    record = update_record(est)
+    assert record == {"accepted": [1.0, 4.0], "rejected": [2.0], "late": [3.0]}
+    (tmp_path / "stats.json").write_text(json.dumps({"dropped_late": 1, "updates": record}))
+    ev = update_events(tmp_path / "stats.json")
+    assert ev["accepted"].tolist() == [1.0, 4.0] and ev["rejected"].tolist() == [2.0] and ev["late"].tolist() == [3.0]
+    # an older file: no late list; a count under the same name is not a list of times
+    (tmp_path / "old.json").write_text(json.dumps({"accepted": [{"t": 1.5}], "rejected": [], "dropped_late": 4}))
+    ev = update_events(tmp_path / "old.json")
+    assert ev["accepted"].tolist() == [1.5] and ev["late"].size == 0
+    assert update_events(tmp_path / "missing.json") is None
