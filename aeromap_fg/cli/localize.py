@@ -28,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", choices=("homography", "footprint-pnp"), help="a single-frame baseline instead of dense DEM-PnP")
     p.add_argument("--prior-sigma", type=float, default=20.0, metavar="METRES", help="horizontal prior error per axis (default 20)")
     p.add_argument("--heading-sigma", type=float, default=5.0, metavar="DEG", help="prior heading error (default 5)")
+    p.add_argument("--no-heading", action="store_true", help="withhold every heading: the adapter's yaw or north-up, then the yaw check")
     p.add_argument("--every", type=int, default=1, metavar="N", help="use every N-th camera frame (default 1)")
     p.add_argument("--limit", type=int, metavar="K", help="stop after K frames")
     p.add_argument("--seed", type=int, default=0, help="seed of the prior errors (default 0)")
@@ -41,6 +42,8 @@ def frontend_overrides(args: argparse.Namespace) -> dict:
     overrides = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter), ("baseline", args.baseline)) if v}
     if args.no_osm_mask:
         overrides["osm_mask"] = False
+    if args.no_heading:
+        overrides["no_heading"] = True
     return overrides
 
 

@@ -409,3 +409,15 @@ def test_vegetation_mask_drops_matches_on_tree_crowns(relief_world, camera, reli
     assert without.extras.get("n_vegetation", 0) == 0
     assert with_mask.extras["n_vegetation"] > 0
     assert with_mask.extras["n_masked"] == without.extras["n_masked"] - with_mask.extras["n_vegetation"]
+
+
+def test_no_heading_flag_reaches_the_config():
+    from types import SimpleNamespace
+
+    from aeromap_fg.cli.localize import frontend_overrides
+
+    args = SimpleNamespace(matcher=None, adapter="learned", baseline=None, no_osm_mask=False, no_heading=True)
+    overrides = frontend_overrides(args)
+    assert overrides == {"adapter": "learned", "no_heading": True}
+    assert LocalizerConfig.from_mapping(overrides).no_heading is True
+    assert LocalizerConfig.from_mapping({"use_prior_heading": False}).use_prior_heading is False
