@@ -26,6 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--init", choices=INIT_CHOICES, default="auto",
                    help="initial pose: gt at the first odometry time, the odometry file's first pose, or the first measurement")
     p.add_argument("--out", required=True, help="run directory to write")
+    p.add_argument("--force", action="store_true",
+                   help="replace a non-empty --out (as a whole: no file of the earlier run survives)")
     p.set_defaults(handler=run)
 
 
@@ -59,6 +61,6 @@ def run(args: argparse.Namespace) -> int:
                     overrides={"fixed_lag": {"lag_s": args.lag}} if args.lag is not None else None, gt_path=args.gt,
                     init=args.init, first_pose=odo.first_pose, flight=Path(args.flight).name if args.flight else None,
                     inputs=odo.inputs, config_extra={"odometry": {"source": args.odometry, **odo.options}},
-                    progress=sys.stderr.isatty())
+                    progress=sys.stderr.isatty(), force=args.force)
     logging.info("%s: wrote %s", args.estimator, out)
     return 0

@@ -23,6 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--latency", default="measured", help="'measured' (front-end wall time) or seconds capture -> arrival")
     p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame")
     p.add_argument("--out", required=True, help="run directory to write")
+    p.add_argument("--force", action="store_true",
+                   help="replace a non-empty --out (as a whole: no file of the earlier run survives)")
     p.set_defaults(handler=run)
 
 
@@ -43,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
     out = run_flight_online(args.site, args.flight, args.out, estimator=args.estimator, backend=args.backend,
                             backend_overrides={"fixed_lag": {"lag_s": args.lag}} if args.lag is not None else None,
                             frontend=args.frontend, frontend_overrides=front, odometry=args.odometry,
-                            odometry_seed=args.odometry_seed, config=OnlineConfig(latency_s=latency, every=args.every))
+                            odometry_seed=args.odometry_seed, config=OnlineConfig(latency_s=latency, every=args.every),
+                            force=args.force)
     print(f"online run written to {out}")
     return 0

@@ -67,8 +67,11 @@ def main(estimator_name: str, measurements_csv: str | Path | None, steps: list[O
          backend: str | Path | dict | None = None, overrides: dict | None = None, gt_path: str | Path | None = None,
          init: str = "auto", first_pose: np.ndarray | None = None, label: str | None = None, flight: str | None = None,
          site: str | Path | None = None, inputs: dict | None = None, config_extra: dict | None = None,
-         progress: bool = False) -> Path:
+         progress: bool = False, force: bool = True) -> Path:
     """Run one estimator on measurements + odometry steps and write its run directory.
+
+    The run directory is written atomically (never torn, never mixed with an earlier run);
+    ``force=False`` refuses a non-empty ``out_dir``, checked before any work.
 
     ``backend``: a preset name or YAML path (``aeromap_fg/configs/backend/``), a mapping, or
     None for the defaults; ``overrides`` are merged on top.  ``label`` names the method in
@@ -78,8 +81,10 @@ def main(estimator_name: str, measurements_csv: str | Path | None, steps: list[O
     from aeromap_fg.backend.config import load_backend_config
     from aeromap_fg.io.measurements import read_measurements
     from aeromap_fg.io.trajectory import read_tum
-    from aeromap_fg.pipeline.rundir import write_run_dir
+    from aeromap_fg.io.outdir import check_output_dir
+    from aeromap_fg.io.rundir import write_run_dir
 
+    check_output_dir(out_dir, force=force, what="run directory")
     if not steps:
         raise InputError("the odometry produced no steps")
     label = label or estimator_name
@@ -95,4 +100,4 @@ def main(estimator_name: str, measurements_csv: str | Path | None, steps: list[O
                          measurements=measurements_csv, copy_measurements=measurements_csv is not None,
                          config={"label": label, "estimator": estimator_name, "init": init, "backend": config,
                                  **(config_extra or {})},
-                         inputs={"gt": gt_path, "measurements": measurements_csv, **(inputs or {})})
+                         inputs={"gt": gt_path, "measurements": measurements_csv, **(inputs or {})}, force=force)
