@@ -9,7 +9,7 @@ from aeromap_fg.odometry.base import ENTRY_POINT_GROUP, OdometrySource, availabl
 from aeromap_fg.odometry import ref_odom as _ref_odom  # noqa: F401  (registers "ref-odom")
 from aeromap_fg.odometry import file as _file  # noqa: F401  (registers "file")
 from aeromap_fg.odometry import orb_vo as _orb_vo  # noqa: F401  (registers "orb-vo"; cv2 imported on use)
-from aeromap_fg.odometry.io import read_covariance_sidecar, write_odometry
+from aeromap_fg.io.odometry import read_covariance_sidecar, write_odometry
 from aeromap_fg.odometry.ref_odom import increment_sigmas, ref_odometry
 
 __all__ = [

@@ -6,7 +6,7 @@ import json
 import logging
 from pathlib import Path
 
-from aeromap_fg.pipeline.hashing import sha256_json
+from aeromap_fg.io.hashing import sha256_json
 
 log = logging.getLogger(__name__)
 
