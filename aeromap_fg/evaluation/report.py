@@ -124,8 +124,8 @@ class FigureOptions:
         if self.x not in ("distance", "time"):
             raise InputError(f"x axis must be 'distance' or 'time', got {self.x!r}")
 
-    def chosen(self, names) -> list[str]:
-        return select(list(names), self.methods, self.preset)
+    def chosen(self, names, strict: bool = True) -> list[str]:
+        return select(list(names), self.methods, self.preset, strict=strict)
 
     def latex_lengths(self, lengths) -> list[float]:
         if self.table_lengths is not None:
@@ -183,13 +183,15 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summaries = {n: r.summary for n, r in results.items()}
+    # With the run's styles this is one flight of many: a pattern may name methods it lacks.
+    run_flight = styles is not None
     styles = styles or assign(results)
-    chosen = options.chosen(results)
+    chosen = options.chosen(results, strict=not run_flight)
     success_m = float(settings.get("success_m", 50.0))
     written = [dump_json({"version": METRICS_VERSION, "settings": settings, "methods": summaries}, out / "metrics.json")]
     rows = summary_rows(summaries, lengths)
     written += _tables(out, rows, chosen, options, lengths, title, TABLE_NOTE.format(success=success_m), success_m)
-    if not plots:
+    if not plots or not chosen:
         return written
     kw = {"styles": styles, "style": options.style}
     sel = {n: results[n] for n in chosen}

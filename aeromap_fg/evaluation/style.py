@@ -170,12 +170,15 @@ def _preset_keeps(rules, name: str) -> bool:
     return any(fam == f and (o is None or o == output) for f, o in rules)
 
 
-def select(names: Sequence[str], methods: str | Sequence[str] | None = None, preset: str | None = None) -> list[str]:
+def select(names: Sequence[str], methods: str | Sequence[str] | None = None, preset: str | None = None,
+           strict: bool = True) -> list[str]:
     """The methods a figure shows: a preset (``all``, ``headline``) and/or names or patterns.
 
     ``methods`` is a comma-separated string or a list of names or shell patterns
     (``"isam2/*,ekf/causal"``); each must match at least one method. Returns the
     surviving names in their given order; InputError when nothing is left.
+    ``strict=False`` (one flight of a run, which may lack some methods): patterns need not
+    match and the result may be empty.
     """
     names = list(names)
     keep = names
@@ -187,11 +190,11 @@ def select(names: Sequence[str], methods: str | Sequence[str] | None = None, pre
             keep = [n for n in keep if _preset_keeps(rules, n)]
     if methods:
         patterns = [p.strip() for p in (methods.split(",") if isinstance(methods, str) else methods) if p.strip()]
-        for p in patterns:
+        for p in patterns if strict else ():
             if not any(fnmatch.fnmatchcase(n, p) for n in names):
                 raise InputError(f"--methods: {p!r} matches no method (have: {', '.join(names)})")
         keep = [n for n in keep if any(fnmatch.fnmatchcase(n, p) for p in patterns)]
-    if not keep:
+    if not keep and strict:
         raise InputError("no method left to draw after --methods / --preset")
     return keep
 

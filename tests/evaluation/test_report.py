@@ -137,3 +137,33 @@ def test_update_events_read_late_measurements(tmp_path):
     ev = update_events(tmp_path / "old.json")
     assert ev["accepted"].tolist() == [1.5] and ev["late"].size == 0
     assert update_events(tmp_path / "missing.json") is None
+
+
+def test_cli_import_leaves_matplotlib_unloaded():
+    """``aeromap-fg evaluate --help`` stays instant: the figure code is imported on use only."""
+    import subprocess
+    import sys
+
+    code = ("import sys, aeromap_fg.cli, aeromap_fg.cli.evaluate, aeromap_fg.evaluation.style; "
+            "print('matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_method_filter_over_flights_that_lack_some_methods(tmp_path):
+    root = tmp_path / "runs"
+    for k, (name, ests) in enumerate((("f1", ("ekf",)), ("f2", ("ekf", "isam2")))):
+        gt = flight(500, seed=k)
+        write_tum(tmp_path / "data" / name / "gt.tum", gt.timestamps, gt.poses)
+        for est in ests:
+            d = root / name / est
+            d.mkdir(parents=True)
+            c = perturbed(gt, 1.0, walk=True, seed=k + 5)
+            write_tum(d / "causal.tum", c.timestamps, c.poses)
+            (d / "run.json").write_text(json.dumps({"estimator": est, "flight": name,
+                                                    "gt": str(tmp_path / "data" / name / "gt.tum")}))
+    out = tmp_path / "ev"
+    assert main(["evaluate", "--runs", str(root), "--lengths", "100,200", "--methods", "isam2/*", "--out", str(out)]) == 0
+    assert {r["method"] for r in csv.DictReader((out / "rpe_boxes.csv").open())} == {"isam2/causal"}
+    assert (out / "flights" / "f1" / "table.md").is_file() and not (out / "flights" / "f1" / "rpe_boxes.png").exists()
+    assert (out / "flights" / "f2" / "rpe_boxes.png").is_file()
