@@ -161,7 +161,9 @@ class Estimator:
         self._max_assoc_offset = 0.0
         self._update_s: list[float] = []
         self._odom_s: list[float] = []
-        self.events: list[dict] = []  # per measurement: t_capture, t_arrival, index, gamma, outcome
+        # per measurement: t_capture, t_arrival, index, gamma, outcome (accepted, rejected, held while
+        # lost and undecided, dropped_late, before_start); reanchored / evidence flags (re-acquisition)
+        self.events: list[dict] = []
 
     # ------------------------------------------------------------------ public API
     def initialize(self, initial: Estimate) -> None:
@@ -290,6 +292,8 @@ class Estimator:
             "gate": {"chi2": self.config.gate.chi2, "gamma_median": float(np.median(finite)) if finite.size else None,
                      "gamma_p95": float(np.percentile(finite, 95)) if finite.size else None,
                      "accept_rate": (self.counts["accepted"] / max(1, self.counts["accepted"] + self.counts["rejected"]))},
+            "reacquire": {"lost_sigma_m": self.config.reacquire.lost_sigma_m,
+                          "lost_after_s": self.config.reacquire.lost_after_s, "log": list(self.reanchors)},
             "max_association_offset_s": self._max_assoc_offset,
             "update_ms": _summary_ms(self._update_s),
             "odometry_ms": _summary_ms(self._odom_s),
@@ -545,7 +549,7 @@ class Estimator:
             for c in usable[usable.index(anchor):]:
                 self.counts[c["counted"]] -= 1
                 self._accept(c)
-                c["event"]["outcome"] = "reanchored"
+                c["event"]["reanchored"] = True
                 applied.add(id(c))
                 record["applied"] += 1
         for c in cluster:  # evidence only (too old for the estimator to use)
@@ -553,7 +557,7 @@ class Estimator:
                 self.counts["held"] -= 1
                 self._refuse(c)
             if id(c) not in applied:
-                c["event"]["outcome"] = "evidence"
+                c["event"]["evidence"] = True  # refused, but counted towards the re-anchoring
         used = {id(c) for c in cluster}
         self._discard_candidates(lambda c: id(c) not in used)  # those that disagreed: refused
         self._candidates = []
