@@ -248,11 +248,11 @@ def build_exif(*, make: str, model: str, lat: float | None, lon: float | None, a
 
 
 def build_dji_xmp(tags: dict[str, float | str]) -> bytes:
-    """An XMP packet with ``drone-dji:`` attributes, formatted as DJI does (signed, two decimals)."""
+    """An XMP packet with ``drone-dji:`` attributes, formatted as DJI does (signed, six decimals as on current models)."""
     from xml.sax.saxutils import quoteattr
 
     def fmt(v):
-        return f"{v:+.2f}" if isinstance(v, float) else str(v)
+        return f"{v:+.6f}" if isinstance(v, float) else str(v)
 
     attrs = "\n    ".join(f"drone-dji:{k}={quoteattr(fmt(v))}" for k, v in tags.items())
     return (

@@ -36,10 +36,13 @@ def _dji_yaw(yaw_deg: float) -> float:
 SIM_EPOCH = dt.datetime(2026, 6, 1, 10, 0, 0, tzinfo=dt.timezone(dt.timedelta(hours=2)))
 
 
-def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: float | None, absolute_altitude: float,
+def write_photo(path: str | Path, rgb: np.ndarray | str | Path, *, lat: float | None, lon: float | None, absolute_altitude: float,
                 relative_altitude: float | None, time: dt.datetime, body_ypr_deg=None, camera_ypr_deg=None,
                 camera=None, make: str = "DJI", model: str = "FC-SIM", quality: int = 95, extra_xmp: dict | None = None) -> Path:
-    """One JPEG with DJI-style EXIF and XMP; angles in the maker's NED convention (``importers.conventions``)."""
+    """One JPEG with DJI-style EXIF and XMP; angles in the maker's NED convention (``importers.conventions``).
+
+    ``rgb``: an RGB array (encoded at ``quality``), or the path of a JPEG whose image data is kept byte for byte.
+    """
     from PIL import Image
 
     from aeromap_fg.importers.metadata import build_dji_xmp, build_exif
@@ -63,8 +66,34 @@ def write_photo(path: str | Path, rgb: np.ndarray, *, lat: float | None, lon: fl
         y, p, r = (float(a) for a in body_ypr_deg)
         tags.update(FlightRollDegree=r, FlightYawDegree=_dji_yaw(y), FlightPitchDegree=p)
     tags.update(extra_xmp or {})
-    Image.fromarray(np.asarray(rgb, np.uint8)).save(path, "JPEG", quality=quality, exif=exif, xmp=build_dji_xmp(tags))
+    if isinstance(rgb, (str, Path)):  # a JPEG: its bytes kept, the metadata inserted (pixels unchanged)
+        path.write_bytes(_with_app1(Path(rgb).read_bytes(), [exif.tobytes(), _XMP_APP1_ID + build_dji_xmp(tags)]))
+    else:
+        Image.fromarray(np.asarray(rgb, np.uint8)).save(path, "JPEG", quality=quality, exif=exif, xmp=build_dji_xmp(tags))
     return path
+
+
+_XMP_APP1_ID = b"http://ns.adobe.com/xap/1.0/\x00"
+
+
+def _with_app1(jpeg: bytes, payloads: list[bytes]) -> bytes:
+    """The JPEG with APP1 segments (EXIF, XMP) inserted after its SOI and any JFIF APP0, image data untouched.
+
+    Pillow can only write metadata while re-encoding, and the localizer's comparison between
+    the simulator's flight and its import must see identical pixels; a JPEG's segment layout
+    (ISO/IEC 10918-1: marker 0xFFE1, two-byte big-endian length including itself) is all it takes.
+    """
+    if jpeg[:2] != b"\xff\xd8":
+        raise InputError("not a JPEG (no SOI marker)")
+    pos = 2
+    if jpeg[2:4] == b"\xff\xe0":  # keep JFIF APP0 first
+        pos = 4 + int.from_bytes(jpeg[4:6], "big")
+    segs = b""
+    for p in payloads:
+        if len(p) + 2 > 0xFFFF:
+            raise InputError("metadata segment over 64 kB")
+        segs += b"\xff\xe1" + (len(p) + 2).to_bytes(2, "big") + p
+    return jpeg[:pos] + segs + jpeg[pos:]
 
 
 def flight_truth(flight_dir: str | Path, stream: str = "frames") -> dict:
@@ -109,7 +138,8 @@ def write_photos(flight_dir: str | Path, out_dir: str | Path, *, geoid_separatio
     out.mkdir(parents=True, exist_ok=True)
     rel = _relative(truth)
     for i, f in enumerate(truth["frames"]):
-        write_photo(out / f"DJI_{i + 1:04d}.JPG", fl.read_image(f), lat=float(truth["lat"][i]), lon=float(truth["lon"][i]),
+        src = f.image_path if f.image_path.suffix.lower() in (".jpg", ".jpeg") else fl.read_image(f)
+        write_photo(out / f"DJI_{i + 1:04d}.JPG", src, lat=float(truth["lat"][i]), lon=float(truth["lon"][i]),
                     absolute_altitude=float(truth["h"][i] - geoid_separation_m), relative_altitude=float(rel[i]),
                     time=SIM_EPOCH + dt.timedelta(seconds=float(truth["t"][i])),
                     body_ypr_deg=truth["body_ypr"][i] if body_angles else None, camera_ypr_deg=truth["camera_ypr"][i],
