@@ -236,3 +236,21 @@ def test_run_on_a_flight_with_only_gnss(tmp_path, tiny_world):
     info = json.loads((run / "run.json").read_text())
     assert info["gt"] is None and not (run / "metrics.json").exists()
     assert (run / "causal.tum").is_file()
+
+
+def test_relative_to_an_explicit_takeoff_point(tmp_path, small_site):
+    """RelativeAltitude 80 m above a take-off point where the DEM is 450 m: h = 530 m wherever the photo is."""
+    from aeromap_fg.site import load_site
+
+    _synthetic_photos(tmp_path / "photos", small_site, [0.0, 90.0, 180.0], -90.0)
+    s = load_site(small_site)
+    lat, lon, _ = s.frame.enu_to_wgs84(0.0, 0.0, 0.0)
+    assert float(s.height(0.0, 0.0)) == pytest.approx(450.0, abs=1e-3)  # the fixture's plane at the origin
+    fl = load_flight(import_photos(tmp_path / "photos", small_site, tmp_path / "f", height_datum="relative-to-takeoff",
+                                   takeoff=(float(lat), float(lon))))  # fmt: skip
+    np.testing.assert_allclose(fl.gt.poses[:, 2, 3], 530.0, atol=1e-3)
+    assert fl.metadata["heights"]["takeoff"]["from"] == "--takeoff"
+    # default take-off: below the first photo, where the slope puts the ground elsewhere
+    first = load_flight(import_photos(tmp_path / "photos", small_site, tmp_path / "g", height_datum="relative-to-takeoff"))
+    e0, n0 = first.gt.poses[0, 0, 3], first.gt.poses[0, 1, 3]
+    np.testing.assert_allclose(first.gt.poses[:, 2, 3], 450.0 + 0.01 * e0 + 0.02 * n0 + 80.0, atol=1e-2)
