@@ -144,3 +144,27 @@ def test_cli_to_drone(tmp_path, tiny_world, capsys):
     assert (tmp_path / "p" / "calibration.yaml").is_file() and len(list((tmp_path / "p").glob("*.JPG"))) == len(load_flight(flight).frames)
     assert (tmp_path / "v.SRT").is_file()
     assert main(["flight", "to-drone", str(flight)]) == 1
+
+
+def test_parse_older_dji_srt(tmp_path):
+    """Older DJI SRTs: one subtitle per second, ``GPS (lon, lat, alt)`` and a barometer height."""
+    p = tmp_path / "old.SRT"
+    p.write_text("1\n00:00:00,000 --> 00:00:01,000\nHOME(8.5417,47.3769) 2018.05.01 10:00:00\n"
+                 "GPS(8.5420,47.3770,19) ISO:100 Shutter:60 EV: F-Num:2.2\n\n"
+                 "2\n00:00:01,000 --> 00:00:02,000\nHOME(8.5417,47.3769) 2018.05.01 10:00:01\n"
+                 "GPS(8.5421,47.3771,20) ISO:100 Shutter:60 EV: F-Num:2.2\n")  # fmt: skip
+    tel = parse_srt(p)
+    np.testing.assert_allclose(tel["latitude"], [47.3770, 47.3771])
+    np.testing.assert_allclose(tel["longitude"], [8.5420, 8.5421])
+    np.testing.assert_allclose(tel["altitude"], [19, 20])
+    np.testing.assert_allclose(tel["end"], [1.0, 2.0])
+
+
+def test_srt_without_positions_is_refused(tmp_path):
+    p = tmp_path / "bad.SRT"
+    p.write_text("1\n00:00:00,000 --> 00:00:01,000\n[iso: 100]\n")
+    with pytest.raises(InputError, match="bad.SRT: subtitle 1: field latitude missing"):
+        parse_srt(p)
+    p.write_text("1\nnot a time\n[latitude: 1] [longitude: 2]\n")
+    with pytest.raises(InputError, match="bad.SRT.*field time"):
+        parse_srt(p)
