@@ -78,7 +78,7 @@ def resolve_heights(datum: str, site, lat, lon, *, absolute=None, relative=None,
     return h, rec
 
 
-def with_gimbal_offset(camera, offset_m):
+def with_gimbal_offset(camera: "Camera", offset_m) -> "Camera":  # noqa: F821
     """The camera with ``T_body_gimbal``'s translation set to the lever arm (body FLU, m) from GNSS antenna to gimbal."""
     from dataclasses import replace
 

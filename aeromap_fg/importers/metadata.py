@@ -55,6 +55,7 @@ class PhotoMetadata:
     xmp: dict[str, str] = field(default_factory=dict)  # "{namespace}LocalName" -> text
 
     def tag(self, ns: str, name: str) -> str | None:
+        """The text of XMP property ``name`` in namespace ``ns``, None when absent."""
         return self.xmp.get(f"{{{ns}}}{name}")
 
 
@@ -211,7 +212,8 @@ def _to_dms(value: float):
 
 def build_exif(*, make: str, model: str, lat: float | None, lon: float | None, altitude: float, time: dt.datetime,
                focal_length_mm: float | None = None, focal_35mm: int | None = None,
-               focal_plane_px_per_mm: float | None = None, width: int | None = None, height: int | None = None):
+               focal_plane_px_per_mm: float | None = None, width: int | None = None,
+               height: int | None = None) -> "Image.Exif":  # noqa: F821
     """A Pillow ``Image.Exif`` with the tags a drone camera writes (GPS, time with sub-seconds, focal length)."""
     from PIL import Image
 

@@ -205,12 +205,14 @@ class RunExport:
         return rows
 
     def iso(self, t: float) -> str | None:
+        """UTC ISO 8601 time of run time ``t``, None without a known origin."""
         if self.time_origin is None:
             return None
         return (self.time_origin + dt.timedelta(seconds=float(t))).astimezone(dt.timezone.utc).isoformat().replace("+00:00", "Z")
 
     @property
     def label(self) -> str:
+        """The run's estimator label (file names)."""
         return str(self.info.get("estimator") or self.run.name)
 
     def _heights_note(self) -> str:
@@ -219,6 +221,7 @@ class RunExport:
 
     # ---------------------------------------------------------------- writers
     def write_geojson(self, path: Path) -> Path:
+        """RFC 7946 GeoJSON, WGS84 ellipsoidal heights (features described in the module docstring)."""
         feats = []
 
         def f(geom, **props):
@@ -251,6 +254,7 @@ class RunExport:
         return None if self.N is None else np.asarray(h) - self.N
 
     def write_kml(self, path: Path) -> Path:
+        """KML 2.2: a folder per output and for the measurements; orthometric altitudes or clamped to the ground."""
         mode = "absolute" if self.N is not None else "clampToGround"
         note = (f"altitudes orthometric (above the geoid), H = h - N with N = {self.N:.3f} m" if self.N is not None
                 else "no geoid separation known: clamped to the ground (pass --geoid-separation for heights)")
@@ -286,6 +290,7 @@ class RunExport:
         return path
 
     def write_gpx(self, path: Path) -> Path:
+        """GPX 1.1: a track per output, a waypoint per measurement; ele orthometric where N is known."""
         note = (f"ele: orthometric height (above the geoid), H = h - N, N = {self.N:.3f} m" if self.N is not None
                 else "no ele: no geoid separation known (pass --geoid-separation)")
         if self.time_origin is None:
@@ -319,6 +324,7 @@ class RunExport:
         return path
 
     def write_csv(self, path: Path) -> Path:
+        """One row per pose of each output, with its error and (at covariance times) its 95 % ellipse."""
         with path.open("w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["output", "t", "time_utc", "lat", "lon", "h_ellipsoidal_m", "E", "N", "U", "error_3d_m",
