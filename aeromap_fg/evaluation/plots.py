@@ -57,6 +57,9 @@ LOG_SPREAD = 10.0
 MAX_BOXES_PER_COLUMN = 40
 DOUBLE_COLUMN_IN = 7.16
 
+# Coloured pieces per track in the error map.
+MAX_TRACK_SEGMENTS = 600
+
 # Share of a causal-vs-smoothed panel's height kept free of curves for the measurement rug.
 RUG_SHARE = 0.16
 
@@ -485,8 +488,8 @@ def background_from_site(site) -> tuple[np.ndarray, tuple[float, float, float, f
     return np.asarray(site.satellite), extent
 
 
-def _crop_background(image: np.ndarray, extent, view) -> tuple[np.ndarray, tuple]:
-    """Cut the image to the view window and subsample it to at most MAX_BACKGROUND_PX."""
+def _crop_background(image: np.ndarray, extent, view, max_px: int = MAX_BACKGROUND_PX) -> tuple[np.ndarray, tuple]:
+    """Cut the image to the view window and subsample it to at most ``max_px`` on its long side."""
     h, w = image.shape[:2]
     e0, e1, n0, n1 = extent
     gx, gy = (e1 - e0) / w, (n1 - n0) / h
@@ -496,7 +499,7 @@ def _crop_background(image: np.ndarray, extent, view) -> tuple[np.ndarray, tuple
     r1 = int(np.clip(np.ceil((n1 - view[2]) / gy), 0, h))
     if c1 <= c0 or r1 <= r0:
         return image[:0, :0], extent
-    step = max(1, int(np.ceil(max(c1 - c0, r1 - r0) / MAX_BACKGROUND_PX)))
+    step = max(1, int(np.ceil(max(c1 - c0, r1 - r0) / max_px)))
     crop = image[r0:r1:step, c0:c1:step]
     return crop, (e0 + c0 * gx, e0 + c1 * gx, n1 - r1 * gy, n1 - r0 * gy)
 
@@ -509,10 +512,15 @@ def _view(point_sets, margin_m: float | None):
     return (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
 
 
-def _draw_background(ax, image, extent, view):
+def _background_px(width_in: float, fs: FigureStyle) -> int:
+    """Background pixels worth keeping for a panel ``width_in`` wide: 1.5x the print resolution."""
+    return int(min(MAX_BACKGROUND_PX, 1.5 * width_in * fs.dpi))
+
+
+def _draw_background(ax, image, extent, view, max_px: int = MAX_BACKGROUND_PX):
     if image is None:
         return
-    crop, crop_extent = _crop_background(np.asarray(image), extent, view)
+    crop, crop_extent = _crop_background(np.asarray(image), extent, view, max_px)
     if crop.size:
         ax.imshow(crop, extent=crop_extent, origin="upper", interpolation="bilinear", zorder=0)
 
@@ -563,7 +571,7 @@ def plot_trajectories(
     with context(fs) as plt:
         aspect = (view[3] - view[2]) / max(view[1] - view[0], 1e-9)
         fig, ax = plt.subplots(figsize=fs.size(min(1.4, max(0.5, aspect)) + 0.25), layout="constrained")
-        _draw_background(ax, image, extent, view)
+        _draw_background(ax, image, extent, view, _background_px(fs.width_in, fs))
         if g is not None:
             from matplotlib import patheffects
 
@@ -639,15 +647,21 @@ def plot_error_map(
         mappable = None
         for ax, name in zip(axes.ravel(), names):
             p, err = pos[name], np.asarray(series[name][1], dtype=float)
-            _draw_background(ax, image, extent, view)
+            _draw_background(ax, image, extent, view, _background_px(panel_w, fs))
             if image is not None:  # wash the photo out: the error colours must dominate
                 ax.add_patch(Rectangle((view[0], view[2]), view[1] - view[0], view[3] - view[2], color="white",
                                        alpha=0.55, zorder=0.5, linewidth=0))
             if g is not None:
                 ax.plot(g[:, 0], g[:, 1], color="0.3", linewidth=0.5 * fs.line_pt, linestyle=(0, (1, 1.5)), zorder=2)
-            seg = np.stack([p[:-1], p[1:]], axis=1)
-            lc = LineCollection(seg, cmap="viridis", norm=norm, linewidths=1.8 * fs.line_pt, zorder=3)
-            lc.set_array(np.clip(0.5 * (err[:-1] + err[1:]), norm.vmin, lost_m))
+            # At most MAX_TRACK_SEGMENTS coloured pieces per track: a 30 Hz flight has tens of
+            # thousands of poses, which would bloat the PDF/SVG without a visible difference.
+            step = max(1, int(np.ceil(len(p) / MAX_TRACK_SEGMENTS)))
+            idx = np.unique(np.r_[np.arange(0, len(p), step), len(p) - 1])
+            seg = np.stack([p[idx[:-1]], p[idx[1:]]], axis=1)
+            piece_err = np.array([err[a:b + 1].mean() for a, b in zip(idx[:-1], idx[1:])])
+            lc = LineCollection(seg, cmap="viridis", norm=norm, linewidths=1.8 * fs.line_pt, zorder=3,
+                                capstyle="round")
+            lc.set_array(np.clip(piece_err, norm.vmin, lost_m))
             ax.add_collection(lc)
             mappable = lc
             for a, b in lost_stretches(err, lost_m):
