@@ -241,3 +241,13 @@ def test_leftovers_of_a_killed_writer_are_cleared_by_the_next(tmp_path):
     with atomic_output_dir(tmp_path / "out") as tmp:
         (tmp / "a.txt").write_text("a")
     assert sorted(p.name for p in tmp_path.iterdir()) == [".other.tmp-live", "out"]
+
+
+def test_run_refuses_a_non_empty_out_before_any_work(capsys, tmp_path):
+    out = tmp_path / "online"
+    out.mkdir()
+    (out / "causal.tum").write_text("0 0 0 0 0 0 0 1\n")
+    # the flight does not even exist: the output is checked first, before minutes of localization
+    _fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out)], str(out), "not empty", "--force")
+    _fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out), "--force"], "no-flight")
+    assert [p.name for p in out.iterdir()] == ["causal.tum"]
