@@ -45,10 +45,8 @@ def check_output_dir(target: str | Path, *, force: bool = False, what: str = "ou
     parent = target.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise InputError(f"cannot create {what} {target}: {parent} is a file, not a directory") from None
-    except NotADirectoryError:
-        raise InputError(f"cannot create {what} {target}: a part of {parent} is a file, not a directory") from None
+    except (FileExistsError, NotADirectoryError):  # mkdir met a file on the way
+        raise InputError(f"cannot create {what} {target}: {parent} or a folder above it is a file") from None
     except OSError as exc:
         raise InputError(f"cannot create {what} {target}: {os_reason(exc)}") from None
     if not os.access(parent, os.W_OK | os.X_OK):
