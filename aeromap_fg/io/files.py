@@ -22,16 +22,19 @@ def read_text(path: str | Path, what: str = "file") -> str:
     """The whole file as UTF-8 text; InputError naming ``path`` when it is missing, unreadable or binary."""
     path = Path(path)
     try:
-        data = path.read_bytes()
+        with path.open("rb") as fh:
+            data = fh.read(8192)
+            # a NUL byte never appears in the package's text formats: an image, an archive, a
+            # GeoTIFF; decided on the first 8 KiB, so a multi-GB raster given as --gt is not read
+            if b"\0" in data:
+                raise InputError(f"{path}: is a binary file, not a text {what}")
+            data += fh.read()
     except FileNotFoundError:
         raise InputError(f"{what} not found: {path}") from None
     except IsADirectoryError:
         raise InputError(f"{what} {path} is a directory, not a file") from None
     except OSError as exc:
         raise InputError(f"cannot read {what} {path}: {os_reason(exc)}") from None
-    if b"\0" in data[:8192]:
-        # a NUL byte never appears in the package's text formats: an image, an archive, a GeoTIFF
-        raise InputError(f"{path}: is a binary file, not a text {what}")
     try:
         return data.decode("utf-8-sig")  # a BOM (spreadsheet exports) is not part of the header
     except UnicodeDecodeError as exc:
