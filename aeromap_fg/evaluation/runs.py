@@ -22,7 +22,7 @@ from aeromap_fg.evaluation.evaluator import MethodEvaluation, evaluate_detailed
 from aeromap_fg.evaluation.events import update_events
 from aeromap_fg.io.files import safe_name
 from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
-from aeromap_fg.io.rundir import OUTPUTS, read_run_info, read_run_outputs, read_stats, run_gt_path
+from aeromap_fg.io.rundir import read_run_info, read_run_outputs, read_stats, run_gt_path
 from aeromap_fg.io.trajectory import Trajectory, read_tum
 
 logger = logging.getLogger(__name__)
