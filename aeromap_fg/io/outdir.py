@@ -93,6 +93,8 @@ def atomic_output_dir(target: str | Path, *, force: bool = False, what: str = "o
     ``target`` keeps its previous content. OS errors become one-line InputErrors.
     """
     target = Path(target)
+    if target.name in ("", ".."):  # "--out ." or "..": name the folder, so its siblings can be made
+        target = target.resolve()
     check_output_dir(target, force=force, what=what)
     with output_lock(target, what):
         check_output_dir(target, force=force, what=what)  # again, now that no one else writes
