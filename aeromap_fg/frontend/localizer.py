@@ -91,7 +91,7 @@ class LocalizerConfig:
     search_sigma_k: float = 3.0
     # the footprint may stick out of the tile by this fraction of its width and still match:
     # the extents shrink by it (a 200 m footprint needs no tile holding its whole 3-sigma region)
-    search_overlap_fraction: float = 0.0
+    search_overlap_fraction: float = 0.25
     min_search_radius_m: float = 5.0
     max_search_radius_m: float = 150.0
     # a search region larger than one tile of max_tile_px at the matching resolution:
