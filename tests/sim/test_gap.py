@@ -23,6 +23,11 @@ def test_gap_cli_on_tiny_and_bad_input(tiny_sim, capsys, tmp_path):
     # tiny has no fine detail: frames and map carry alike texture (the gap the lowalt preset adds)
     ratios = [float(line.split(",")[-1]) for line in out[1:-1]]
     assert all(0.2 < r < 3.0 for r in ratios), ratios
+    assert main([str(tiny_sim.flights["tiny_flight"]), "--every", "4", "--sift-gsd", "0.5"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].endswith(",sift_matches,sift_correct") and out[-1].startswith("# plain SIFT at 0.5 m/px")
+    correct = [int(line.split(",")[-1]) for line in out[1:-2]]
+    assert max(correct) > 0  # tiny's frames and map view share features
     assert main([str(tmp_path / "nothing")]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("aeromap_fg.sim.gap: error:")

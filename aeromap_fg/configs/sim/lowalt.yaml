@@ -2,10 +2,10 @@
 # f ~ 617 px (a consumer quadcopter) at 30-60 m above ground, so 5-10 cm per pixel, over a
 # 0.5 m satellite map. The ground holds detail finer than the map (sim.detail: paving, grass,
 # sand ripples, roof gravel and vents, vehicles), rendered at the ray hits; the map is that
-# ground averaged to 0.5 m with a satellite's blur, noise and colour (another season, haze,
+# ground averaged to 0.5 m with a satellite's blur, noise and colour (another hour, haze,
 # gamma, white balance). Low-texture ground (sand, water, grass), a few buildings, trees;
 # the recorded heading (frames.csv heading_deg) is a half turn off on 25 % of the frames.
-# One small site and one flight of 48 frames: about a minute on one core.
+# One small site and one flight of about 50 frames: under 30 s of CPU (docs/simulator_lowalt.md).
 name: lowalt
 seed: 1212
 camera:
@@ -24,7 +24,7 @@ sites:
       urban_fraction: 0.12
       suburban_fraction: 0.28
       water_fraction: 0.07
-      forest_fraction: 0.3
+      forest_fraction: 0.12
       sand_fraction: 0.4
       block_size_m: [55.0, 100.0]
       urban_height_m: [5.0, 9.0, 18.0]
@@ -33,30 +33,33 @@ sites:
     osm: {completeness: 0.85, vegetation_completeness: 0.9}
     fine_detail:
       enabled: true
+      strength: 0.8
       vehicles_per_100m2: 0.4
-      map_vehicle_keep: 0.4
+      map_vehicle_keep: 0.6
       map_supersample: 4
-      map_psf_sigma_px: 0.7
-      map_noise_sigma: 1.5
-    # the satellite: 6 deg off nadir (low roofs lean 0.5-2 m off their footprints), spring, high
-    # sun, hazy, flatter tone curve, cooler balance, less saturated
+      map_psf_sigma_px: 0.5
+      map_noise_sigma: 1.0
+    # the satellite: 6 deg off nadir (low roofs lean 0.5-2 m off their footprints), an earlier
+    # hour (sun 25 deg round, 10 deg higher: other shadows), light haze, a flatter tone curve,
+    # cooler balance, less saturated. Chosen by a probe (docs/simulator_lowalt.md): plain SIFT
+    # against the map rendered from the true pose keeps a median of 12-13 correct inliers
     map_view: {off_nadir_deg: 6.0, azimuth_deg: 200.0}
     map_appearance:
-      season: spring
-      sun_azimuth_deg: 160.0
-      sun_elevation_deg: 62.0
-      white_balance: [0.94, 1.0, 1.08]
-      saturation: 0.8
-      gamma: 1.25
-      haze: 0.12
-    # the UAV camera: summer evening light, warm, saturated
+      season: summer
+      sun_azimuth_deg: 220.0
+      sun_elevation_deg: 50.0
+      white_balance: [0.97, 1.0, 1.03]
+      saturation: 0.92
+      gamma: 1.08
+      haze: 0.04
+    # the UAV camera: afternoon light, warm, a little more saturated
     frame_appearance:
       season: summer
-      sun_azimuth_deg: 250.0
-      sun_elevation_deg: 35.0
+      sun_azimuth_deg: 245.0
+      sun_elevation_deg: 40.0
       brightness: 0.95
-      saturation: 1.1
-      white_balance: [1.06, 1.0, 0.92]
+      saturation: 1.05
+      white_balance: [1.04, 1.0, 0.95]
 flights:
   - name: lowalt_flight
     site: lowalt_site
