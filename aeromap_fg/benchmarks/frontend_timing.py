@@ -46,7 +46,6 @@ PRESETS: dict[str, tuple[str, dict]] = {
     "xfeat-lighterglue": ("default", {"matcher": "xfeat-lighterglue"}),
     "aliked-lightglue": ("default", {"matcher": "aliked-lightglue"}),
     "fast": ("fast", {}),
-    "fast-sift": ("fast_sift", {}),
 }
 CONDITIONS = ("heading", "no-heading")
 PRIOR_SIGMA_M = 20.0
@@ -70,7 +69,7 @@ def world_for(preset: str, size: tuple[int, int], seed: int, worlds: Path) -> tu
 
     data = load_yaml(resolve_preset(preset, "sim"))
     data["camera"] = {**data.get("camera", {}), "width": size[0], "height": size[1]}
-    out = simulate_world(data, worlds / f"{preset}_{size[0]}x{size[1]}_seed{seed}", seed=seed, progress=False)
+    out = simulate_world(data, worlds / f"{preset}_{size[0]}x{size[1]}stream_seed{seed}", seed=seed, progress=False)
     flight_name = sorted(out["flights"])[0]
     flight = out["flights"][flight_name]
     from aeromap_fg.flight import load_flight

@@ -120,6 +120,9 @@ def test_learned_keypoint_budgets_are_respected(naip_2015):
             xf = make_matcher("xfeat-lighterglue", top_k=budget, depth_confidence=0.95)
             assert len(xf._features(tile)["keypoints"]) == budget
             assert len(xf.match(view, tile)) <= budget
+        xf = make_matcher("xfeat-lighterglue", top_k=64, tile_top_k=128)
+        assert len(xf._features(view)["keypoints"]) == 64
+        assert len(xf._features(tile, xf.tile_top_k)["keypoints"]) == 128
         al = make_matcher("aliked-lightglue", max_keypoints=128, depth_confidence=0.95, width_confidence=0.99)
         assert al._features(tile)["keypoints"].shape[1] == 128
     with pytest.raises(PluginError, match="runtime"):

@@ -1,0 +1,2 @@
+matcher: xfeat-lighterglue
+matcher_config: {runtime: onnx, top_k: 1024, depth_confidence: 0.95}

@@ -1,0 +1,2 @@
+matcher: sift
+map_upsample_max: 1.0

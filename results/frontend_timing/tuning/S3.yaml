@@ -1,0 +1,3 @@
+matcher: sift
+map_upsample_max: 1.0
+min_match_image_px: 192
