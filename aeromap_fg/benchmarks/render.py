@@ -8,7 +8,7 @@ with the numba traversal it compiles the kernel (or loads it from numba's on-dis
 the usual case after the first run) and is reported on its own line and in the JSON
 (``first_trace_cpu_s``, ``numba_cache``). ``--backend numpy`` measures the numpy fallback.
 
-    OMP_NUM_THREADS=1 python eval/render_bench.py --preset default --frames 20 --out results/render_bench.json
+    OMP_NUM_THREADS=1 python -m aeromap_fg.benchmarks.render --preset default --frames 20 --out results/render/render_bench.json
 """
 
 from __future__ import annotations
@@ -27,14 +27,14 @@ def main(argv=None) -> int:
     ap.add_argument("--preset", default="default")
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=None)
-    ap.add_argument("--out", default="results/render_bench.json")
+    ap.add_argument("--out", default="results/render/render_bench.json")
     ap.add_argument("--backend", default="auto", choices=("auto", "numba", "numpy"), help="ray-casting traversal")
     args = ap.parse_args(argv)
 
     from aeromap_fg.sim import load_sim_config, make_camera
     from aeromap_fg.sim.appearance import render_appearance
     from aeromap_fg.sim.render import FrameRenderer
-    from aeromap_fg.sim.simulate import _seed, _stream_indices, build_world, plan_flight
+    from aeromap_fg.sim.simulate import stream_seed, stream_indices, build_world, plan_flight
 
     cfg = load_sim_config(args.preset)
     seed = cfg.seed if args.seed is None else args.seed
@@ -45,10 +45,10 @@ def main(argv=None) -> int:
     world = build_world(site, seed)
     t_world = time.perf_counter() - t0
     t0 = time.perf_counter()
-    tex = render_appearance(world, site.frame_appearance, np.random.default_rng(_seed(seed, "frm", site.name)))
+    tex = render_appearance(world, site.frame_appearance, np.random.default_rng(stream_seed(seed, "frm", site.name)))
     t_tex = time.perf_counter() - t0
     path = plan_flight(world, camera, flight, seed, cfg.pose_rate_hz)
-    idx = _stream_indices(len(path.t), cfg.pose_rate_hz, flight.frame_rate_hz)
+    idx = stream_indices(len(path.t), cfg.pose_rate_hz, flight.frame_rate_hz)
     idx = idx[np.linspace(0, len(idx) - 1, min(args.frames, len(idx))).astype(int)]
     app = site.frame_appearance
     t0 = time.perf_counter()
@@ -66,10 +66,9 @@ def main(argv=None) -> int:
     backend = renderer.tracer.backend
     cache = {}
     if backend == "numba":
-        from aeromap_fg.sim.raycast import _march_rays
+        from aeromap_fg.sim.raycast import kernel_cache_stats
 
-        st = _march_rays.stats
-        cache = {"cache_hits": sum(st.cache_hits.values()), "cache_misses": sum(st.cache_misses.values())}
+        cache = kernel_cache_stats()
     rng = np.random.default_rng(0)
     trace_ms, full_ms, trace_cpu, full_cpu, iters, wall_frac = [], [], [], [], [], []
     load0 = os.getloadavg()[0]

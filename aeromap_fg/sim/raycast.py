@@ -522,3 +522,11 @@ class BlockedRays:
         a = np.asarray(values).reshape(hb, wb, b, b, *np.shape(values)[2:])
         a = a.swapaxes(1, 2).reshape(hb * b, wb * b, *np.shape(values)[2:])
         return a[: self.shape[0], : self.shape[1]]
+
+
+def kernel_cache_stats() -> dict[str, int]:
+    """numba's on-disk cache hits and misses of the traversal kernel (empty without numba)."""
+    if numba is None:
+        return {}
+    st = _march_rays.stats
+    return {"cache_hits": sum(st.cache_hits.values()), "cache_misses": sum(st.cache_misses.values())}

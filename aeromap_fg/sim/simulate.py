@@ -52,7 +52,9 @@ def make_camera(cfg: CameraConfig) -> Camera:
     return Camera(cfg.width, cfg.height, K, np.asarray(cfg.distortion, dtype=float), T_bg, T_gc)
 
 
-def _seed(*parts) -> np.random.SeedSequence:
+def stream_seed(*parts) -> np.random.SeedSequence:
+    """The seed of one named random stream (ints and strings, hashed): one stream per purpose
+    and name, so adding a stream never shifts the draws of another."""
     ints = [p if isinstance(p, int) else zlib.crc32(str(p).encode()) for p in parts]
     return np.random.SeedSequence(ints)
 
@@ -121,7 +123,7 @@ def check_inside_site(world: World, camera: Camera, path: FlightPath, indices: n
 
 # ------------------------------------------------------------------------------ sites
 def build_world(site: SiteConfig, seed: int) -> World:
-    world = generate_world(site, np.random.default_rng(_seed(seed, "site", site.name, site.seed_offset)))
+    world = generate_world(site, np.random.default_rng(stream_seed(seed, "site", site.name, site.seed_offset)))
     if site.terrain.dem_geotiff:
         _apply_real_dem(world, site)
     return world
@@ -238,21 +240,21 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
         real_frame = _real_texture(site.frame_appearance.texture_geotiff, site.frame_appearance.texture_bands, world, frame)
     elif real_map is not None:
         real_frame = real_map
-    map_rgb = render_appearance(world, site.map_appearance, np.random.default_rng(_seed(seed, "map", site.name)), real_map)
+    map_rgb = render_appearance(world, site.map_appearance, np.random.default_rng(stream_seed(seed, "map", site.name)), real_map)
     if site.fine_detail.enabled:  # the map is the fine ground seen by a satellite: averaged, blurred, noisy
         from aeromap_fg.sim.detail import GroundDetail, composite_map
 
         detail = GroundDetail(world, site.fine_detail, detail_seed(seed, site), map_rgb)
-        map_rgb = composite_map(world, map_rgb, detail, site.fine_detail, int(_seed(seed, "map-sensor", site.name).generate_state(1)[0]))
+        map_rgb = composite_map(world, map_rgb, detail, site.fine_detail, int(stream_seed(seed, "map-sensor", site.name).generate_state(1)[0]))
     if site.map_view.off_nadir_deg > 0:
         app = site.map_appearance
         shader = SurfaceShader(map_rgb, (world.gsd, world.e_min, world.n_max), world.dem, world.building_id, _roof_colours(world),
                                app.sun_azimuth_deg, app.sun_elevation_deg)  # fmt: skip
         map_rgb = render_orthophoto(world.dsm, world.dem, shader, site.map_view.off_nadir_deg, site.map_view.azimuth_deg)
-    frame_rgb = render_appearance(world, site.frame_appearance, np.random.default_rng(_seed(seed, "frm", site.name)), real_frame)
+    frame_rgb = render_appearance(world, site.frame_appearance, np.random.default_rng(stream_seed(seed, "frm", site.name)), real_frame)
     osm_mask = rasterize_footprints(world.osm_footprints, grid)
     # its own random stream: the layers above do not depend on it
-    veg_mask = vegetation_layer(world, site.osm.vegetation_completeness, np.random.default_rng(_seed(seed, "vegetation", site.name)))
+    veg_mask = vegetation_layer(world, site.osm.vegetation_completeness, np.random.default_rng(stream_seed(seed, "vegetation", site.name)))
     n_b = len(world.buildings)
     provenance = {
         "generator": "aeromap_fg.sim (procedural)",
@@ -297,13 +299,13 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
 
 def detail_seed(seed: int, site: SiteConfig) -> int:
     """Seed of a site's fine ground detail (the same ground for the map and every flight)."""
-    return int(_seed(seed, "detail", site.name, site.seed_offset).generate_state(1)[0])
+    return int(stream_seed(seed, "detail", site.name, site.seed_offset).generate_state(1)[0])
 
 
 def metadata_headings(path: FlightPath, indices: np.ndarray, fcfg: FlightConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(recorded heading deg in [0, 360), flipped bool) per frame: the true body heading (clockwise
     from north) + N(0, sigma), turned by 180 deg on round(heading_flip_fraction x n) frames."""
-    rng = np.random.default_rng(_seed(seed, "heading", fcfg.name, fcfg.seed_offset))
+    rng = np.random.default_rng(stream_seed(seed, "heading", fcfg.name, fcfg.seed_offset))
     fwd = path.T_world_body[indices][:, :3, 0]
     true = np.degrees(np.pi / 2 - np.arctan2(fwd[:, 1], fwd[:, 0]))
     noisy = true + fcfg.metadata_heading_sigma_deg * rng.standard_normal(len(indices))
@@ -346,7 +348,7 @@ def plan_flight(world: World, camera: Camera, fcfg: FlightConfig, seed: int, pos
             f"flight {fcfg.name}: site {fcfg.site} ({world.width * world.gsd:.0f} x {world.height * world.gsd:.0f} m) is too "
             f"small for images at {fcfg.altitude_agl_m[1]:.0f} m AGL (needs a {margin:.0f} m margin); enlarge size_m"
         )
-    rng = np.random.default_rng(_seed(seed, "flight", fcfg.name, fcfg.seed_offset))
+    rng = np.random.default_rng(stream_seed(seed, "flight", fcfg.name, fcfg.seed_offset))
     path = fly(
         fcfg, (e0, n0, e1, n1), lambda e, n: _grid_lookup(world, world.dem, e, n), _surface_max_lookup(world), rng, pose_rate_hz
     )
@@ -354,7 +356,8 @@ def plan_flight(world: World, camera: Camera, fcfg: FlightConfig, seed: int, pos
     return path
 
 
-def _stream_indices(n: int, pose_rate: float, rate: float) -> np.ndarray:
+def stream_indices(n: int, pose_rate: float, rate: float) -> np.ndarray:
+    """Indices of the poses (at ``pose_rate``) that a stream at ``rate`` Hz renders."""
     if rate <= 0:
         return np.zeros(0, dtype=int)
     step = max(1, int(round(pose_rate / rate)))
@@ -372,8 +375,8 @@ def render_flight(
 
     from aeromap_fg import __version__
 
-    idx_frames = _stream_indices(len(path.t), pose_rate_hz, fcfg.frame_rate_hz)
-    idx_vo = _stream_indices(len(path.t), pose_rate_hz, fcfg.vo_rate_hz)
+    idx_frames = stream_indices(len(path.t), pose_rate_hz, fcfg.frame_rate_hz)
+    idx_vo = stream_indices(len(path.t), pose_rate_hz, fcfg.vo_rate_hz)
     check_inside_site(world, camera, path, np.unique(np.concatenate([idx_frames, idx_vo])), fcfg.name)
     app = site.frame_appearance
     renderer = FrameRenderer(
@@ -384,7 +387,7 @@ def render_flight(
         detail=_frame_detail(world, site, seed, frame_rgb),
     )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(_seed(seed, "render", fcfg.name))
+    rng = np.random.default_rng(stream_seed(seed, "render", fcfg.name))
     render_ms = []
     headings = metadata_headings(path, idx_frames, fcfg, seed) if fcfg.metadata_heading else None
     for stream, indices, with_depth in (("frames", idx_frames, fcfg.write_depth), ("vo", idx_vo, False)):
@@ -413,7 +416,7 @@ def render_flight(
     write_tum(out / "gt.tum", path.t, path.T_world_body, header="T_world_body in the site ENU frame (aeromap_fg.sim ground truth)")
     # GNSS: antenna at the body origin, white noise; WGS84 ellipsoidal heights
     frame = site_frame(site, world)
-    g_idx = _stream_indices(len(path.t), pose_rate_hz, fcfg.gnss.rate_hz)
+    g_idx = stream_indices(len(path.t), pose_rate_hz, fcfg.gnss.rate_hz)
     if len(g_idx):
         p = path.T_world_body[g_idx, :3, 3]
         noise = rng.standard_normal((len(g_idx), 3)) * [fcfg.gnss.sigma_horizontal_m, fcfg.gnss.sigma_horizontal_m, fcfg.gnss.sigma_vertical_m]
@@ -488,8 +491,8 @@ def simulate(config: SimConfig | dict | str | Path, out_dir: str | Path, seed: i
         paths = {f.name: plan_flight(world, camera, f, seed, config.pose_rate_hz) for f in flights}
         for f in flights:
             idx = np.unique(np.concatenate([
-                _stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.frame_rate_hz),
-                _stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.vo_rate_hz)]))  # fmt: skip
+                stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.frame_rate_hz),
+                stream_indices(len(paths[f.name].t), config.pose_rate_hz, f.vo_rate_hz)]))  # fmt: skip
             check_inside_site(world, camera, paths[f.name], idx, f.name)
         t0 = time.perf_counter()
         site_dir, frame_rgb = write_world_site(out / "sites" / site.name, world, site, seed)
