@@ -5,7 +5,9 @@
 # Chosen by measurement on the tuning world, reported on a held-out one
 # (python -m aeromap_fg.benchmarks.frontend_timing; results/frontend_timing/README.md):
 # a 1024-keypoint budget was cheaper per match but registered weakly, so the yaw check and
-# the search tiles ran more attempts and the frame cost more.
+# the search tiles ran more attempts and the frame cost more.  Speed, not accuracy: 0.8-1.3 s
+# per frame without a heading at low load, but 0-1 of 4 held-out frames within 5 m where
+# sift's defaults got 3 (results/frontend_timing/README.md).
 matcher: xfeat-lighterglue
 matcher_config: {runtime: onnx, top_k: 2048, depth_confidence: 0.95}
 map_upsample_max: 1.0
