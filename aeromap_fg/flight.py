@@ -236,13 +236,9 @@ class Flight:
         return Trajectory(timestamps=np.asarray(self.gnss.t, float), poses=T)
 
     def read_image(self, frame: FrameInfo) -> np.ndarray:
-        """RGB uint8 (H, W, 3)."""
-        import cv2
-
-        img = cv2.imread(str(frame.image_path), cv2.IMREAD_COLOR)
-        if img is None:
-            raise InputError(f"cannot read image {frame.image_path}")
-        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        """RGB uint8 (H, W, 3); :class:`UnreadableImage` (an InputError naming the file) for a
+        missing, undecodable or truncated image (:func:`read_rgb_image`)."""
+        return read_rgb_image(frame.image_path)
 
     def read_depth(self, frame: FrameInfo) -> np.ndarray | None:
         """Camera z-depth in metres (float32, NaN where no surface), or None without a depth file."""
@@ -256,6 +252,57 @@ class Flight:
         depth = raw.astype(np.float32) * DEPTH_SCALE_M
         depth[raw == 0] = np.nan
         return depth
+
+
+class UnreadableImage(InputError):
+    """A camera frame's image cannot be used: missing, not decodable, or truncated.
+
+    Callers that walk a flight (``localize``, ``run``) turn it into one measurement row with
+    status ``unreadable_image`` and go on with the next frame."""
+
+
+#: JPEG end-of-image marker; a file cut in transit lacks it.
+JPEG_EOI = b"\xff\xd9"
+
+
+def jpeg_is_truncated(path: Path, data: bytes) -> bool:
+    """True when a JPEG lacks its end-of-image marker and Pillow cannot decode it whole.
+
+    OpenCV decodes a cut JPEG without an error (libjpeg only warns "Premature end of JPEG
+    file" on stderr and fills the rest grey), so the frame would be localized silently.
+    The EOI check is cheap; a file that merely has bytes after its EOI (some cameras append
+    data) is confirmed with a full Pillow decode, which raises on a truncated stream."""
+    if data.rstrip(b"\x00\r\n\t ").endswith(JPEG_EOI):
+        return False
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            im.load()
+    except (OSError, SyntaxError, ValueError):  # Pillow: "image file is truncated", broken data stream
+        return True
+    return False
+
+
+def read_rgb_image(path: str | Path) -> np.ndarray:
+    """An image file as RGB uint8 (H, W, 3); :class:`UnreadableImage` naming the file when it is
+    missing, unreadable, undecodable or a truncated JPEG."""
+    import cv2
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise UnreadableImage(f"cannot read image {path}: {exc.strerror or exc}") from None
+    if not data:
+        raise UnreadableImage(f"cannot read image {path}: empty file")
+    if data[:2] == b"\xff\xd8" and jpeg_is_truncated(path, data):
+        raise UnreadableImage(f"cannot read image {path}: truncated JPEG (no end-of-image marker)")
+    # decode from memory: the bytes checked above are the bytes decoded
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise UnreadableImage(f"cannot read image {path}: not a decodable image (corrupt or truncated)")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 def read_frames_csv(path: Path, check_files: bool = True) -> list[FrameInfo]:

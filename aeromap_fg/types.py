@@ -37,6 +37,7 @@ class Status(str, Enum):
     PNP_FAILED = "pnp_failed"  # RANSAC-PnP found no pose
     TOO_FEW_INLIERS = "too_few_inliers"  # PnP's inliers below min_inliers
     POSE_FAR_FROM_PRIOR = "pose_far_from_prior"  # the pose lies outside the searched region
+    UNREADABLE_IMAGE = "unreadable_image"  # the image file is missing, undecodable or truncated (e.g. a JPEG cut in transit)
 
     def __str__(self) -> str:  # so f-strings and CSV writers give the plain value
         return self.value

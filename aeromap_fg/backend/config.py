@@ -160,6 +160,12 @@ class BackendConfig:
     covariance_record_s: float = 1.0
 
     def validate(self) -> "BackendConfig":
+        if not math.isfinite(self.fixed_lag.lag_s):
+            raise ConfigError(f"fixed_lag.lag_s (--lag) must be a finite number of seconds >= 0, not {self.fixed_lag.lag_s}")
+        # NaN passes every "< 0" test below and then lands in stats.json: refuse it by name
+        for key, value in _numbers(self):
+            if isinstance(value, float) and math.isnan(value):
+                raise ConfigError(f"{key} must be a number, not nan")
         if self.robust.kernel not in ("none", "huber", "cauchy"):
             raise ConfigError(f"robust.kernel must be none, huber or cauchy, not {self.robust.kernel!r}")
         if self.fixed_lag.method not in ("incremental", "batch"):
@@ -179,6 +185,18 @@ class BackendConfig:
         if self.fixed_lag.lag_s < 0 or self.keyframe_interval_s < 0 or self.ekf.buffer_s <= 0:
             raise ConfigError("lag_s >= 0, keyframe_interval_s >= 0 and ekf.buffer_s > 0 required")
         return self
+
+
+def _numbers(config: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    """(dotted key, value) of every leaf of a (nested) config dataclass."""
+    from dataclasses import fields, is_dataclass
+
+    out: list[tuple[str, Any]] = []
+    for f in fields(config):
+        value = getattr(config, f.name)
+        key = f"{prefix}{f.name}"
+        out.extend(_numbers(value, key + ".") if is_dataclass(value) else [(key, value)])
+    return out
 
 
 def load_backend_config(preset: str | None = None, overrides: dict[str, Any] | None = None) -> BackendConfig:

@@ -121,13 +121,14 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     from aeromap_fg.backend import make_estimator
     from aeromap_fg.backend.config import load_backend_config
     from aeromap_fg.backend.driver import FuseResult
-    from aeromap_fg.flight import load_flight
+    from aeromap_fg.flight import UnreadableImage, load_flight
     from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer
     from aeromap_fg.io.measurements import write_measurements
     from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
     from aeromap_fg.io.rundir import write_run_files
     from aeromap_fg.pipeline.steps import frontend_config, initial_estimate, odometry_steps, update_record
     from aeromap_fg.site import load_site
+    from aeromap_fg.stages.localize import unreadable_frame
 
     out = check_output_dir(out_dir, force=force, what="run directory")
     flight = load_flight(flight_path)
@@ -146,7 +147,10 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     takes_cov = "prior_cov" in inspect.signature(localizer.localize).parameters
 
     def localize(frame, prior_T, prior_cov=None):
-        image = flight.read_image(frame)
+        try:
+            image = flight.read_image(frame)
+        except UnreadableImage as exc:  # one bad frame is one bad row: the flight goes on
+            return unreadable_frame(frame.t, str(exc))
         if takes_cov:
             return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T, prior_cov=prior_cov)
         return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T)

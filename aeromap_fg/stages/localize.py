@@ -4,11 +4,15 @@ Offline priors, as in the paper: each frame's tile is centred at the flight's re
 pose at the frame time plus a seeded horizontal error N(0, prior_sigma_m^2) per axis and a
 heading error.  ``main`` is the one entry point (the CLI, the demo, the paper tables and the
 benchmarks call it or :func:`localize_flight`); the CSV carries ``t_arrival`` = capture +
-latency (measured front-end wall time or a constant).
+latency (measured front-end wall time or a constant).  A frame whose image is missing,
+undecodable or a truncated JPEG becomes a row with status ``unreadable_image`` (timestamp
+kept, a warning on stderr) and the flight goes on.
 """
 
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,7 +21,35 @@ import numpy as np
 from aeromap_fg.config import load_yaml, merge, resolve_preset, save_resolved
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.measurements import write_measurements
-from aeromap_fg.types import PoseMeasurement
+from aeromap_fg.types import PoseMeasurement, Status
+
+log = logging.getLogger(__name__)
+
+
+def check_options(*, prior_sigma_m: float = 20.0, heading_sigma_deg: float = 5.0, every: int = 1,
+                  limit: int | None = None) -> None:
+    """Refuse option values that would silently give a wrong result (one-line InputError naming the option).
+
+    NaN passes every ``<`` test (a NaN sigma made a noise-free prior), and ``limit=-1`` sliced
+    off the last frame; so each value is checked for what it must be, not for what it must not."""
+    for name, value in (("prior_sigma_m (--prior-sigma)", prior_sigma_m), ("heading_sigma_deg (--heading-sigma)", heading_sigma_deg)):
+        try:
+            finite = math.isfinite(float(value))
+        except (TypeError, ValueError):
+            finite = False
+        if not (finite and value >= 0):
+            raise InputError(f"{name} must be a finite number >= 0, not {value!r}")
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise InputError(f"every (--every) must be an integer >= 1, not {every!r}")
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1):
+        raise InputError(f"limit (--limit) must be an integer >= 1 (or omitted for all frames), not {limit!r}")
+
+
+def unreadable_frame(t: float, reason: str) -> PoseMeasurement:
+    """The row of a frame whose image could not be read: timestamp kept, pose empty."""
+    log.warning("%s; frame at t=%.6f marked %s", reason, t, Status.UNREADABLE_IMAGE.value)
+    return PoseMeasurement(float(t), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None,
+                           Status.UNREADABLE_IMAGE.value, {})
 
 
 def frontend_config(preset: str | Path = "default", overrides: dict | None = None):
@@ -55,14 +87,12 @@ def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, h
     """
     from tqdm import tqdm
 
+    from aeromap_fg.flight import UnreadableImage
     from aeromap_fg.lie import interpolate_poses
     from aeromap_fg.frontend.localizer import Localizer
     from aeromap_fg.frontend.priors import noisy_prior, prior_covariance
 
-    if every < 1:
-        raise InputError("every must be >= 1")
-    if prior_sigma_m < 0 or heading_sigma_deg < 0:
-        raise InputError("prior sigmas must be >= 0")
+    check_options(prior_sigma_m=prior_sigma_m, heading_sigma_deg=heading_sigma_deg, every=every, limit=limit)
     reference = flight.prior_reference()  # gt.tum, else the GNSS track of gnss.csv
     frames = flight.frames[::every][:limit]
     if not frames:
@@ -80,7 +110,12 @@ def localize_flight(site, flight, config=None, *, prior_sigma_m: float = 20.0, h
         prior = noisy_prior(T_ref, rng, prior_sigma_m, heading_sigma_deg)
         # the Localizer sizes its search region and trusts the heading from the priors' covariance
         kw = {"prior_cov": prior_covariance(prior, prior_sigma_m, heading_sigma_deg)} if isinstance(localizer, Localizer) else {}
-        m = localizer.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, prior, **kw)
+        try:
+            image = flight.read_image(frame)
+        except UnreadableImage as exc:  # one bad frame is one bad row: the flight goes on
+            m = unreadable_frame(frame.t, str(exc))
+        else:
+            m = localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior, **kw)
         out.append(m)
         n_ok += m.status == "ok"
         bar.set_postfix(ok=f"{n_ok}/{len(out)}")
@@ -99,6 +134,8 @@ def main(site_path: str | Path, flight_path: str | Path, out_csv: str | Path, *,
     from aeromap_fg.frontend.localizer import EXTRA_COLUMNS
     from aeromap_fg.site import load_site
 
+    # before the flight and site are loaded: a bad option is refused at once
+    check_options(prior_sigma_m=prior_sigma_m, heading_sigma_deg=heading_sigma_deg, every=every, limit=limit)
     flight = load_flight(flight_path)
     site_path = site_path or flight.site_path
     if site_path is None:
