@@ -153,11 +153,21 @@ def render_online_markdown(summary: dict, seconds: float) -> str:
         cells = [f"{cell(rows[m]['success_pct'], 1)} / {cell(rows[m]['mean_m'], 1)} / {cell(rows[m]['lost_s'], 0)}"
                  if m in rows else "–" for m in methods]
         lines.append(f"| {flight} | {dur:.0f} | " + " | ".join(cells) + " |")
+    same = summary.get("smoothed_equal_to_causal") or {}
+    if same:
+        lines += ["", "Not listed (their smoothed output equals the causal one: no fix accepted), and so missing from "
+                  "the pooled smoothed rows: " + "; ".join(f"{f}: {', '.join(m)}" for f, m in sorted(same.items())) + "."]
     loop = summary.get("loop") or {}
     if loop:
-        lines += ["", "Loop statistics (EKF): " + "; ".join(
-            f"{f}: {v.get('accepted')} accepted, {v.get('rejected')} refused, {v.get('reanchors')} re-anchorings, "
-            f"{cell(v.get('wall_s'), 0)} s" for f, v in sorted(loop.items()))]
+        lines += ["", "## The loop per flight", "",
+                  "| flight | frames | localized (ok) | failures by reason | accepted | refused | re-anchorings | wall (s) |",
+                  "|---|---:|---:|---|---:|---:|---:|---:|"]
+        for f, v in sorted(loop.items()):
+            st = dict(v.get("statuses") or {})
+            ok = st.pop("ok", 0)
+            why = ", ".join(f"{k} {n}" for k, n in sorted(st.items(), key=lambda x: -x[1]))
+            lines.append(f"| {f} | {v.get('frames')} | {ok} | {why} | {v.get('accepted')} | {v.get('rejected')} | "
+                         f"{v.get('reanchors')} | {cell(v.get('wall_s'), 0)} |")
     off = summary.get("offline")
     if off:
         lines += ["", f"## Offline rows (`results/paper_tables.json`: {len(off['flights'])} flights, "

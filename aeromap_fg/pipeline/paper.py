@@ -390,11 +390,24 @@ def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2) -> d
                    "duration_s": float(gt.timestamps[-1] - gt.timestamps[0])}
             per_flight.setdefault(run.flight, {})[method] = row
             lost_total[method] = lost_total.get(method, 0.0) + row["lost_s"]
-    loop = {r.job.label.split("/", 1)[0]: r.result["value"] for r in s1.results}
+    from aeromap_fg.io.measurements import read_measurements
+
+    loop = {}
+    for r in s1.results:
+        ms = read_measurements(r.out_dir / "run" / "measurements.csv", include_failed=True)
+        statuses: dict[str, int] = {}
+        for m in ms:
+            statuses[m.status] = statuses.get(m.status, 0) + 1
+        loop[r.job.label.split("/", 1)[0]] = {**r.result["value"], "frames": len(ms), "statuses": statuses}
+    # a smoother that accepted nothing has a smoothed output equal to its causal one, which the
+    # evaluation lists once (as causal): say where, since the pooled smoothed rows then lack it
+    missing = {f: sorted({m.replace("/causal", "/smoothed") for m in rows if m.endswith("/causal")}
+                         - set(rows) - {"ours + EKF/smoothed", "Ref-Odom/smoothed"})
+               for f, rows in per_flight.items()}
     km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
     world_record = json.loads((Path(flights[0][1]).parent.parent / "simulation.json").read_text()) if flights else {}
     summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
                "world": {k: world_record.get(k) for k in ("name", "key", "seed")},
                "trajectory": trajectory["methods"], "per_flight": per_flight, "lost_s_total": lost_total,
-               "loop": loop}
+               "loop": loop, "smoothed_equal_to_causal": {f: m for f, m in missing.items() if m}}
     return summary
