@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--building-margin", type=float, default=0.0, metavar="M",
                    help="grow every footprint by M metres before rasterising (default 0)")  # fmt: skip
     b.add_argument("--origin", type=float, nargs=2, metavar=("LAT", "LON"),
-                   help="site origin (default: centre of the satellite extent)")  # fmt: skip
+                   help="site origin (default: centre of the satellite extent); refused when more than "
+                        "10 km from the nearest point of the map (satellite and DEM overlap)")  # fmt: skip
     b.add_argument("--name", help="site name (default: the output folder's name)")
     b.add_argument("--satellite-view", type=float, nargs=2, metavar=("OFF_NADIR", "AZIMUTH"),
                    help="the orthophoto's sensor: off-nadir angle and azimuth toward it (deg, clockwise from north; "

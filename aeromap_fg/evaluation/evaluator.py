@@ -7,6 +7,7 @@ multi-flight aggregation need; :func:`evaluate` returns only the JSON-ready summ
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,25 @@ from aeromap_fg.io.trajectory import Trajectory
 
 DEFAULT_LENGTHS = (100.0, 200.0, 500.0, 1000.0, 1500.0, 2000.0)
 ALIGNMENTS = ("none", "se3", "sim3")
+#: Below this coverage an estimate's metrics describe only part of the flight: ``evaluate``
+#: warns and says so in ``metrics.json`` (``coverage``, ``warnings``); see :func:`coverage`.
+MIN_COVERAGE = 0.5
+
+log = logging.getLogger(__name__)
+
+
+def coverage(gt_timestamps: np.ndarray, associated_gt_ids: np.ndarray) -> float:
+    """Share of the reference's time span that the estimate covers, 0..1.
+
+    The span from the first to the last associated reference pose over the reference's
+    whole span (1 for a single-pose reference).  One pose of 857 covers 0, so its 100 %
+    success rate says nothing about the flight; gaps inside the span are not subtracted
+    (an estimate at a lower rate than the reference still covers it)."""
+    span = float(gt_timestamps[-1] - gt_timestamps[0])
+    if span <= 0:
+        return 1.0
+    covered = float(gt_timestamps[associated_gt_ids[-1]] - gt_timestamps[associated_gt_ids[0]])
+    return min(1.0, covered / span)
 
 
 def length_key(length: float) -> str:
@@ -141,6 +161,14 @@ def evaluate_detailed(
             "kitti_drift": drift,
             "nees": nees_stats,
         }
+        summary["coverage"] = coverage(gt.timestamps, assoc.gt_ids)
+        summary["warnings"] = []
+        if summary["coverage"] < MIN_COVERAGE:
+            warning = (f"covers {100 * summary['coverage']:.1f} % of the reference's time span "
+                       f"({len(assoc)} of {len(gt)} reference poses associated), under {100 * MIN_COVERAGE:.0f} %: "
+                       "its metrics describe only that part of the flight")
+            log.warning("%s: %s", name, warning)
+            summary["warnings"].append(warning)
         if drift_reason:
             summary["kitti_drift_note"] = drift_reason
         if nees_reason:

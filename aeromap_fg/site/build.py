@@ -29,6 +29,12 @@ from aeromap_fg.site.grid import MapGrid
 
 log = logging.getLogger(__name__)
 
+#: ``--origin`` farther than this from the nearest point of the map (satellite and DEM
+#: overlap) is refused: the site frame is a local tangent plane at the origin, whose
+#: height departs from the ground by d^2 / 2R (8 m at 10 km), and such an origin is far
+#: likelier a typo (swapped or mistyped LAT LON) than a choice.
+MAX_ORIGIN_DISTANCE_M = 10_000.0
+
 
 def raster_footprint(src, frame: SiteFrame, densify: int = 32) -> shapely.Polygon:
     """The raster's outer boundary as a polygon in site (E, N), edges densified for curvature."""
@@ -270,6 +276,12 @@ def build_site(
                     f"satellite {satellite.name} and DEM {dem.name} do not overlap "
                     f"(check that both are of the same place and their CRS are right)"
                 )
+            if origin is not None:
+                away = float(common.distance(shapely.Point(0.0, 0.0)))
+                if not away <= MAX_ORIGIN_DISTANCE_M:  # NaN-safe
+                    raise InputError(
+                        f"--origin {lat0:g} {lon0:g} is {away / 1000:.1f} km from the nearest point of the map "
+                        f"(satellite and DEM), more than {MAX_ORIGIN_DISTANCE_M / 1000:g} km: check LAT LON (order, sign)")
             e0, n0, e1, n1 = common.bounds
             # snap inwards so no grid pixel sticks out of the common extent
             e_min = np.ceil(e0 / gsd_m - 1e-6) * gsd_m

@@ -8,6 +8,7 @@ picks the initial pose, runs the estimator, records the accepted and rejected ma
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,30 @@ def resolve_initial(init: str, steps: list[OdometryStep], gt: Trajectory | None,
     return init, Estimate(t0, ok[0].T_world_body)
 
 
+log = logging.getLogger(__name__)
+
+
+def measurement_warnings(measurements: list[PoseMeasurement], steps: list[OdometryStep], updates: dict,
+                         given: bool = True) -> list[str]:
+    """Why a run is odometry only although measurements were given (``stats.json`` ``warnings``).
+
+    Not an error: an odometry-only run is a valid baseline; but a user who passed a
+    measurements CSV of another flight, or a clock offset, should hear of it rather than
+    read an odometry-only trajectory as a fused one."""
+    if not measurements:
+        return ["the measurements file holds no successful (status ok) measurement: the run is odometry only"] if given else []
+    t0, t1 = steps[0].t_from, steps[-1].t_to
+    inside = [m for m in measurements if m.status == "ok" and t0 - 1e-9 <= m.t_capture <= t1 + 1e-9]
+    if not inside:
+        first, last = min(m.t_capture for m in measurements), max(m.t_capture for m in measurements)
+        return [f"no measurement inside the odometry span {t0:.3f}..{t1:.3f} s (measurements {first:.3f}..{last:.3f} s): "
+                "the run is odometry only"]
+    if not updates.get("accepted"):
+        return [f"none of the {len(inside)} measurements inside the odometry span was accepted "
+                f"({len(updates.get('rejected', []))} rejected, {len(updates.get('late', []))} late): the run is odometry only"]
+    return []
+
+
 def update_record(estimator) -> dict:
     """Capture times of accepted, rejected and late (dropped) map updates, marked in the evaluation's figures."""
     def times(outcome):
@@ -96,6 +121,10 @@ def main(estimator_name: str, measurements_csv: str | Path | None, steps: list[O
     estimator = make_estimator(estimator_name, config)
     result = fuse(measurements, steps, estimator, initial, gt=gt, progress=progress)
     result.stats["updates"] = update_record(estimator)
+    warnings = measurement_warnings(measurements, steps, result.stats["updates"], given=bool(measurements_csv))
+    for w in warnings:
+        log.warning("%s: %s", measurements_csv, w)
+    result.stats["warnings"] = warnings  # always present, [] when nothing to report
     return write_run_dir(out_dir, label=label, result=result, estimator=estimator, gt=gt_path, flight=flight, site=site,
                          measurements=measurements_csv, copy_measurements=measurements_csv is not None,
                          config={"label": label, "estimator": estimator_name, "init": init, "backend": config,
