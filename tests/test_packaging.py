@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -16,9 +17,14 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path):
     dist = tmp_path / "dist"
-    # no build isolation and no dependencies: the build back end and the dependencies are
-    # already installed here, so the test needs no network and checks only the wheel's content
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), str(REPO)],
+    # built from a copy of what a source distribution holds, so no stale build/ of the checkout
+    # leaks into the wheel; no build isolation and no dependencies: the build back end and the
+    # dependencies are installed here, so the test needs no network and checks only the wheel
+    src = tmp_path / "src"
+    shutil.copytree(REPO / "aeromap_fg", src / "aeromap_fg", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy(REPO / name, src / name)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), str(src)],
                    check=True, capture_output=True)
     wheel = next(dist.glob("aeromap_fg-*.whl"))
     env_dir = tmp_path / "venv"

@@ -65,7 +65,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def world_for(preset: str, size: tuple[int, int], seed: int, worlds: Path) -> tuple[Path, Path]:
     """(site dir, flight dir) of the sim ``preset`` with its camera resized to ``size``."""
     from aeromap_fg.config import load_yaml, resolve_preset
-    from aeromap_fg.pipeline.steps import simulate_world
+    from aeromap_fg.stages.simulate import main as simulate_world
 
     data = load_yaml(resolve_preset(preset, "sim"))
     data["camera"] = {**data.get("camera", {}), "width": size[0], "height": size[1]}
@@ -88,7 +88,7 @@ def prior_covariance(sigma_m: float, heading_sigma_deg: float) -> np.ndarray:
 
 def frontend_for(name: str, condition: str):
     """The LocalizerConfig a bench row runs."""
-    from aeromap_fg.pipeline.steps import frontend_config
+    from aeromap_fg.stages.localize import frontend_config
 
     if name in PRESETS:
         preset, overrides = PRESETS[name]

@@ -77,7 +77,7 @@ def localize_job(params: dict, out_dir: Path) -> dict:
     """Front end over one flight -> ``measurements.csv`` plus single-frame error statistics."""
     from aeromap_fg.flight import load_flight
     from aeromap_fg.io.measurements import read_measurements
-    from aeromap_fg.pipeline.steps import localize_to_csv
+    from aeromap_fg.stages.localize import main as localize_to_csv
 
     csv = localize_to_csv(params["site"], params["flight"], out_dir / "measurements.csv", frontend=params["frontend"],
                           overrides=params["overrides"], prior_sigma_m=params["prior_sigma_m"],
@@ -92,7 +92,7 @@ def retrieval_job(params: dict, out_dir: Path) -> dict:
     from aeromap_fg.baselines.retrieval import RetrievalLocalizer
     from aeromap_fg.flight import load_flight
     from aeromap_fg.io.measurements import write_measurements
-    from aeromap_fg.pipeline.steps import localize_flight, with_latency
+    from aeromap_fg.stages.localize import localize_flight, with_latency
     from aeromap_fg.site import load_site
 
     site, flight = load_site(params["site"]), load_flight(params["flight"])
@@ -106,14 +106,15 @@ def retrieval_job(params: dict, out_dir: Path) -> dict:
 def fuse_job(params: dict, out_dir: Path) -> dict:
     """One estimator on one flight's measurements (or none: dead reckoning) -> a run directory."""
     from aeromap_fg.io.trajectory import read_tum
-    from aeromap_fg.pipeline.steps import fuse_run, odometry_steps
+    from aeromap_fg.stages import fuse
+    from aeromap_fg.stages.odometry import steps as odometry_steps
 
     gt = read_tum(params["gt"])
     odo = params["odometry"]
     steps = odometry_steps(odo, gt, flight=params["flight"], **({"seed": params["odometry_seed"]} if odo == "ref-odom" else {}))
-    fuse_run(params["label"], params["estimator"], params["backend"], params.get("measurements"), steps, params["gt"],
-             out_dir / "run", flight=params["flight_name"], site=params["site"], overrides=params.get("overrides"),
-             config_extra={"odometry": odo, "odometry_seed": params["odometry_seed"]})
+    fuse.main(params["estimator"], params.get("measurements"), steps, out_dir / "run", label=params["label"],
+              backend=params["backend"], gt_path=params["gt"], flight=params["flight_name"], site=params["site"],
+              overrides=params.get("overrides"), config_extra={"odometry": odo, "odometry_seed": params["odometry_seed"]})
     stats = json.loads((out_dir / "run" / "stats.json").read_text())
     return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"), "wall_s": stats.get("wall_s")}
 
@@ -165,7 +166,7 @@ def _trajectory_job(by_label: dict, name: str, label: str):
 def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | None = None, workers: int | None = None,
                      progress: bool = True) -> dict:
     """Simulate (cached), localize, fuse and evaluate; write ``results/`` tables and figures."""
-    from aeromap_fg.pipeline.steps import simulate_world
+    from aeromap_fg.stages.simulate import main as simulate_world
 
     out = Path(out_dir)
     world = simulate_world(config.sim, out / "world", seed=config.seed, progress=progress)
@@ -330,7 +331,7 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
                             workers: int | None = None, progress: bool = True) -> dict:
     """Simulate (cached), run the online loop per flight, replay its measurements through the
     smoothers, evaluate; per-flight rows with lost time.  Everything is cached under ``work_dir``."""
-    from aeromap_fg.pipeline.steps import simulate_world
+    from aeromap_fg.stages.simulate import main as simulate_world
 
     work = Path(work_dir)
     world = load_world(config.world) if config.world else simulate_world(config.sim, work / "world", seed=config.seed,

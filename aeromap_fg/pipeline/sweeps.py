@@ -58,7 +58,7 @@ def load_sweep_spec(path: str | Path) -> SweepSpec:
 
 def _flights(spec: SweepSpec, out: Path, progress: bool) -> list[tuple[str, Path, Path]]:
     from aeromap_fg.flight import load_flight
-    from aeromap_fg.pipeline.steps import simulate_world
+    from aeromap_fg.stages.simulate import main as simulate_world
 
     paths = [Path(p) for p in spec.flights]
     if spec.world:

@@ -133,7 +133,7 @@ def test_learned_keypoint_budgets_are_respected(naip_2015):
 def test_fast_preset_loads_and_localizes(relief_world, camera):
     learned_or_skip()
     from aeromap_fg.frontend.localizer import Localizer
-    from aeromap_fg.pipeline.steps import frontend_config
+    from aeromap_fg.stages.localize import frontend_config
     from tests.frontend.test_localizer import make_frames
 
     cfg = frontend_config("fast")

@@ -115,7 +115,7 @@ def test_tiny_world_relative_and_wrong_datum(tmp_path, tiny_world):
 @pytest.mark.slow
 def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world):
     from aeromap_fg.site import load_site
-    from aeromap_fg.pipeline.steps import frontend_config, localize_flight
+    from aeromap_fg.stages.localize import frontend_config, localize_flight
 
     site_dir, flight = tiny_world
     photos = write_photos(flight, tmp_path / "photos", geoid_separation_m=GEOID_N)

@@ -112,7 +112,7 @@ def test_cli_video(tmp_path, tiny_world, video, capsys):
 
 @pytest.mark.slow
 def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
-    from aeromap_fg.pipeline.steps import frontend_config, localize_flight
+    from aeromap_fg.stages.localize import frontend_config, localize_flight
     from aeromap_fg.site import load_site
 
     site_dir, flight = tiny_world

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from aeromap_fg.io.measurements import read_measurements
-from aeromap_fg.pipeline.steps import simulate_world
+from aeromap_fg.stages.simulate import main as simulate_world
 
 
 @pytest.fixture(scope="module")
