@@ -104,7 +104,7 @@ class LocalizerConfig:
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
     match_scale: float = 1.0
     map_upsample_max: float = 2.0
-    min_match_image_px: int = 256
+    min_match_image_px: int = 512
     min_tile_px: int = 128
     max_tile_px: int = 1024
     min_agl_m: float = 5.0
@@ -259,9 +259,10 @@ def match_gsd_m(uav_gsd_m: float, map_gsd_m: float, footprint_width_m: float, co
     (a finer match only resamples texture the map does not have, and PnP's tolerance in UAV
     pixels then shrinks below a map pixel) and never finer than the UAV image allows
     (``match_scale`` x its resolution); the UAV frame is downsampled to it, but kept at least
-    ``min_match_image_px`` wide (then the map is upsampled further).  5 cm frames over a
-    0.5 m map: 0.33 m (1000 px frames shrink to 150 px, so min_match_image_px gives 0.26 m);
-    30 cm frames over a 0.15 m map: 0.30 m (the UAV's own).
+    ``min_match_image_px`` wide (then the map is upsampled further: learned matchers find
+    few keypoints in a small image).  With the defaults (2x, 512 px): 640 px frames at 0.22 m
+    over a 0.5 m map: 0.25 m; 1000 px frames at 5-7 cm over a 0.5 m map: 0.10-0.14 m (the
+    512 px floor); 30 cm frames over a 0.15 m map: 0.30 m (the UAV's own).
     """
     finest = uav_gsd_m / config.match_scale
     g = max(finest, map_gsd_m / config.map_upsample_max)

@@ -265,7 +265,7 @@ def test_an_adapter_scale_outside_the_altitude_band_is_refused(relief_world, cam
     matcher = RecordingMatcher()
     loc = Localizer(site, camera, {"adapter": "fixed", "adapter_scale_band": [0.001, 1000]}, matcher=matcher, adapter=FixedAdapter(0.016, 0.3))
     m = loc.localize(img, 0.0, g, prior)
-    assert m.extras["rectification"] == "adapter/adapter" and min(s[0] for s in matcher.sizes) >= min(camera.width, 256)
+    assert m.extras["rectification"] == "adapter/adapter" and min(s[0] for s in matcher.sizes) >= min(camera.width, 512)
     with pytest.raises(ConfigError, match="adapter_scale_band"):
         LocalizerConfig(adapter_scale_band=(1.5, 2.0))
 
@@ -274,10 +274,12 @@ def test_matching_resolution_rule():
     from aeromap_fg.frontend.localizer import match_gsd_m
 
     cfg = LocalizerConfig()
-    # 5 cm frames 1000 px wide over a 0.5 m map: the map upsampled 2x at most, but the frame kept 256 px wide
-    assert match_gsd_m(0.05, 0.5, 50.0, cfg) == pytest.approx(50.0 / 256)
-    # 7 cm frames (issue 12's photos): 0.25 m, the map upsampled 2x, not 3.5x
-    assert match_gsd_m(0.07, 0.5, 70.0, cfg) == pytest.approx(0.25)
+    # 5 cm frames 1000 px wide over a 0.5 m map: the map upsampled 2x at most, but the frame kept 512 px wide
+    assert match_gsd_m(0.05, 0.5, 50.0, cfg) == pytest.approx(50.0 / 512)
+    # 640 px frames at 0.22 m over a 0.5 m map: the map upsampled 2x, the frame shrunk a little
+    assert match_gsd_m(0.22, 0.5, 0.22 * 640, cfg) == pytest.approx(0.25)
+    # without the image floor, 7 cm frames (issue 12's photos) would match at 0.25 m, not 0.14 m
+    assert match_gsd_m(0.07, 0.5, 70.0, LocalizerConfig(min_match_image_px=128)) == pytest.approx(0.25)
     # 30 cm frames over a 0.15 m map: the UAV's own resolution, never finer
     assert match_gsd_m(0.30, 0.15, 300.0, cfg) == pytest.approx(0.30)
     assert match_gsd_m(0.30, 0.15, 300.0, LocalizerConfig(match_scale=0.5)) == pytest.approx(0.60)

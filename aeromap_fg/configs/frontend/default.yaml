@@ -28,7 +28,7 @@ min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outsi
 # never finer than match_scale x the UAV's, the UAV image at least min_match_image_px wide
 match_scale: 1.0
 map_upsample_max: 2.0
-min_match_image_px: 256
+min_match_image_px: 512
 min_tile_px: 128
 max_tile_px: 1024
 baseline: none             # none (dense DEM-PnP) | homography | footprint-pnp
