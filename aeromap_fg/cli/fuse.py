@@ -21,11 +21,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--flight", help="flight directory (orb-vo; recorded in run.json)")
     p.add_argument("--measurements", required=True, help="measurements CSV (docs/formats.md)")
     p.add_argument("--estimator", required=True, metavar=plugin_names(ESTIMATORS), help="estimator")
-    p.add_argument("--lag", type=float, default=None, help="fixed-lag window in seconds (overrides the config)")
+    p.add_argument("--lag", type=float, default=None, help="fixed-lag window in seconds, finite and >= 0 (overrides the config)")
     p.add_argument("--config", default=None, help="backend preset name (aeromap_fg/configs/backend/) or YAML path")
     p.add_argument("--init", choices=INIT_CHOICES, default="auto",
                    help="initial pose: gt at the first odometry time, the odometry file's first pose, or the first measurement")
-    p.add_argument("--out", required=True, help="run directory to write")
+    p.add_argument("--out", required=True,
+                   help="run directory to write; stats.json 'warnings' (also on stderr) says when no measurement lies "
+                        "inside the odometry span or none was accepted (the run is odometry only)")
     p.add_argument("--force", action="store_true",
                    help="replace a non-empty --out (as a whole: no file of the earlier run survives)")
     p.set_defaults(handler=run)

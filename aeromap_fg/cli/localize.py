@@ -15,7 +15,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Each frame's map tile is centred at a coarse prior: the flight's reference pose (gt.tum) at the "
             "frame time plus a seeded random horizontal error of --prior-sigma metres per axis and a heading "
-            "error of --heading-sigma degrees. Failed frames keep their timestamp and give the reason in 'status'. "
+            "error of --heading-sigma degrees. Failed frames keep their timestamp and give the reason in 'status' "
+            "(an unreadable or truncated image: 'unreadable_image', with a warning; the flight goes on). "
+            "Refused before any work: a sigma that is not a finite number >= 0, --every or --limit below 1. "
             "t_arrival = capture + --latency."
         ),
     )
@@ -30,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--heading-sigma", type=float, default=5.0, metavar="DEG", help="prior heading error (default 5)")
     p.add_argument("--no-heading", action="store_true", help="withhold every heading: the adapter's yaw or north-up, then the yaw check")
     p.add_argument("--every", type=int, default=1, metavar="N", help="use every N-th camera frame (default 1)")
-    p.add_argument("--limit", type=int, metavar="K", help="stop after K frames")
+    p.add_argument("--limit", type=int, metavar="K", help="stop after K frames (K >= 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the prior errors (default 0)")
     p.add_argument("--latency", default="measured", help="'measured' (front-end wall time, default) or seconds capture -> arrival")
     p.add_argument("--out", required=True, metavar="measurements.csv", help="output CSV (a .yaml with the resolved config beside it)")

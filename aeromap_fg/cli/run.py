@@ -13,7 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--flight", required=True, help="flight directory")
     p.add_argument("--site", help="site directory (default: the one named in flight.yaml)")
     p.add_argument("--estimator", default="ekf", metavar=plugin_names(ESTIMATORS), help="estimator")
-    p.add_argument("--lag", type=float, help="fixed-lag window in seconds")
+    p.add_argument("--lag", type=float, help="fixed-lag window in seconds (finite, >= 0)")
     p.add_argument("--backend", default="paper", help="backend preset (aeromap_fg/configs/backend/) or YAML")
     p.add_argument("--frontend", default="default", help="front-end preset (aeromap_fg/configs/frontend/) or YAML")
     p.add_argument("--matcher", metavar=plugin_names(MATCHERS), help="override the matcher")
@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--odometry", default="ref-odom", metavar=plugin_names(ODOMETRY, exclude=("file",)), help="odometry source")
     p.add_argument("--odometry-seed", type=int, default=0)
     p.add_argument("--latency", default="measured", help="'measured' (front-end wall time) or seconds capture -> arrival")
-    p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame")
+    p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame (N >= 1); an unreadable image is an unreadable_image row")
     p.add_argument("--out", required=True, help="run directory to write")
     p.add_argument("--force", action="store_true",
                    help="replace a non-empty --out (as a whole: no file of the earlier run survives)")
