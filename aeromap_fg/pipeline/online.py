@@ -126,9 +126,10 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     from aeromap_fg.io.measurements import write_measurements
     from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
     from aeromap_fg.io.rundir import write_run_files
-    from aeromap_fg.pipeline.steps import frontend_config, initial_estimate, odometry_steps, update_record
+    from aeromap_fg.stages.fuse import initial_estimate, update_record
     from aeromap_fg.site import load_site
-    from aeromap_fg.stages.localize import unreadable_frame
+    from aeromap_fg.stages.localize import frontend_config, unreadable_frame
+    from aeromap_fg.stages.odometry import steps as odometry_steps
 
     out = check_output_dir(out_dir, force=force, what="run directory")
     flight = load_flight(flight_path)
