@@ -44,6 +44,23 @@ def transformer(src, dst) -> Transformer:
     return _transformer(as_crs(src).to_wkt(), as_crs(dst).to_wkt())
 
 
+def reproject_geometry(geom, src, dst, *, decimals: int | None = None):
+    """A shapely geometry with its (x=east/lon, y=north/lat) coordinates taken from ``src`` to ``dst``.
+
+    ``decimals`` rounds the output coordinates (for files that should not carry float noise).
+    """
+    import shapely  # only the vector paths need it; keeps the frame importable without it
+
+    tr = transformer(src, dst)
+
+    def fn(xy: np.ndarray) -> np.ndarray:
+        x, y = tr.transform(xy[:, 0], xy[:, 1])
+        out = np.column_stack([x, y])
+        return out if decimals is None else np.round(out, decimals)
+
+    return shapely.transform(geom, fn)
+
+
 @dataclass(frozen=True)
 class SiteFrame:
     """Local frame at WGS84 origin (deg, deg, ellipsoidal m); see the module docstring."""

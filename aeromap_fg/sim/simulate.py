@@ -193,7 +193,7 @@ def _write_truth(out: Path, world: World, frame, grid, frame_rgb: np.ndarray, in
     import rasterio
     from shapely.geometry import mapping
 
-    from aeromap_fg.geo.frame import WGS84_CRS, transformer
+    from aeromap_fg.geo.frame import WGS84_CRS, reproject_geometry
 
     truth = out / "truth"
     truth.mkdir(parents=True, exist_ok=True)
@@ -208,13 +208,10 @@ def _write_truth(out: Path, world: World, frame, grid, frame_rgb: np.ndarray, in
     with rasterio.open(truth / "frame_appearance.tif", "w", count=3, dtype="uint8", photometric="RGB", **prof) as dst:
         dst.write(np.moveaxis(frame_rgb, 2, 0))
     cv2.imwrite(str(truth / "building_id.png"), (world.building_id + 1).astype(np.uint16))
-    tr = transformer(frame.crs, WGS84_CRS)
     in_osm = {k: i for i, k in enumerate(world.osm_source)}
     feats = []
-    import shapely
-
     for k, b in enumerate(world.buildings):
-        g = shapely.transform(b.polygon, lambda xy: np.column_stack(tr.transform(xy[:, 0], xy[:, 1])))
+        g = reproject_geometry(b.polygon, frame.crs, WGS84_CRS)
         feats.append({
             "type": "Feature",
             "properties": {"id": k, "height_m": round(b.height_m, 3), "eave_height_m": round(b.eave_height_m, 3),

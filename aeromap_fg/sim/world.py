@@ -495,19 +495,33 @@ def _add_building(rng, layout, poly_ab: Polygon, height, out, gable_p=0.0, colou
                         int(rng.choice(colour_pool)), float(ridge_angle)))
 
 
+def _block_rows(rect, split_depth_m: float) -> tuple[bool, list[tuple[float, float]], float, float]:
+    """How a block (a0, a1, b0, b1) is cut into lots: along its longer side, in two rows back
+    to back when it is deeper than ``split_depth_m``.
+
+    Returns ``(long_a, rows, length_lo, length_hi)``: whether the lots run along a, each
+    row's (d0, d1) across the block, and the span the lots are laid along.
+    """
+    a0, a1, b0, b1 = rect
+    long_a = (a1 - a0) >= (b1 - b0)
+    depth = (b1 - b0) if long_a else (a1 - a0)
+    n = 2 if depth > split_depth_m else 1
+    rows = []
+    for r in range(n):
+        d0 = (b0 if long_a else a0) + r * depth / n
+        rows.append((d0, d0 + depth / n))
+    length_lo, length_hi = (a0, a1) if long_a else (b0, b1)
+    return long_a, rows, length_lo, length_hi
+
+
 def _urban_block(rng, layout, rect, cfg, buildings, add_tree, yards):
     a0, a1, b0, b1 = rect
     lo, med, hi = cfg.urban_height_m
-    long_a = (a1 - a0) >= (b1 - b0)
-    depth = (b1 - b0) if long_a else (a1 - a0)
-    rows = 2 if depth > 36 else 1
-    length_lo, length_hi = (a0, a1) if long_a else (b0, b1)
+    long_a, rows, length_lo, length_hi = _block_rows(rect, 36)
     pos = length_lo
     while pos < length_hi - 10:
         wpar = min(rng.uniform(14, 40), length_hi - pos)
-        for r in range(rows):
-            d0 = (b0 if long_a else a0) + r * depth / rows
-            d1 = d0 + depth / rows
+        for r, (d0, d1) in enumerate(rows):
             cov = np.sqrt(cfg.building_coverage) * rng.uniform(0.85, 1.1)
             bw, bd = wpar * min(cov, 0.97), (d1 - d0) * min(cov, 0.95)
             # front-aligned: towards the street of this row
@@ -536,20 +550,14 @@ def _urban_block(rng, layout, rect, cfg, buildings, add_tree, yards):
 
 
 def _suburban_block(rng, layout, rect, cfg, buildings, add_tree):
-    a0, a1, b0, b1 = rect
     lo, hi = cfg.suburban_height_m
-    long_a = (a1 - a0) >= (b1 - b0)
-    depth = (b1 - b0) if long_a else (a1 - a0)
-    rows = 2 if depth > 40 else 1
-    length_lo, length_hi = (a0, a1) if long_a else (b0, b1)
+    long_a, rows, length_lo, length_hi = _block_rows(rect, 40)
     pos = length_lo
     while pos < length_hi - 12:
         wpar = min(rng.uniform(16, 30), length_hi - pos)
-        for r in range(rows):
+        for r, (d0, d1) in enumerate(rows):
             if rng.random() < 0.08:
                 continue  # empty lot
-            d0 = (b0 if long_a else a0) + r * depth / rows
-            d1 = d0 + depth / rows
             hw, hd = min(rng.uniform(8, 15), wpar - 4), min(rng.uniform(8, 12), (d1 - d0) - 8)
             if hw < 5 or hd < 5:
                 continue

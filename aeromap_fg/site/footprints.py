@@ -28,7 +28,7 @@ from shapely.geometry import mapping, shape
 from shapely.geometry.base import BaseGeometry
 
 from aeromap_fg.errors import InputError
-from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame, as_crs, transformer
+from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame, as_crs, reproject_geometry
 from aeromap_fg.site.grid import MapGrid
 
 log = logging.getLogger(__name__)
@@ -66,37 +66,41 @@ def load_footprints(path: str | Path, frame: SiteFrame, grid: MapGrid | None = N
     """Read footprints from GeoJSON / .osm / .osm.pbf into the site frame, clipped to ``grid`` if given."""
     path = Path(path)
     kind = footprint_kind(path)
-    if not path.exists():
-        raise InputError(f"building footprint file not found: {path}")
-    if not path.is_file():
-        raise InputError(f"building footprint path is not a file: {path}")
+    _require_file(path, "building footprint")
     if kind == "geojson":
         geoms, crs, counts = _read_geojson(path)
     else:
         geoms, crs, counts = _read_osm(path)
         crs = WGS84_CRS
-    site_geoms = to_site_frame(geoms, crs, frame)
-    counts["read"] = len(site_geoms)
+    return _clipped(to_site_frame(geoms, crs, frame), path, crs, counts, grid, "building footprint", "building")
+
+
+def _require_file(path: Path, what: str) -> None:
+    """InputError unless ``path`` is an existing file (``what`` names it in the message)."""
+    if not path.exists():
+        raise InputError(f"{what} file not found: {path}")
+    if not path.is_file():
+        raise InputError(f"{what} path is not a file: {path}")
+
+
+def _clipped(geoms: list[BaseGeometry], path: Path, crs, counts: dict, grid: MapGrid | None, what: str,
+             mask: str) -> Footprints:
+    """Footprints of ``geoms`` (site frame), keeping those that touch ``grid`` when given; counts both."""
+    counts["read"] = len(geoms)
     if grid is not None:
         box = shapely.box(*grid.bounds_enu)
-        site_geoms = [g for g in site_geoms if g.intersects(box)]
-        counts["inside_site"] = len(site_geoms)
-        if not site_geoms:
-            log.warning("no building footprint of %s lies inside the site extent; the building mask is empty", path.name)
-    return Footprints(site_geoms, str(path), as_crs(crs).to_string(), counts)
+        geoms = [g for g in geoms if g.intersects(box)]
+        counts["inside_site"] = len(geoms)
+        if not geoms:
+            log.warning("no %s of %s lies inside the site extent; the %s mask is empty", what, path.name, mask)
+    return Footprints(geoms, str(path), as_crs(crs).to_string(), counts)
 
 
 def to_site_frame(geoms, crs, frame: SiteFrame) -> list[BaseGeometry]:
     """Reproject shapely geometries from ``crs`` (x=east/lon, y=north/lat) into site (E, N)."""
-    tr = transformer(crs, frame.crs)
-
-    def fn(xy: np.ndarray) -> np.ndarray:
-        x, y = tr.transform(xy[:, 0], xy[:, 1])
-        return np.column_stack([x, y])
-
     out = []
     for g in geoms:
-        g = shapely.transform(g, fn)
+        g = reproject_geometry(g, crs, frame.crs)
         if not g.is_valid:
             g = shapely.make_valid(g)
         g = _polygonal(g)
@@ -224,10 +228,7 @@ def load_vegetation(
     """
     path = Path(path)
     kind = footprint_kind(path)
-    if not path.exists():
-        raise InputError(f"vegetation file not found: {path}")
-    if not path.is_file():
-        raise InputError(f"vegetation path is not a file: {path}")
+    _require_file(path, "vegetation")
     if not (np.isfinite(tree_row_width_m) and tree_row_width_m > 0):
         raise InputError(f"tree-row width must be a positive number of metres, got {tree_row_width_m}")
     if tree_radius_m is not None and not (np.isfinite(tree_radius_m) and tree_radius_m > 0):
@@ -244,25 +245,12 @@ def load_vegetation(
     if tree_radius_m is not None:
         geoms.extend(g.buffer(tree_radius_m) for g in _to_site_frame_any(points, crs, frame))
     geoms = [g for g in geoms if not g.is_empty]
-    counts["read"] = len(geoms)
-    if grid is not None:
-        box = shapely.box(*grid.bounds_enu)
-        geoms = [g for g in geoms if g.intersects(box)]
-        counts["inside_site"] = len(geoms)
-        if not geoms:
-            log.warning("no vegetation of %s lies inside the site extent; the vegetation mask is empty", path.name)
-    return Footprints(geoms, str(path), as_crs(crs).to_string(), counts)
+    return _clipped(geoms, path, crs, counts, grid, "vegetation", "vegetation")
 
 
 def _to_site_frame_any(geoms, crs, frame: SiteFrame) -> list[BaseGeometry]:
     """Reproject lines/points (no polygon repair) into site (E, N)."""
-    tr = transformer(crs, frame.crs)
-
-    def fn(xy: np.ndarray) -> np.ndarray:
-        x, y = tr.transform(xy[:, 0], xy[:, 1])
-        return np.column_stack([x, y])
-
-    return [g for g in (shapely.transform(g, fn) for g in geoms) if not g.is_empty]
+    return [g for g in (reproject_geometry(g, crs, frame.crs) for g in geoms) if not g.is_empty]
 
 
 def _read_osm_vegetation(path: Path, with_trees: bool):
@@ -350,15 +338,10 @@ def rasterize_footprints(geoms, grid: MapGrid, margin_m: float = 0.0) -> np.ndar
 
 def write_geojson(path: str | Path, geoms, frame: SiteFrame) -> None:
     """Write site-frame footprints as RFC 7946 GeoJSON (WGS84 lon/lat)."""
-    tr = transformer(frame.crs, WGS84_CRS)
-
-    def fn(xy: np.ndarray) -> np.ndarray:
-        lon, lat = tr.transform(xy[:, 0], xy[:, 1])
-        return np.round(np.column_stack([lon, lat]), 11)  # 1e-11 deg ~ 1 micrometre
-
     features = []
     for i, g in enumerate(geoms):
         if not isinstance(g, BaseGeometry):
             g = shape(g)
-        features.append({"type": "Feature", "properties": {"id": i}, "geometry": mapping(shapely.transform(g, fn))})
+        g = reproject_geometry(g, frame.crs, WGS84_CRS, decimals=11)  # 1e-11 deg ~ 1 micrometre
+        features.append({"type": "Feature", "properties": {"id": i}, "geometry": mapping(g)})
     Path(path).write_text(json.dumps({"type": "FeatureCollection", "features": features}))
