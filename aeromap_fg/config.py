@@ -31,18 +31,30 @@ def resolve_preset(name_or_path: str | Path, family: str) -> Path:
     return candidate
 
 
+def parse_yaml(path: str | Path, error: type[Exception] = ConfigError) -> Any:
+    """The YAML document in ``path``; ``error`` (ConfigError for configs, InputError for data
+    directories) names the file on bad syntax."""
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise error(f"{path}: invalid YAML: {exc}") from None
+
+
+def read_yaml_mapping(path: str | Path, error: type[Exception] = ConfigError) -> dict[str, Any]:
+    """The YAML mapping in an existing file (an empty file is ``{}``); ``error`` on bad syntax or another top level."""
+    data = parse_yaml(path, error) or {}
+    if not isinstance(data, dict):
+        raise error(f"{path}: top level must be a mapping")
+    return data
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping, with a clear error for a missing file or bad syntax."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: invalid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
-    return data
+    return read_yaml_mapping(path)
 
 
 def from_dict(cls: type[T], data: dict[str, Any] | None, where: str = "config") -> T:

@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
+from aeromap_fg.config import parse_yaml, read_yaml_mapping
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory, read_tum
 
@@ -224,10 +224,7 @@ class Flight:
         from aeromap_fg.geo.frame import SiteFrame
         from aeromap_fg.importers.conventions import heading_from_track, level_body_rotation
 
-        try:
-            origin = (yaml.safe_load((self.site_path / "site.yaml").read_text()) or {}).get("origin")
-        except yaml.YAMLError as exc:
-            raise InputError(f"{self.site_path / 'site.yaml'}: invalid YAML: {exc}") from None
+        origin = read_yaml_mapping(self.site_path / "site.yaml", InputError).get("origin")
         frame = SiteFrame.from_dict(origin or {})
         e, n, u = frame.wgs84_to_enu(self.gnss.lat, self.gnss.lon, self.gnss.h)
         T = np.tile(np.eye(4), (len(self.gnss), 1, 1))
@@ -402,22 +399,12 @@ def load_flight(path: str | Path) -> Flight:
     path = Path(path)
     if not path.is_dir():
         raise InputError(f"flight directory not found: {path}")
-    meta: dict = {}
     meta_file = path / "flight.yaml"
-    if meta_file.is_file():
-        try:
-            meta = yaml.safe_load(meta_file.read_text()) or {}
-        except yaml.YAMLError as exc:
-            raise InputError(f"{meta_file}: invalid YAML: {exc}") from None
-        if not isinstance(meta, dict):
-            raise InputError(f"{meta_file}: top level must be a mapping")
+    meta = read_yaml_mapping(meta_file, InputError) if meta_file.is_file() else {}
     cam_file = path / "camera.yaml"
     if not cam_file.is_file():
         raise InputError(f"{path}: missing camera.yaml (camera intrinsics and mount are required)")
-    try:
-        cam_data = yaml.safe_load(cam_file.read_text())
-    except yaml.YAMLError as exc:
-        raise InputError(f"{cam_file}: invalid YAML: {exc}") from None
+    cam_data = parse_yaml(cam_file, InputError)
     camera = Camera.from_dict(cam_data, str(cam_file))
     frames = read_frames_csv(path / "frames" / "frames.csv")
     vo_file = path / "vo" / "frames.csv"

@@ -31,6 +31,7 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from aeromap_fg.errors import InputError
+from aeromap_fg.io.rundir import RUN_FILE, read_run_info
 
 FORMATS = ("geojson", "kml", "gpx", "csv", "geotiff")
 CHI2_2DOF_95 = 5.991
@@ -82,13 +83,8 @@ class RunExport:
         from aeromap_fg.site import load_site
 
         run = Path(run_dir)
-        info_path = run / "run.json"
-        if not info_path.is_file():
-            raise InputError(f"{run}: not a run directory (no run.json)")
-        try:
-            info = json.loads(info_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{info_path}: invalid JSON ({exc})") from None
+        info_path = run / RUN_FILE
+        info = read_run_info(run)
         self.run, self.info = run, info
         if site is None and not info.get("site"):
             raise InputError(f"{info_path}: field site is empty: the run names no site, so its poses cannot be placed on the "

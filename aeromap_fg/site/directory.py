@@ -14,6 +14,7 @@ from typing import Any, Iterable
 import numpy as np
 import yaml
 
+from aeromap_fg.config import read_yaml_mapping
 from aeromap_fg.errors import InputError
 from aeromap_fg.geo.frame import WGS84_CRS, SiteFrame
 from aeromap_fg.geo.raster import bilinear
@@ -389,12 +390,7 @@ def load_site(path: str | Path) -> Site:
     meta_path = root / "site.yaml"
     if not meta_path.is_file():
         raise InputError(f"{root} is not a site directory (no site.yaml); build one with 'aeromap-fg site build'")
-    try:
-        meta = yaml.safe_load(meta_path.read_text())
-    except yaml.YAMLError as exc:
-        raise InputError(f"{meta_path} is not valid YAML: {str(exc).splitlines()[0]}") from exc
-    if not isinstance(meta, dict):
-        raise InputError(f"{meta_path} must be a mapping")
+    meta = read_yaml_mapping(meta_path, InputError)
     version = meta.get("version", SITE_VERSION)
     if not isinstance(version, int) or version > SITE_VERSION:
         raise InputError(f"{meta_path} has site format version {version!r}; this aeromap_fg reads up to {SITE_VERSION}")
