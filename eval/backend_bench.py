@@ -74,6 +74,10 @@ def _worker(name: str, args, queue) -> None:
     ec = np.linalg.norm(res.causal.positions - gt.positions, axis=1)
     es = np.linalg.norm(res.smoothed.positions - gt.positions, axis=1)
     s = res.stats
+    if args.save_dir:
+        d = Path(args.save_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        np.savez(d / f"{name}.npz", t=res.causal.timestamps, causal=res.causal.poses, smoothed=res.smoothed.poses)
     queue.put({
         "estimator": name, "total_s": wall, "cpu_s": cpu, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
@@ -148,6 +152,7 @@ def main() -> None:
     ap.add_argument("--estimators", nargs="+", default=["ekf", "fixed-lag", "isam2"])
     ap.add_argument("--out", default="results/backend_bench.json")
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--save-dir", default=None, help="write each estimator's causal and smoothed poses (npz) here")
     ap.add_argument("--lockout", action="store_true", help="run the gate lock-out demonstration instead")
     args = ap.parse_args()
     if args.lockout:

@@ -43,6 +43,7 @@ from typing import Callable
 import numpy as np
 
 from aeromap_fg import lie
+from aeromap_fg.backend.compose import compose
 from aeromap_fg.backend.config import BackendConfig, as_config
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.covariance import check_covariance
@@ -88,6 +89,76 @@ _I3 = np.eye(3)
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
+class OdometryBlock:
+    """Odometry steps as arrays (``t_from``, ``t_to`` (m,), ``T`` (m,4,4), ``cov`` (m,6,6)):
+    the input of ``Estimator.add_odometry_block``, validated in a few array operations."""
+
+    def __init__(self, t_from: np.ndarray, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray,
+                 names: Callable[[int], str] | None = None):
+        self.t_from = np.asarray(t_from, dtype=float)
+        self.t_to = np.asarray(t_to, dtype=float)
+        self.T = np.array(T, dtype=float)
+        self.cov = np.array(cov, dtype=float)
+        self._names = names
+
+    @classmethod
+    def from_steps(cls, steps: list[OdometryStep], offset: int = 0) -> "OdometryBlock":
+        """From ``OdometryStep``s; ``offset``: index of the first in the caller's list (for messages)."""
+        return cls([s.t_from for s in steps], [s.t_to for s in steps], [s.T_from_to for s in steps],
+                   [s.cov_xi for s in steps], lambda i: f"odometry step {offset + i} (t_to={steps[i].t_to})")
+
+    def __len__(self) -> int:
+        return len(self.t_to)
+
+    def step(self, i: int) -> OdometryStep:
+        return OdometryStep(float(self.t_from[i]), float(self.t_to[i]), self.T[i], self.cov[i])
+
+    def where(self, i: int) -> str | None:
+        return self._names(i) if self._names else None
+
+    def valid(self, t_new: float) -> bool:
+        """What ``add_odometry`` checks, for every step; rotations within 1e-12 of orthonormal
+        kept, others re-orthonormalised, covariances symmetrised (as ``add_odometry`` does)."""
+        m = len(self.t_to)
+        if self.T.shape != (m, 4, 4) or self.cov.shape != (m, 6, 6) or self.t_from.shape != (m,):
+            return False
+        tf, tt = self.t_from, self.t_to
+        if not (np.isfinite(tf).all() and np.isfinite(tt).all() and (tt > tf).all()):
+            return False
+        prev = np.r_[t_new, tt[:-1]]
+        if (np.abs(tf - prev) > TIME_TOL * np.maximum(1.0, np.abs(prev))).any():
+            return False
+        T = self.T
+        if not np.isfinite(T).all() or np.abs(T[:, 3] - _LAST_ROW).max() > 1e-9:
+            return False
+        R = T[:, :3, :3]
+        err = np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2))
+        if (err > 1e-5).any() or (np.linalg.det(R) < 0).any():
+            return False
+        for i in np.flatnonzero(err >= 1e-12):
+            T[i] = lie.orthonormalize(T[i])
+        C = self.cov
+        if not np.isfinite(C).all():
+            return False
+        scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
+        if (np.abs(C - np.swapaxes(C, 1, 2)).max(axis=(1, 2)) > 1e-6 * scale).any():
+            return False
+        C = 0.5 * (C + np.swapaxes(C, 1, 2))
+        try:
+            np.linalg.cholesky(C)
+        except np.linalg.LinAlgError:  # some only semi-definite: the one check decides each
+            for i in range(m):
+                try:
+                    np.linalg.cholesky(C[i])
+                except np.linalg.LinAlgError:
+                    try:
+                        C[i] = _validate_cov(C[i], "odometry", allow_psd=True)
+                    except InputError:
+                        return False
+        self.cov = C
+        return True
+
+
 class _Grow:
     """Append-only array with amortised O(1) growth (the odometry timeline is long)."""
 
@@ -106,6 +177,13 @@ class _Grow:
             self._data = np.concatenate([self._data, np.empty_like(self._data)])
         self._data[self.n] = value
         self.n += 1
+
+    def extend(self, values: np.ndarray) -> None:
+        m = len(values)
+        if self.n + m > len(self._data):
+            self.reserve(max(2 * len(self._data), self.n + m))
+        self._data[self.n:self.n + m] = values
+        self.n += m
 
     def __getitem__(self, i):
         if isinstance(i, int) and i >= self.n:
@@ -200,18 +278,102 @@ class Estimator:
             raise InputError(f"{where}: t_to {step.t_to} is not after t_from {step.t_from}")
         inc = _validate_pose(step.T_from_to, where)
         Q = _validate_cov(step.cov_xi, where, allow_psd=True)
+        self._add_checked(float(step.t_to), inc, Q)
+
+    def _add_checked(self, t_to: float, inc: np.ndarray, Q: np.ndarray) -> None:
+        """One validated step: append, run the estimator, handle what became ready, record."""
+        step_t_to = t_to
         t0 = self.timer()
-        self.times.append(float(step.t_to))
+        self.times.append(t_to)
         self.increments.append(inc)
         self.inc_covs.append(Q)
         self._on_odometry(self.times.n - 1)
         self._odom_s.append(self.timer() - t0)
-        if self._pending and self._pending[0].t_capture <= step.t_to + TIME_TOL:
-            ready = [m for m in self._pending if m.t_capture <= step.t_to + TIME_TOL]
-            self._pending = [m for m in self._pending if m.t_capture > step.t_to + TIME_TOL]
+        if self._pending and self._pending[0].t_capture <= step_t_to + TIME_TOL:
+            ready = [m for m in self._pending if m.t_capture <= step_t_to + TIME_TOL]
+            self._pending = [m for m in self._pending if m.t_capture > step_t_to + TIME_TOL]
             for m in ready:
                 self._handle(m)
         self._record_causal()
+
+    def add_odometry_block(self, steps: "OdometryBlock") -> None:
+        """Append many steps at once: the same result as ``add_odometry`` one by one.
+
+        The block is validated as arrays; a block with any bad step is replayed step by
+        step, so that the error names the step and the good steps before it are kept,
+        as with ``add_odometry``.  Steps are handed to ``_on_odometry_block`` in chunks
+        that end where a deferred measurement becomes ready (it is then handled exactly
+        as ``add_odometry`` would, before the causal record of that step).
+        """
+        self._require_init()
+        m = len(steps.t_to)
+        if m == 0:
+            return
+        t_new = self.times[self.times.n - 1]
+        if not steps.valid(t_new):
+            for i in range(m):
+                self.add_odometry(steps.step(i), where=steps.where(i))
+            return
+        i = 0
+        while i < m:
+            if self._pending:
+                tc = self._pending[0].t_capture - TIME_TOL
+                j = int(np.searchsorted(steps.t_to[i:], tc, side="left")) + i  # first step that makes it ready
+            else:
+                j = m
+            if j > i:  # steps i .. j-1: nothing becomes ready
+                t0 = self.timer()
+                self._on_odometry_block(steps.t_to[i:j], steps.T[i:j], steps.cov[i:j])
+                dt = (self.timer() - t0) / (j - i)
+                self._odom_s.extend([dt] * (j - i))
+            if j < m:  # step j: a deferred measurement is ready after it
+                self._add_checked(float(steps.t_to[j]), steps.T[j], steps.cov[j])
+            i = j + 1
+
+    def _on_odometry_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> None:
+        """Hook: append validated steps, run them and record the causal estimate of each (no
+        measurement becomes ready in between).  This default does it step by step (hooks
+        see the newest step as ``times.n - 1``); estimators override it with array code
+        that starts with ``_append_block``."""
+        for i in range(len(t_to)):
+            self.times.append(float(t_to[i]))
+            self.increments.append(T[i])
+            self.inc_covs.append(cov[i])
+            self._on_odometry(self.times.n - 1)
+            self._record_causal()
+
+    def _append_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> tuple[int, int]:
+        """Append the steps to the timeline at once; their index range (n0, n1)."""
+        n0 = self.times.n
+        self.times.extend(t_to)
+        self.increments.extend(T)
+        self.inc_covs.extend(cov)
+        return n0, self.times.n
+
+    def _causal_cov_due(self, n0: int, n1: int) -> list[int]:
+        """Indices in n0 .. n1-1 at which ``_record_causal`` would record a covariance."""
+        rec = self.config.covariance_record_s
+        times = self.times.view
+        out = []
+        last = self._last_cov_record_t
+        i = n0
+        while i < n1:
+            i = int(np.searchsorted(times[i:n1], last + rec - TIME_TOL, side="left")) + i
+            if i >= n1:
+                break
+            out.append(i)
+            last = times[i]
+            i += 1
+        return out
+
+    def _record_causal_block(self, n0: int, poses: np.ndarray, covs: dict[int, np.ndarray]) -> None:
+        """Causal record of steps n0 .. n0+len(poses)-1 (none of them already recorded);
+        ``covs``: the covariances at the indices ``_causal_cov_due`` named."""
+        self.causal_poses.extend(poses)
+        for i in sorted(covs):
+            self.causal_cov_index.append(i)
+            self.causal_covs.append(covs[i])
+            self._last_cov_record_t = self.times[i]
 
     def add_pose(self, measurement: PoseMeasurement, where: str | None = None) -> bool:
         """Offer an absolute pose measurement; returns whether it was accepted by the gate.
@@ -586,12 +748,9 @@ class Estimator:
 
     def _segment(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
         """Composed increment and covariance from odometry index a to b (a <= b)."""
-        D = np.eye(4)
-        C = np.zeros((6, 6))
-        for i in range(a + 1, b + 1):
-            inc = self.increments[i]
-            C = lie.propagate_cov(C, inc, self.inc_covs[i])
-            D = D @ inc
+        if b <= a:
+            return np.eye(4), np.zeros((6, 6))
+        D, C = compose(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
         return lie.orthonormalize(D), C
 
     # ------------------------------------------------------------------ hooks

@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
-from aeromap_fg.backend.base import TIME_TOL, Estimator
+from aeromap_fg.backend.base import TIME_TOL, Estimator, OdometryBlock
 from aeromap_fg.backend.consistency import nees_summary
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
@@ -75,12 +75,40 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
 
 
 def _replay(events, measurements, odometry_steps, estimator: Estimator, progress: bool) -> None:
-    for _, kind, i in tqdm(events, disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0):
-        if kind == 0:
-            estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
-        else:
+    """Runs of odometry between two measurement arrivals go to the estimator as one
+    ``OdometryBlock`` (validated and composed as arrays); measurements one by one."""
+    n = len(odometry_steps)
+    t_from = np.fromiter((s.t_from for s in odometry_steps), float, n)
+    t_to = np.fromiter((s.t_to for s in odometry_steps), float, n)
+    T = np.asarray([s.T_from_to for s in odometry_steps], dtype=float)
+    cov = np.asarray([s.cov_xi for s in odometry_steps], dtype=float)
+    if T.shape != (n, 4, 4) or cov.shape != (n, 6, 6):  # a malformed step: one by one, for its message
+        for _, kind, i in events:
+            if kind == 0:
+                estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
+            else:
+                estimator.add_pose(measurements[i], where=f"measurement {i} (t_capture={measurements[i].t_capture})")
+        return
+    bar = tqdm(total=len(events), disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0)
+    e = 0
+    while e < len(events):
+        _, kind, i = events[e]
+        if kind == 1:
             m = measurements[i]
             estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
+            e += 1
+            bar.update(1)
+            continue
+        f = e
+        while f < len(events) and events[f][1] == 0:  # odometry events are in index order
+            f += 1
+        a, b = i, events[f - 1][2] + 1
+        estimator.add_odometry_block(OdometryBlock(
+            t_from[a:b], t_to[a:b], T[a:b], cov[a:b],
+            lambda j, a=a: f"odometry step {a + j} (t_to={odometry_steps[a + j].t_to})"))
+        bar.update(f - e)
+        e = f
+    bar.close()
 
 
 def consistency_stats(estimator: Estimator, causal: Trajectory, smoothed: Trajectory, gt: Trajectory) -> dict:
