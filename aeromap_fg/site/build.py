@@ -24,7 +24,7 @@ from aeromap_fg.geo.vertical import VerticalDatum
 from aeromap_fg.io.hashing import sha256_file
 from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
 from aeromap_fg.site.directory import check_satellite_view, write_site
-from aeromap_fg.site.footprints import footprint_kind, load_footprints, load_vegetation, rasterize_footprints
+from aeromap_fg.site.footprints import Footprints, footprint_kind, load_footprints, load_vegetation, rasterize_footprints
 from aeromap_fg.site.grid import MapGrid
 
 log = logging.getLogger(__name__)
@@ -115,6 +115,17 @@ def _layer_provenance(path: Path, src, **extra) -> dict:
         "dtype": str(src.dtypes[0]),
         "nodata": None if src.nodata is None else float(src.nodata),
         **extra,
+    }
+
+
+def _vector_provenance(path: str | Path, loaded: Footprints) -> dict:
+    """Where a vector layer (footprints, vegetation) came from, for site.yaml; the caller adds its own settings."""
+    return {
+        "source": str(Path(path).resolve()),
+        "sha256": sha256_file(path),
+        "format": footprint_kind(path),
+        "crs": loaded.source_crs,
+        "counts": loaded.counts,
     }
 
 
@@ -339,11 +350,7 @@ def build_site(
             mask = rasterize_footprints(fp.geometries, grid, building_margin)
             footprints = fp.geometries
             bld_prov = {
-                "source": str(Path(buildings).resolve()),
-                "sha256": sha256_file(buildings),
-                "format": footprint_kind(buildings),
-                "crs": fp.source_crs,
-                "counts": fp.counts,
+                **_vector_provenance(buildings, fp),
                 "margin_m": float(building_margin),
                 "rasterisation": "pixel centre inside footprint (grown by margin_m)",
             }
@@ -358,11 +365,7 @@ def build_site(
             vg = load_vegetation(vegetation, frame, grid, tree_row_width_m=tree_row_width, tree_radius_m=tree_radius)
             veg_mask = rasterize_footprints(vg.geometries, grid)
             veg_prov = {
-                "source": str(Path(vegetation).resolve()),
-                "sha256": sha256_file(vegetation),
-                "format": footprint_kind(vegetation),
-                "crs": vg.source_crs,
-                "counts": vg.counts,
+                **_vector_provenance(vegetation, vg),
                 "tree_row_width_m": float(tree_row_width),
                 "tree_radius_m": None if tree_radius is None else float(tree_radius),
                 "rasterisation": "pixel centre inside a vegetation polygon (tree rows and trees buffered)",

@@ -140,37 +140,49 @@ def read_geojson_geometries(path: str | Path) -> list[BaseGeometry]:
     return _read_geojson(Path(path))[0]
 
 
-def _read_geojson(path: Path):
+def _read_geojson_shapes(path: Path, what: str) -> tuple[dict, list[BaseGeometry | None]]:
+    """A GeoJSON file's document and one shapely geometry per feature (None where it has none).
+
+    ``what`` names the file in errors ("footprint", "vegetation"). A FeatureCollection, a
+    single Feature and a bare geometry are all accepted.
+    """
     try:
         doc = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read footprint file {path}: {exc}") from exc
+        raise InputError(f"cannot read {what} file {path}: {exc}") from exc
     except json.JSONDecodeError as exc:
-        raise InputError(f"footprint file {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
+        raise InputError(f"{what} file {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
     if not isinstance(doc, dict) or "type" not in doc:
-        raise InputError(f"footprint file {path} is not GeoJSON (no 'type')")
+        raise InputError(f"{what} file {path} is not GeoJSON (no 'type')")
     if doc["type"] == "FeatureCollection":
         raw = [f.get("geometry") for f in doc.get("features") or []]
     elif doc["type"] == "Feature":
         raw = [doc.get("geometry")]
     else:
         raw = [doc]
-    geoms, skipped = [], 0
+    shapes: list[BaseGeometry | None] = []
     for i, gj in enumerate(raw):
         if not gj:
-            skipped += 1
+            shapes.append(None)
             continue
         try:
-            g = shape(gj)
+            shapes.append(shape(gj))
         except Exception as exc:  # shapely raises several types for malformed geometry
-            raise InputError(f"footprint file {path}: feature {i} has invalid geometry ({exc})") from exc
-        if g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty:
+            raise InputError(f"{what} file {path}: feature {i} has invalid geometry ({exc})") from exc
+    return doc, shapes
+
+
+def _read_geojson(path: Path):
+    doc, shapes = _read_geojson_shapes(path, "footprint")
+    geoms, skipped = [], 0
+    for g in shapes:
+        if g is not None and g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty:
             geoms.append(g)
         else:
             skipped += 1
     if skipped:
         log.info("%s: skipped %d features without polygon geometry", path.name, skipped)
-    return geoms, _geojson_crs(doc, path), {"features": len(raw), "skipped": skipped}
+    return geoms, _geojson_crs(doc, path), {"features": len(shapes), "skipped": skipped}
 
 
 def _read_osm(path: Path):
@@ -289,26 +301,10 @@ def _read_osm_vegetation(path: Path, with_trees: bool):
 
 def _read_geojson_vegetation(path: Path):
     """GeoJSON vegetation: every polygon, line (a tree row) and point (a tree) feature."""
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read vegetation file {path}: {exc}") from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"vegetation file {path} is not valid JSON: {exc.msg} at line {exc.lineno}") from exc
-    if not isinstance(doc, dict) or "type" not in doc:
-        raise InputError(f"vegetation file {path} is not GeoJSON (no 'type')")
-    raw = [f.get("geometry") for f in doc.get("features") or []] if doc["type"] == "FeatureCollection" else (
-        [doc.get("geometry")] if doc["type"] == "Feature" else [doc])
+    doc, shapes = _read_geojson_shapes(path, "vegetation")
     areas, lines, points, skipped = [], [], [], 0
-    for i, gj in enumerate(raw):
-        if not gj:
-            skipped += 1
-            continue
-        try:
-            g = shape(gj)
-        except Exception as exc:  # shapely raises several types for malformed geometry
-            raise InputError(f"vegetation file {path}: feature {i} has invalid geometry ({exc})") from exc
-        if g.is_empty:
+    for g in shapes:
+        if g is None or g.is_empty:
             skipped += 1
         elif g.geom_type in ("Polygon", "MultiPolygon"):
             areas.append(g)
@@ -318,7 +314,7 @@ def _read_geojson_vegetation(path: Path):
             points.append(g)
         else:
             skipped += 1
-    counts = {"features": len(raw), "areas": len(areas), "tree_rows": len(lines), "trees": len(points), "skipped": skipped}
+    counts = {"features": len(shapes), "areas": len(areas), "tree_rows": len(lines), "trees": len(points), "skipped": skipped}
     return areas, lines, points, _geojson_crs(doc, path), counts
 
 
