@@ -90,3 +90,35 @@ def compose(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple
         return np.eye(4), (np.zeros((6, 6)) if C0 is None else np.array(C0, dtype=float))
     D, C = chain(U, Q, C0)
     return D[-1], C[-1]
+
+
+def exp_se3(xi: np.ndarray) -> np.ndarray:
+    """Batched ``lie.exp_se3`` (GTSAM's ``Pose3.Expmap``, [rot, trans]): (m,6) -> (m,4,4)."""
+    xi = np.asarray(xi, dtype=float)
+    w, v = xi[:, :3], xi[:, 3:]
+    th2 = np.einsum("ij,ij->i", w, w)
+    th = np.sqrt(th2)
+    small = th2 < 1e-10
+    ths = np.where(small, 1.0, th)
+    # sin(t)/t, (1-cos t)/t^2, (t-sin t)/t^3 with their series where t is tiny
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
+    c = np.where(small, 1.0 / 6.0 - th2 / 120.0, (ths - np.sin(ths)) / ths**3)
+    W = _skew(w)
+    W2 = W @ W
+    out = np.zeros((len(xi), 4, 4))
+    out[:, :3, :3] = np.eye(3) + a[:, None, None] * W + b[:, None, None] * W2
+    V = np.eye(3) + b[:, None, None] * W + c[:, None, None] * W2
+    out[:, :3, 3] = (V @ v[:, :, None])[:, :, 0]
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def inv(T: np.ndarray) -> np.ndarray:
+    """Batched rigid inverse of (m,4,4)."""
+    Rt = np.swapaxes(T[:, :3, :3], 1, 2)
+    out = np.zeros_like(T)
+    out[:, :3, :3] = Rt
+    out[:, :3, 3] = -(Rt @ T[:, :3, 3:4])[:, :, 0]
+    out[:, 3, 3] = 1.0
+    return out

@@ -23,6 +23,7 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, register_estimator
+from aeromap_fg.backend.compose import chain
 
 
 @register_estimator("ekf")
@@ -41,6 +42,19 @@ class DelayedStateEKF(Estimator):
         inc, Q = self.increments[n], self.inc_covs[n]
         self._T.append(self._T[-1] @ inc)
         self._P.append(lie.propagate_cov(self._P[-1], inc, Q))
+        self._trim(n)
+
+    def _on_odometry_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> None:
+        """The same propagation for a run of steps: one batched chain (``backend.compose``)."""
+        n0, n1 = self._append_block(t_to, T, cov)
+        D, C = chain(T, cov, self._P[-1])
+        Tn = self._T[-1] @ D
+        self._T.extend(Tn)
+        self._P.extend(C)
+        self._record_causal_block(n0, Tn, {i: C[i - n0].copy() for i in self._causal_cov_due(n0, n1)})
+        self._trim(n1 - 1)
+
+    def _trim(self, n: int) -> None:
         t_oldest = self.times[n] - self.config.ekf.buffer_s
         # trim in blocks so that the amortised cost stays O(1) per step
         if self.times[self._first] >= t_oldest:
@@ -75,15 +89,25 @@ class DelayedStateEKF(Estimator):
 
     def _repropagate(self, k: int) -> None:
         n = self.times.n - 1
-        for idx in range(k + 1, n + 1):
-            i = idx - self._first
-            inc = self.increments[idx]
-            self._T[i] = self._T[i - 1] @ inc
-            self._P[i] = lie.propagate_cov(self._P[i - 1], inc, self.inc_covs[idx])
-            if idx in self._widened:
-                self._P[i] = self._P[i] + self._widened[idx]
-            for Z, R, _ in self._applied.get(idx, ()):
-                self._update(i, Z, R)
+        if n <= k:
+            return
+        # between two indices with a widening or an applied measurement the states are a
+        # plain odometry chain: composed in one batch from the state before it
+        marks = sorted(i for i in {*self._widened, *self._applied} if k < i <= n)
+        start = k
+        for end in [*marks, n]:
+            if end > start:
+                a, b = start + 1 - self._first, end + 1 - self._first
+                D, C = chain(self.increments.view[start + 1:end + 1], self.inc_covs.view[start + 1:end + 1],
+                             self._P[a - 1])
+                self._T[a:b] = list(self._T[a - 1] @ D)
+                self._P[a:b] = list(C)
+            if end in self._widened:
+                i = end - self._first
+                self._P[i] = self._P[i] + self._widened[end]
+            for Z, R, _ in self._applied.get(end, ()):
+                self._update(end - self._first, Z, R)
+            start = end
         self._repropagated_steps += n - k
 
     def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:

@@ -32,6 +32,9 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, register_estimator
+from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products
+from aeromap_fg.backend.compose import exp_se3 as batch_exp
+from aeromap_fg.backend.compose import inv as batch_inv
 
 
 def X(i: int) -> int:
@@ -105,6 +108,34 @@ class GraphSmoother(Estimator):
         self._pend_T = self._pend_T @ inc
         if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
             self._extend(n)
+
+    def _on_odometry_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> None:
+        """``_on_odometry`` for a run of steps: the pending chain since the newest key is
+        composed in batches that end at the next key time (where ``_extend`` adds the key)."""
+        kf = self.config.keyframe_interval_s - 1e-9
+        m = len(t_to)
+        pos = 0
+        while pos < m:
+            # first step at which a key is due (as _on_odometry tests it, step by step)
+            e = int(np.searchsorted(t_to[pos:], self.times[self._keys[-1]] + kf, side="left")) + pos
+            stop = min(e, m - 1)
+            n0, n1 = self._append_block(t_to[pos:stop + 1], T[pos:stop + 1], cov[pos:stop + 1])
+            D, C = chain(T[pos:stop + 1], cov[pos:stop + 1], self._pend_Q)
+            D = self._pend_T @ D
+            last = n1 if e >= m else n1 - 1  # steps recorded in a batch (a key step: after _extend)
+            if last > n0:
+                due = self._causal_cov_due(n0, last)
+                covs = {}
+                if due and self._L_P is None:
+                    self._L_P = self._marginal(self._keys[-1])
+                for i in due:
+                    covs[i] = lie.propagate_cov(self._L_P, D[i - n0], C[i - n0])
+                self._record_causal_block(n0, self._L_T @ D[:last - n0], covs)
+            self._pend_T, self._pend_Q = D[-1], C[-1]
+            if e < m:
+                self._extend(n1 - 1)
+                self._record_causal()
+            pos = stop + 1
 
     def _extend(self, k: int) -> None:
         """New newest key at odometry index k >= newest key."""
@@ -212,8 +243,8 @@ class GraphSmoother(Estimator):
             out[a:b + 1] = self._bridge(a, b, est[a], est[b])
         last = keys[-1]
         out[last] = est[last]
-        for i in range(last + 1, n):  # after the newest key: dead reckoning, as causal
-            out[i] = out[i - 1] @ self.increments[i]
+        if last + 1 < n:  # after the newest key: dead reckoning, as causal
+            out[last + 1:] = est[last] @ prefix_products(self.increments.view[last + 1:n])
         out[:keys[0]] = est[keys[0]]
         return out
 
@@ -226,24 +257,22 @@ class GraphSmoother(Estimator):
         i -> b), i.e. what the smoother itself would give a key at i without measurements.
         """
         m = b - a
-        F = np.empty((m + 1, 4, 4))
-        C = np.empty((m + 1, 6, 6))
-        F[0], C[0] = T_a, 0.0
-        for j in range(1, m + 1):
-            inc = self.increments[a + j]
-            F[j] = F[j - 1] @ inc
-            C[j] = lie.propagate_cov(C[j - 1], inc, self.inc_covs[a + j])
-        err = lie.log_se3(lie.inv_T(F[m]) @ T_b)
+        out = np.empty((m + 1, 4, 4))
+        out[0], out[m] = T_a, T_b
+        if m == 0:
+            return out
+        D, C = chain(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
+        F = T_a @ D  # F[j-1] = F_{a+j}
+        err = lie.log_se3(lie.inv_T(F[-1]) @ T_b)
         try:
-            w = np.linalg.solve(C[m] + _EPS_COV, err)
+            w = np.linalg.solve(C[-1] + _EPS_COV, err)
         except np.linalg.LinAlgError:
             w = np.zeros(6)
-        out = np.empty_like(F)
-        out[0], out[m] = T_a, T_b
-        D_ib = np.eye(4)
-        for j in range(m - 1, 0, -1):
-            D_ib = self.increments[a + j + 1] @ D_ib
-            out[j] = F[j] @ lie.exp_se3(C[j] @ (lie.adjoint_inv(D_ib).T @ w))
+        if m > 1:
+            Dj = D[:-1]  # a -> i for the inner poses i = a+1 .. b-1
+            Ai = adjoints_inv(batch_inv(Dj) @ D[-1])  # Ad(D_ib^-1)
+            xi = (C[:-1] @ (np.swapaxes(Ai, 1, 2) @ w)[:, :, None])[:, :, 0]
+            out[1:m] = F[:-1] @ batch_exp(xi)
         return out
 
     def _extra_stats(self) -> dict:
