@@ -18,10 +18,10 @@ from aeromap_fg.evaluation.loading import associate
 from aeromap_fg.evaluation.metrics import (
     accumulated_distances,
     apply_similarity,
-    error_statistics,
     nees,
     nees_values,
     rpe_at_length,
+    success_statistics,
     umeyama,
 )
 from aeromap_fg.io.trajectory import Trajectory
@@ -121,7 +121,6 @@ def evaluate_detailed(
                 D = np.diag([1, 1, 1, s, s, s])
                 cov = D @ cov @ D
         errors = np.linalg.norm(est_poses[:, :3, 3] - gt_poses[:, :3, 3], axis=1)
-        ok = errors < success_m
         gt_dist = accumulated_distances(gt_poses[:, :3, 3])
 
         rpe, rpe_notes, rpe_errors = {}, {}, {}
@@ -149,11 +148,7 @@ def evaluate_detailed(
             "path_length_m": float(gt_dist[-1]),
             "align": align,
             "alignment": alignment,
-            "success_m": float(success_m),
-            "n_success": int(ok.sum()),
-            "success_rate": float(ok.mean()),
-            "ape": error_statistics(errors),
-            "ape_successful": error_statistics(errors[ok]),
+            **success_statistics(errors, success_m),
             "rpe": rpe,
             "rpe_notes": rpe_notes,
             "rpe_settings": {"pose_relation": "translation_part", "delta_unit": "m", "all_pairs": True,

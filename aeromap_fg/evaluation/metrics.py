@@ -46,6 +46,21 @@ def error_statistics(errors: np.ndarray) -> dict | None:
     return stats
 
 
+def success_statistics(errors: np.ndarray, success_m: float) -> dict:
+    """The success block of a summary: threshold, count and rate below it, APE over all and over the successes.
+
+    One place for the keys (and their order) that a flight's summary and a pooled one share.
+    """
+    ok = errors < success_m
+    return {
+        "success_m": float(success_m),
+        "n_success": int(ok.sum()),
+        "success_rate": float(ok.mean()),
+        "ape": error_statistics(errors),
+        "ape_successful": error_statistics(errors[ok]),
+    }
+
+
 def umeyama(est_positions: np.ndarray, gt_positions: np.ndarray, with_scale: bool) -> tuple[np.ndarray, np.ndarray, float]:
     """Rotation, translation and scale mapping estimate positions onto ground truth (evo's Umeyama)."""
     from evo.core import geometry

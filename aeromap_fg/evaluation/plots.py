@@ -154,6 +154,19 @@ def _rpe_ylabel(percent: bool) -> str:
     return "translation RPE (% of length)" if percent else "translation RPE (m)"
 
 
+def _rpe_axes(ax, *, percent: bool, log: bool, empty: bool, grid_axis: str = "both") -> None:
+    """Axis labels, y scale, grid and the no-data note that the RPE-per-length figures share."""
+    ax.set_xlabel("segment length (m)")
+    ax.set_ylabel(_rpe_ylabel(percent) + (", log" if log else ""))
+    if log:
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(bottom=0)
+    ax.grid(True, axis=grid_axis, which="both" if log else "major")
+    if empty:
+        ax.text(0.5, 0.5, "no segment of the requested lengths", transform=ax.transAxes, ha="center")
+
+
 def _length_label(L: float) -> str:
     """``100``, ``500``, ``1k``, ``1.5k``: short enough for ticks at column width."""
     return f"{L / 1000:g}k" if L >= 1000 else f"{L:g}"
@@ -207,17 +220,9 @@ def rpe_box_figure(q: dict[str, dict[float, dict]], *, styles: dict[str, MethodS
             handles.append(art["boxes"][0] if art["boxes"] else None)
         ax.set_xticks(range(len(lengths)), [_length_label(L) for L in lengths])
         ax.set_xlim(-0.5, len(lengths) - 0.5)
-        ax.set_xlabel("segment length (m)")
-        ax.set_ylabel(_rpe_ylabel(percent) + (", log" if log else ""))
-        if log:
-            ax.set_yscale("log")
-        else:
-            ax.set_ylim(bottom=0)
-        ax.grid(True, axis="y", which="both" if log else "major")
         for i in range(1, len(lengths)):  # separate the length groups
             ax.axvline(i - 0.5, color="0.85", linewidth=0.5, zorder=0)
-        if not names:
-            ax.text(0.5, 0.5, "no segment of the requested lengths", transform=ax.transAxes, ha="center")
+        _rpe_axes(ax, percent=percent, log=log, empty=not names, grid_axis="y")
         ax.set_title(title or "RPE per segment length (box 25-75 %, whiskers 5-95 %)")
         legend_below(fig, [h for h in handles if h is not None], [nm for nm, h in zip(names, handles) if h is not None],
                      ncol=2 if w < 5 else 4)
@@ -268,15 +273,7 @@ def plot_rpe_lines(q: dict[str, dict[float, dict]], out_stem: str | Path, *, sty
             lines = ax.plot(Ls, med, color=st.color, linestyle=st.linestyle, marker=st.marker,
                             markersize=2.2 * fs.line_pt, markerfacecolor="white" if st.dashed else st.color, label=name)
             _tag([band, *lines], name)
-        ax.set_xlabel("segment length (m)")
-        ax.set_ylabel(_rpe_ylabel(percent) + (", log" if log else ""))
-        if log:
-            ax.set_yscale("log")
-        else:
-            ax.set_ylim(bottom=0)
-        ax.grid(True, which="both" if log else "major")
-        if not names:
-            ax.text(0.5, 0.5, "no segment of the requested lengths", transform=ax.transAxes, ha="center")
+        _rpe_axes(ax, percent=percent, log=log, empty=not names)
         ax.set_title(title or "RPE vs segment length (median, 25-75 % band)")
         legend_below(fig, *ax.get_legend_handles_labels())
     return _save(fig, out_stem, fs)

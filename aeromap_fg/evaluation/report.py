@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from aeromap_fg.evaluation.evaluator import MethodEvaluation, length_key
-from aeromap_fg.evaluation.metrics import error_statistics
+from aeromap_fg.evaluation.metrics import error_statistics, success_statistics
 from aeromap_fg.errors import InputError
 from aeromap_fg.evaluation.style import MethodStyle, assign, figure_style, order, select
 from aeromap_fg.evaluation.tables import dump_json, summary_rows, write_latex, write_tables
@@ -52,7 +52,6 @@ def aggregate(per_flight: dict[str, dict[str, MethodEvaluation]], lengths, succe
     out = {}
     for name, evs in methods.items():
         errors = np.concatenate([e.errors for e in evs])
-        ok = errors < success_m
         summaries = [e.summary for e in evs]
         rpe, notes = {}, {}
         for length in lengths:
@@ -86,11 +85,7 @@ def aggregate(per_flight: dict[str, dict[str, MethodEvaluation]], lengths, succe
             "duration_s": float(sum(s["duration_s"] for s in summaries)),
             "path_length_m": float(sum(s["path_length_m"] for s in summaries)),
             "align": summaries[0]["align"],
-            "success_m": float(success_m),
-            "n_success": int(ok.sum()),
-            "success_rate": float(ok.mean()),
-            "ape": error_statistics(errors),
-            "ape_successful": error_statistics(errors[ok]),
+            **success_statistics(errors, success_m),
             "rpe": rpe,
             "rpe_notes": notes,
             "kitti_drift": drift,
