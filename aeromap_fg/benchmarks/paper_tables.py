@@ -114,10 +114,24 @@ def main_online(args) -> int:
     return 0
 
 
+def _cell(v, nd: int = 2) -> str:
+    """A table number, or a dash where there is none."""
+    return "–" if v is None else f"{v:.{nd}f}"
+
+
+def _trajectory_cells(m: dict, rpe_lengths: tuple[str, ...] = ()) -> list[str]:
+    """A method's trajectory row cells: success < 50 m (%), mean and p95 3D over successes, RPE mean at each length."""
+    ape = m.get("ape_successful") or {}
+    rpe = m.get("rpe") or {}
+    cells = [_cell(100 * m["success_rate"]), _cell(ape.get("mean")), _cell(ape.get("p95"))]
+    for k in rpe_lengths:
+        v = rpe.get(k)
+        cells.append(_cell(v.get("mean") if isinstance(v, dict) else None))
+    return cells
+
+
 def render_online_markdown(summary: dict, seconds: float) -> str:
     """The online page: pooled rows, the issue's targets, per-flight rows, the offline rows."""
-    def cell(v, nd=2):
-        return "–" if v is None else f"{v:.{nd}f}"
 
     cfg = summary["config"]
     latency = "the front end's measured wall time" if cfg["latency_s"] is None else f"{cfg['latency_s']:g} s"
@@ -136,21 +150,15 @@ def render_online_markdown(summary: dict, seconds: float) -> str:
              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     per_flight = summary["per_flight"]
     for name, m in summary["trajectory"].items():
-        ape = m.get("ape_successful") or {}
-        rpe = m.get("rpe") or {}
-
-        def rpe_at(k):
-            v = rpe.get(k)
-            return cell(v.get("mean") if isinstance(v, dict) else None)
         n_bad = sum(1 for f in per_flight.values() if name in f and f[name]["lost_s"] > 30.0)
-        lines.append(f"| {name} | {cell(100 * m['success_rate'])} | {cell(ape.get('mean'))} | {cell(ape.get('p95'))} | "
-                     f"{rpe_at('100')} | {rpe_at('500')} | {cell(summary['lost_s_total'].get(name), 0)} | {n_bad} |")
+        row = [name, *_trajectory_cells(m, ("100", "500")), _cell(summary["lost_s_total"].get(name), 0), str(n_bad)]
+        lines.append("| " + " | ".join(row) + " |")
     lines += ["", "## Per flight: success < 50 m (%) / mean (m) / seconds > 50 m", ""]
     methods = list(summary["trajectory"])
     lines += ["| flight | duration (s) | " + " | ".join(methods) + " |", "|---|---:|" + "---:|" * len(methods)]
     for flight, rows in sorted(per_flight.items()):
         dur = next(iter(rows.values()))["duration_s"]
-        cells = [f"{cell(rows[m]['success_pct'], 1)} / {cell(rows[m]['mean_m'], 1)} / {cell(rows[m]['lost_s'], 0)}"
+        cells = [f"{_cell(rows[m]['success_pct'], 1)} / {_cell(rows[m]['mean_m'], 1)} / {_cell(rows[m]['lost_s'], 0)}"
                  if m in rows else "–" for m in methods]
         lines.append(f"| {flight} | {dur:.0f} | " + " | ".join(cells) + " |")
     same = summary.get("smoothed_equal_to_causal") or {}
@@ -167,22 +175,19 @@ def render_online_markdown(summary: dict, seconds: float) -> str:
             ok = st.pop("ok", 0)
             why = ", ".join(f"{k} {n}" for k, n in sorted(st.items(), key=lambda x: -x[1]))
             lines.append(f"| {f} | {v.get('frames')} | {ok} | {why} | {v.get('accepted')} | {v.get('rejected')} | "
-                         f"{v.get('reanchors')} | {cell(v.get('wall_s'), 0)} |")
+                         f"{v.get('reanchors')} | {_cell(v.get('wall_s'), 0)} |")
     off = summary.get("offline")
     if off:
         lines += ["", f"## Offline rows (`results/paper_tables.json`: {len(off['flights'])} flights, "
                   f"{off['total_km']:.1f} km, its own command on `results/paper_tables.md`)", "",
                   "| method | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|"]
         for name, m in off["trajectory"].items():
-            ape = m.get("ape_successful") or {}
-            lines.append(f"| {name} | {cell(100 * m['success_rate'])} | {cell(ape.get('mean'))} | {cell(ape.get('p95'))} |")
+            lines.append("| " + " | ".join([name, *_trajectory_cells(m)]) + " |")
     return "\n".join(lines) + "\n"
 
 
 def render_markdown(summary: dict, seconds: float) -> str:
     """Both tables in one Markdown page."""
-    def cell(v, nd=2):
-        return "–" if v is None else f"{v:.{nd}f}"
 
     command = " ".join(["python -m aeromap_fg.benchmarks.paper_tables", *sys.argv[1:]])
     lines = [f"# Paper tables on the simulated world ({len(summary['flights'])} flights, {summary['total_km']:.1f} km)", "",
@@ -193,18 +198,12 @@ def render_markdown(summary: dict, seconds: float) -> str:
              "", "## Single-frame localization", "",
              "| method | frames | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|---:|"]
     for label, s in summary["single_frame"].items():
-        lines.append(f"| {label} | {s['frames']} | {cell(s['success_pct'])} | {cell(s['mean_m'])} | {cell(s['p95_m'])} |")
+        lines.append(f"| {label} | {s['frames']} | {_cell(s['success_pct'])} | {_cell(s['mean_m'])} | {_cell(s['p95_m'])} |")
     lines += ["", "## Continuous trajectories (same measurements and odometry per flight)", "",
               "| method | success < 50 m (%) | mean 3D (m) | p95 3D (m) | RPE@100 m | RPE@500 m | RPE@1000 m |",
               "|---|---:|---:|---:|---:|---:|---:|"]
     for name, m in summary["trajectory"].items():
-        ape = m.get("ape_successful") or {}
-        rpe = m.get("rpe") or {}
-        def rpe_at(k):
-            v = rpe.get(k)
-            return cell(v.get("mean") if isinstance(v, dict) else None)
-        lines.append(f"| {name} | {cell(100 * m['success_rate'])} | {cell(ape.get('mean'))} | {cell(ape.get('p95'))} | "
-                     f"{rpe_at('100')} | {rpe_at('500')} | {rpe_at('1000')} |")
+        lines.append("| " + " | ".join([name, *_trajectory_cells(m, ("100", "500", "1000"))]) + " |")
     lines += ["", "Drift figure: `trajectory/rpe_vs_length.png`. Per-flight tables: `trajectory/per_flight.md`."]
     return "\n".join(lines) + "\n"
 
