@@ -335,22 +335,28 @@ def search_layout(width_m: float, extents_m: tuple[float, float], gsd_m: float, 
     """One tile (footprint margin + the search extents) when it fits ``max_tile_px`` at
     ``gsd_m``; else a grid of tiles of the largest search radius that fits (odd counts, so the
     prior's centre is the first tried; ``search_mode: tiles``, or ``auto`` while they number
-    at most ``max_search_tiles``); else one tile at a resolution lowered to fit (``coarse``)."""
+    at most ``max_search_tiles``, the GSD coarsened in x1.25 steps until they do); else one
+    tile at a resolution lowered to fit (``coarse``)."""
     hx, hy = extents_m
     foot = config.footprint_margin * width_m
     half = max(hx, hy)
     if (foot + 2 * half) / gsd_m <= config.max_tile_px:
         return SearchLayout("single", gsd_m, ((0.0, 0.0),), half)
-    capacity = 0.5 * (config.max_tile_px * gsd_m - foot)
-    if config.search_mode != "coarse" and capacity > 0.05 * foot:
-        nx, ny = _odd_ceil(hx / capacity), _odd_ceil(hy / capacity)
-        if config.search_mode == "tiles" or nx * ny <= config.max_search_tiles:
-            sub = max(hx / nx, hy / ny)
-            xs = [-hx + (2 * i + 1) * hx / nx for i in range(nx)]
-            ys = [-hy + (2 * j + 1) * hy / ny for j in range(ny)]
-            offsets = sorted(((x, y) for x in xs for y in ys), key=lambda o: (math.hypot(*o), o))
-            return SearchLayout("tiles", gsd_m, tuple(offsets), sub)
-    return SearchLayout("coarse", (foot + 2 * half) / config.max_tile_px, ((0.0, 0.0),), half)
+    coarse_gsd = (foot + 2 * half) / config.max_tile_px
+    # too many tiles at gsd_m: coarser steps (x 1.25) until they fit, before one coarse tile
+    g = gsd_m
+    while config.search_mode != "coarse" and g < coarse_gsd:
+        capacity = 0.5 * (config.max_tile_px * g - foot)
+        if capacity > 0.05 * foot:
+            nx, ny = _odd_ceil(hx / capacity), _odd_ceil(hy / capacity)
+            if config.search_mode == "tiles" or nx * ny <= config.max_search_tiles:
+                sub = max(hx / nx, hy / ny)
+                xs = [-hx + (2 * i + 1) * hx / nx for i in range(nx)]
+                ys = [-hy + (2 * j + 1) * hy / ny for j in range(ny)]
+                offsets = sorted(((x, y) for x in xs for y in ys), key=lambda o: (math.hypot(*o), o))
+                return SearchLayout("tiles", g, tuple(offsets), sub)
+        g *= 1.25
+    return SearchLayout("coarse", coarse_gsd, ((0.0, 0.0),), half)
 
 
 @dataclass(frozen=True)

@@ -370,7 +370,9 @@ def test_a_large_prior_region_is_searched_as_several_tiles(relief_world, camera,
     tiles = search_layout(100.0, (150.0, 60.0), 0.5, cfg)  # capacity (400 x 0.5 - 140) / 2 = 30 m per tile
     assert tiles.mode == "tiles" and tiles.offsets_m[0] == (0.0, 0.0) and len(tiles.offsets_m) == 5 * 3
     assert tiles.half_extent_m <= 30.0 + 1e-9
-    coarse = search_layout(100.0, (150.0, 60.0), 0.5, LocalizerConfig(max_tile_px=400, max_search_tiles=9))
+    fewer = search_layout(100.0, (150.0, 60.0), 0.5, LocalizerConfig(max_tile_px=400, max_search_tiles=9))
+    assert fewer.mode == "tiles" and len(fewer.offsets_m) <= 9 and fewer.gsd_m > 0.5  # coarser steps until 9 tiles fit
+    coarse = search_layout(100.0, (150.0, 60.0), 0.5, LocalizerConfig(max_tile_px=400, max_search_tiles=1))
     assert coarse.mode == "coarse" and coarse.gsd_m == pytest.approx((140.0 + 300.0) / 400)
     # end to end: a prior 1.5 footprint widths off, with a covariance that says so, is found in a
     # side tile (the centre tile then holds only a sliver of the footprint)
