@@ -7,7 +7,7 @@ mark); per-update times are CPU time (``time.process_time``), the totals both wa
 time, peak memory, the cost of the last tenth of the flight against the first tenth,
 and the error and consistency (ANEES) of the outputs.
 
-    python eval/backend_bench.py            # full replay (target: all three < 5 min)
+    python eval/backend_bench.py            # full replay (targets: docs/backend_speed.md)
     python eval/backend_bench.py --quick    # 10 minutes of flight
     python eval/backend_bench.py --lockout  # gate lock-out and re-acquisition on the real
                                             # trajectories in ../shared/data/trajectories
@@ -21,6 +21,7 @@ import multiprocessing as mp
 import os
 import platform
 import queue
+import sys
 import time
 from pathlib import Path
 
@@ -60,7 +61,9 @@ def _worker(name: str, args, queue) -> None:
     from aeromap_fg.backend import fuse, make_estimator
     from aeromap_fg.types import Estimate
 
+    t_in = time.perf_counter()
     gt, steps, meas = _inputs(args)
+    inputs_s = time.perf_counter() - t_in
     rss0 = _rss_mb("VmRSS")
     cfg = {"fixed_lag": {"lag_s": args.lag}}
     est = make_estimator(name, cfg)
@@ -74,12 +77,22 @@ def _worker(name: str, args, queue) -> None:
     ec = np.linalg.norm(res.causal.positions - gt.positions, axis=1)
     es = np.linalg.norm(res.smoothed.positions - gt.positions, axis=1)
     s = res.stats
+    t_out = time.perf_counter()
     if args.save_dir:
         d = Path(args.save_dir)
         d.mkdir(parents=True, exist_ok=True)
         np.savez(d / f"{name}.npz", t=res.causal.timestamps, causal=res.causal.poses, smoothed=res.smoothed.poses)
+    output_s = time.perf_counter() - t_out
+    diff = None
+    if args.compare_dir and (Path(args.compare_dir) / f"{name}.npz").exists():
+        ref = np.load(Path(args.compare_dir) / f"{name}.npz")
+        diff = {}
+        for k, traj in (("causal", res.causal), ("smoothed", res.smoothed)):
+            dd = np.linalg.norm(ref[k][:, :3, 3] - traj.positions, axis=1)
+            diff[k] = {"mean_m": float(dd.mean()), "max_m": float(dd.max())}
     queue.put({
-        "estimator": name, "total_s": wall, "cpu_s": cpu, "n_odometry": len(steps), "n_measurements": len(meas),
+        "estimator": name, "total_s": wall, "cpu_s": cpu, "inputs_s": inputs_s, "output_s": output_s,
+        "diff_to_reference": diff, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
         "reanchors": s["reanchors"], "keys": s.get("keys"),
         "update_ms": s["update_ms"], "odometry_ms": s["odometry_ms"],
@@ -153,6 +166,9 @@ def main() -> None:
     ap.add_argument("--out", default="results/backend_bench.json")
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--save-dir", default=None, help="write each estimator's causal and smoothed poses (npz) here")
+    ap.add_argument("--compare-dir", default=None, help="a --save-dir of an earlier run: print the position differences")
+    ap.add_argument("--reference", default="results/backend_bench_before.json",
+                    help="JSON of an earlier run (same options): its mean errors and times are printed alongside")
     ap.add_argument("--lockout", action="store_true", help="run the gate lock-out demonstration instead")
     args = ap.parse_args()
     if args.lockout:
@@ -183,26 +199,43 @@ def main() -> None:
     print(f"\nBack-end replay: {args.minutes:.0f} min, {length_km:.1f} km, odometry {args.rate:.0f} Hz "
           f"({rows[0]['n_odometry']} steps), {rows[0]['n_measurements']} measurements at 1 Hz, delay 0.2-1.0 s, "
           f"{args.outliers:.0%} outliers; fixed-lag lag {args.lag:g} s\n")
-    hdr = ("| estimator | total s (CPU s) | pose upd mean / p95 / max ms | odom step mean / p95 / max ms | last/first tenth "
-           "(upd, odom) | peak RSS MB | causal err mean / p95 m | smoothed err mean m | ANEES causal / smoothed | acc / rej |")
+    ref = {}
+    if args.reference and Path(args.reference).exists():
+        ref = {r["estimator"]: r for r in json.loads(Path(args.reference).read_text())["rows"]}
+        print(f"reference (\"before\"): {args.reference}\n")
+    hdr = ("| estimator | replay s (CPU s) | before s (CPU s) | inputs / outputs s | pose upd p50 / p95 / max ms | "
+           "odom step mean ms | last/first tenth (upd, odom) | peak RSS MB | causal err mean m (before) | "
+           "smoothed err mean m (before) | diff to before causal / smoothed mean (max) m | ANEES causal / smoothed | acc / rej |")
     print(hdr)
-    print("|" + "---|" * 10)
+    print("|" + "---|" * 13)
     for r in rows:
         u, o = r["update_ms"], r["odometry_ms"]
-        print(f"| {r['estimator']} | {r['total_s']:.1f} ({r['cpu_s']:.1f}) | {u['mean']:.3f} / {u['p95']:.3f} / {u['max']:.1f} | "
-              f"{o['mean']:.4f} / {o['p95']:.4f} / {o['max']:.2f} | {_fmt(r['update_tenths']['ratio'], '{:.2f}')}, "
-              f"{_fmt(r['odometry_tenths']['ratio'], '{:.2f}')} | {r['peak_rss_mb']:.0f} | "
-              f"{r['causal_err_m']['mean']:.2f} / {r['causal_err_m']['p95']:.2f} | {r['smoothed_err_m']['mean']:.2f} | "
+        b = ref.get(r["estimator"])
+        d = r["diff_to_reference"]
+        dtxt = "-" if d is None else (f"{d['causal']['mean_m']:.1e} ({d['causal']['max_m']:.1e}) / "
+                                      f"{d['smoothed']['mean_m']:.1e} ({d['smoothed']['max_m']:.1e})")
+        print(f"| {r['estimator']} | {r['total_s']:.1f} ({r['cpu_s']:.1f}) | "
+              f"{'-' if b is None else format(b['total_s'], '.1f') + ' (' + format(b['cpu_s'], '.1f') + ')'} | "
+              f"{r['inputs_s']:.1f} / {r['output_s']:.1f} | "
+              f"{_fmt(u.get('p50'))} / {u['p95']:.3f} / {u['max']:.1f} | {o['mean']:.4f} | "
+              f"{_fmt(r['update_tenths']['ratio'], '{:.2f}')}, {_fmt(r['odometry_tenths']['ratio'], '{:.2f}')} | "
+              f"{r['peak_rss_mb']:.0f} | {r['causal_err_m']['mean']:.3f} ({'-' if b is None else format(b['causal_err_m']['mean'], '.3f')}) | "
+              f"{r['smoothed_err_m']['mean']:.3f} ({'-' if b is None else format(b['smoothed_err_m']['mean'], '.3f')}) | {dtxt} | "
               f"{_fmt(r['anees_causal'], '{:.2f}')} / {_fmt(r['anees_smoothed'], '{:.2f}')} | {r['accepted']} / {r['rejected']} |")
     busy = sum(r["total_s"] for r in rows)
     cpu = sum(r["cpu_s"] for r in rows)
     load = os.getloadavg()[0]
-    print(f"\nall estimators: {busy:.1f} s of replay wall, {cpu:.1f} s CPU ({total:.1f} s wall incl. input generation "
-          f"per process; load average {load:.1f} on {os.cpu_count()} cores; per-update times are CPU ms); "
-          f"target < 300 s: {'met' if busy < 300 else 'NOT met'} (wall), {'met' if cpu < 300 else 'NOT met'} (CPU)")
+    io = sum(r["inputs_s"] + r["output_s"] for r in rows)
+    worst = max(r["total_s"] for r in rows)
+    ratio = max((r["update_tenths"]["ratio"] or 0.0) for r in rows)
+    print(f"\nall estimators: {busy:.1f} s of replay wall, {cpu:.1f} s CPU; {busy + io:.1f} s with inputs and outputs "
+          f"({total:.1f} s wall incl. process start-up); load average {load:.1f} on {os.cpu_count()} cores; "
+          f"per-update times are CPU ms.  Targets: each <= 10 s wall {'met' if worst <= 10 else 'NOT met'} "
+          f"(slowest {worst:.1f} s); all three incl. I/O <= 30 s {'met' if busy + io <= 30 else 'NOT met'}; "
+          f"update cost last/first tenth <= 1.5 {'met' if ratio <= 1.5 else 'NOT met'} (largest {ratio:.2f})")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"config": vars(args), "length_km": length_km, "replay_s_total": busy, "replay_cpu_s_total": cpu,
+    out.write_text(json.dumps({"command": "python " + " ".join(sys.argv), "config": vars(args), "length_km": length_km, "replay_s_total": busy, "replay_cpu_s_total": cpu,
                                "load_average": load, "wall_s": total,
                                "machine": {"platform": platform.platform(), "cpus": os.cpu_count()}, "rows": rows},
                               indent=2))

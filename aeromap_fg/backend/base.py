@@ -94,12 +94,15 @@ class OdometryBlock:
     the input of ``Estimator.add_odometry_block``, validated in a few array operations."""
 
     def __init__(self, t_from: np.ndarray, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray,
-                 names: Callable[[int], str] | None = None):
+                 names: Callable[[int], str] | None = None, checked_after: float | None = None):
         self.t_from = np.asarray(t_from, dtype=float)
         self.t_to = np.asarray(t_to, dtype=float)
-        self.T = np.array(T, dtype=float)
-        self.cov = np.array(cov, dtype=float)
+        # a slice of a block already validated (``checked_after``: the time it continues) is
+        # used as it is; anything else is copied, since validation normalises in place
+        self.T = np.asarray(T, dtype=float) if checked_after is not None else np.array(T, dtype=float)
+        self.cov = np.asarray(cov, dtype=float) if checked_after is not None else np.array(cov, dtype=float)
         self._names = names
+        self._checked_after = checked_after
 
     @classmethod
     def from_steps(cls, steps: list[OdometryStep], offset: int = 0) -> "OdometryBlock":
@@ -120,6 +123,8 @@ class OdometryBlock:
         """What ``add_odometry`` checks, for every step; rotations within 1e-12 of orthonormal
         kept, others re-orthonormalised, covariances symmetrised (as ``add_odometry`` does)."""
         m = len(self.t_to)
+        if self._checked_after is not None and self._checked_after == t_new:
+            return True
         if self.T.shape != (m, 4, 4) or self.cov.shape != (m, 6, 6) or self.t_from.shape != (m,):
             return False
         tf, tt = self.t_from, self.t_to
@@ -200,9 +205,10 @@ class _Grow:
 
 def _summary_ms(samples: list[float]) -> dict:
     if not samples:
-        return {"n": 0, "mean": None, "p95": None, "max": None, "total_s": 0.0}
+        return {"n": 0, "mean": None, "p50": None, "p95": None, "max": None, "total_s": 0.0}
     a = np.asarray(samples) * 1e3
-    return {"n": int(a.size), "mean": float(a.mean()), "p95": float(np.percentile(a, 95)), "max": float(a.max()),
+    return {"n": int(a.size), "mean": float(a.mean()), "p50": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "max": float(a.max()),
             "total_s": float(a.sum() / 1e3)}
 
 

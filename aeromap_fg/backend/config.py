@@ -123,12 +123,17 @@ class FixedLagConfig:
 
 @dataclass
 class Isam2Config:
-    """``gtsam.ISAM2`` relinearisation settings."""
+    """``gtsam.ISAM2`` relinearisation settings.
+
+    ``find_unused_factor_slots``: GTSAM then searches the factor vector from its start for a
+    free slot at every update, a cost that grows with the flight (docs/backend_speed.md);
+    iSAM2 frees a slot only when a late measurement splits a segment, so it is off."""
 
     relinearize_threshold: float = 0.01
     relinearize_skip: int = 1
     factorization: str = "CHOLESKY"
     partial_relinearization_check: bool = True
+    find_unused_factor_slots: bool = False
     extra_updates: int = 0
     final_iterations: int = 20
     smoothed_nees_samples: int = 200

@@ -89,6 +89,13 @@ def _replay(events, measurements, odometry_steps, estimator: Estimator, progress
             else:
                 estimator.add_pose(measurements[i], where=f"measurement {i} (t_capture={measurements[i].t_capture})")
         return
+    # validate the whole run once (as arrays); each block then only checks that it continues
+    whole = OdometryBlock(t_from, t_to, T, cov)
+    if whole.valid(float(t_from[0])):
+        T, cov = whole.T, whole.cov
+        checked = True
+    else:  # each block checks itself (and a bad one is replayed step by step for its message)
+        checked = False
     bar = tqdm(total=len(events), disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0)
     e = 0
     while e < len(events):
@@ -105,7 +112,8 @@ def _replay(events, measurements, odometry_steps, estimator: Estimator, progress
         a, b = i, events[f - 1][2] + 1
         estimator.add_odometry_block(OdometryBlock(
             t_from[a:b], t_to[a:b], T[a:b], cov[a:b],
-            lambda j, a=a: f"odometry step {a + j} (t_to={odometry_steps[a + j].t_to})"))
+            lambda j, a=a: f"odometry step {a + j} (t_to={odometry_steps[a + j].t_to})",
+            checked_after=(float(t_to[a - 1]) if a else float(t_from[0])) if checked else None))
         bar.update(f - e)
         e = f
     bar.close()

@@ -409,7 +409,7 @@ class Isam2Smoother(GraphSmoother):
         # check for relinearisation only where the update touched the Bayes tree: the
         # full check visits every variable of the flight at each update
         params.enablePartialRelinearizationCheck = c.partial_relinearization_check
-        params.findUnusedFactorSlots = True
+        params.findUnusedFactorSlots = c.find_unused_factor_slots
         self._isam = gtsam.ISAM2(params)
         super()._on_initialize(T0, P0)
 
