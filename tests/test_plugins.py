@@ -20,10 +20,11 @@ def _broken_ep(name: str) -> SimpleNamespace:
 
 
 def test_every_family_lists_its_builtins_without_importing_them():
-    assert MATCHERS.builtin_names()[:2] == ["auto", "sift"]
-    assert ADAPTERS.builtin_names() == ["none", "fourier-mellin", "learned"]
-    assert set(ODOMETRY.builtin_names()) == {"ref-odom", "file", "orb-vo"}
-    assert set(ESTIMATORS.builtin_names()) == {"ekf", "fixed-lag", "isam2"}
+    # (other tests may register classes of their own at run time: those come after these)
+    assert MATCHERS.builtin_names()[:5] == ["auto", "sift", "aliked-lightglue", "xfeat-lighterglue", "roma"]
+    assert ADAPTERS.builtin_names()[:3] == ["none", "fourier-mellin", "learned"]
+    assert ODOMETRY.builtin_names()[:3] == ["ref-odom", "file", "orb-vo"]
+    assert ESTIMATORS.builtin_names()[:3] == ["ekf", "fixed-lag", "isam2"]
     # every lazy target resolves to what it names (a typo here would only show when chosen)
     for registry in FAMILIES.values():
         for name in registry.builtin_names():
