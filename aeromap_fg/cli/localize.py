@@ -13,7 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "localize",
         help="register every N-th frame of a flight against its site: a measurements CSV of body poses",
         description=(
-            "Each frame's map tile is centred at a coarse prior: the flight's reference pose (gt.tum) at the "
+            "Each frame's map tile is centred at a coarse prior: the flight's reference pose (gt.tum, or gnss.csv for an imported flight) at the "
             "frame time plus a seeded random horizontal error of --prior-sigma metres per axis and a heading "
             "error of --heading-sigma degrees. Failed frames keep their timestamp and give the reason in 'status' "
             "(an unreadable or truncated image: 'unreadable_image', with a warning; the flight goes on). "

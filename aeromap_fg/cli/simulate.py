@@ -1,4 +1,4 @@
-"""``aeromap-fg simulate``: write synthetic sites and flights (presets tiny, default, terra3d)."""
+"""``aeromap-fg simulate``: write synthetic sites and flights from a preset (aeromap_fg/configs/sim/) or YAML."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="simulate synthetic sites and UAV flights with exact ground truth",
         description="Writes OUT/sites/NAME/ (site directories + truth/) and OUT/flights/NAME/ (flight directories).",
     )
-    p.add_argument("--config", default="default", help="preset name (tiny, default, terra3d) or a YAML file")
+    p.add_argument("--config", default="default", help="preset name (tiny, default, terra3d, naip_nd, lowalt: aeromap_fg/configs/sim/) or a YAML file")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--seed", type=int, default=None, help="random seed (overrides the config's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -48,17 +48,10 @@ def _finish(T_centred: np.ndarray, centre: np.ndarray, X: np.ndarray, px: np.nda
     return PnPResult(T, cov, inliers, float(np.sqrt(np.mean(np.sum(r**2, axis=1)))), sigma, solver)
 
 
-def homography_pose(
-    pixels: np.ndarray, map_uv: np.ndarray, map_px_to_enu: np.ndarray, ground_height: float, K: np.ndarray, dist=None,
-    threshold_px: float = 4.0, min_inliers: int = 8, min_sigma_px: float = 0.5,
-) -> PnPResult | None:
-    """Planar baseline: pose from image pixels matched to map pixels, ground flat at ``ground_height``.
-
-    The MAGSAC homography is fitted image -> map pixels (``threshold_px`` in map pixels;
-    OpenCV's USAC fails on metric, zero-centred plane coordinates) and composed with the
-    map's pixel -> (E, N) affine ``map_px_to_enu``.
-    """
-    K = np.asarray(K, float)
+def _image_to_map_homography(pixels: np.ndarray, map_uv: np.ndarray, K: np.ndarray, dist, threshold_px: float,
+                             min_inliers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """MAGSAC homography from undistorted image pixels to map pixels: (H, inlier mask,
+    undistorted pixels, map pixels), or None with fewer than ``min_inliers`` inliers."""
     px = undistort_pixels(pixels, K, dist)
     uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
     if len(uv) < max(min_inliers, 4):
@@ -72,6 +65,24 @@ def homography_pose(
     inliers = mask.reshape(-1).astype(bool)
     if inliers.sum() < min_inliers:
         return None
+    return H, inliers, px, uv
+
+
+def homography_pose(
+    pixels: np.ndarray, map_uv: np.ndarray, map_px_to_enu: np.ndarray, ground_height: float, K: np.ndarray, dist=None,
+    threshold_px: float = 4.0, min_inliers: int = 8, min_sigma_px: float = 0.5,
+) -> PnPResult | None:
+    """Planar baseline: pose from image pixels matched to map pixels, ground flat at ``ground_height``.
+
+    The MAGSAC homography is fitted image -> map pixels (``threshold_px`` in map pixels;
+    OpenCV's USAC fails on metric, zero-centred plane coordinates) and composed with the
+    map's pixel -> (E, N) affine ``map_px_to_enu``.
+    """
+    K = np.asarray(K, float)
+    fit = _image_to_map_homography(pixels, map_uv, K, dist, threshold_px, min_inliers)
+    if fit is None:
+        return None
+    H, inliers, px, uv = fit
     en = project_points(np.asarray(map_px_to_enu, float), uv)
     centre_en = np.median(en[inliers], axis=0)
     to_plane = np.array([[1.0, 0, -centre_en[0]], [0, 1.0, -centre_en[1]], [0, 0, 1.0]]) @ np.asarray(map_px_to_enu, float)
@@ -96,16 +107,10 @@ def footprint_pnp_pose(
     homography is fitted in map pixels with ``threshold_px`` scaled by the caller.
     """
     K = np.asarray(K, float)
-    px = undistort_pixels(pixels, K, dist)
-    uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
-    if len(uv) < max(min_inliers, 4):
+    fit = _image_to_map_homography(pixels, map_uv, K, dist, threshold_px, min_inliers)
+    if fit is None:
         return None
-    try:
-        H, mask = cv2.findHomography(px.reshape(-1, 1, 2), uv.reshape(-1, 1, 2), cv2.USAC_MAGSAC, threshold_px, maxIters=2000, confidence=0.999)
-    except cv2.error:
-        return None
-    if H is None or mask is None or mask.sum() < min_inliers:
-        return None
+    H, mask, px, uv = fit
     w, h = image_wh
     corners_px = np.array([[0.0, 0.0], [w - 1.0, 0.0], [w - 1.0, h - 1.0], [0.0, h - 1.0]])
     corners_uv = project_points(H, corners_px)

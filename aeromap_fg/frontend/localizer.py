@@ -72,16 +72,15 @@ class LocalizerConfig:
     # (eval/registration.py NAME+flip, NAME+turns)
     yaw_check_inliers: int = 30
     # 180: the log-polar spectrum's point symmetry; 90 / 270: street grids and field patterns
-    # (measured: eval/registration.py NAME+turns against NAME+flip, results/frontend/registration.md)
+    # (why these: docs/experiments.md, "yaw check")
     yaw_check_offsets_deg: tuple = (90.0, 180.0, 270.0)
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     vegetation_mask: bool = True  # also drop matches on the site's vegetation layer (tree crowns)
     vegetation_dilate_m: float = 1.0
-    osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades); measured in eval
+    osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades)
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
-    # up to this height (0 = footprints only; a site without satellite_view has no lean). Off by
-    # default: on the terra3d subset a 30 m sweep gave 74.4 % / 2.18 m against 75.2 % / 2.05 m
-    # without (SIFT; eval/single_frame.py, results/frontend/single_frame.md)
+    # up to this height (0 = footprints only; a site without satellite_view has no lean); off by
+    # default, because it did not help (docs/experiments.md, "lean sweep")
     osm_lean_height_m: float = 0.0
     footprint_margin: float = 1.4  # rectified tile side = margin x footprint width + 2 x search radius
     prior_radius_m: float = 25.0  # search radius when localize() gets no prior covariance

@@ -434,3 +434,26 @@ def load_site(path: str | Path) -> Site:
         metadata=meta,
         vegetation=veg,
     )
+
+
+def format_info(info: dict) -> str:
+    """``Site.info()`` as the aligned lines ``aeromap-fg site info`` prints."""
+    e0, n0, e1, n1 = info["bounds_enu"]
+    lon0, lat0, lon1, lat1 = info["bounds_wgs84"]
+    fmt = lambda x: "n/a" if x is None else f"{x:.2f}"  # noqa: E731
+    lines = [
+        f"site        {info['name']}  ({info['path']})",
+        f"origin      lat {info['origin']['lat']:.7f}  lon {info['origin']['lon']:.7f}  h {info['origin']['h']:.2f} m",
+        f"crs         {info['crs']}",
+        f"grid        {info['width']} x {info['height']} px at {info['gsd_m']:g} m/px  ({info['extent_m'][0]:.1f} x {info['extent_m'][1]:.1f} m)",
+        f"extent ENU  E {e0:.2f} .. {e1:.2f}  N {n0:.2f} .. {n1:.2f} m",
+        f"extent WGS  lon {lon0:.7f} .. {lon1:.7f}  lat {lat0:.7f} .. {lat1:.7f}",
+        f"DEM         {fmt(info['dem_min_m'])} .. {fmt(info['dem_max_m'])} m ellipsoidal  (valid {100 * info['dem_valid_fraction']:.1f}%)",
+        f"vertical    {info['vertical']}",
+        f"buildings   {100 * info['building_fraction']:.2f}% of the map, {info['n_footprints']} footprints",
+        f"vegetation  " + (f"{100 * info['vegetation_fraction']:.2f}% of the map" if info.get("has_vegetation") else "no layer"),
+        f"satellite   {info['satellite_bands']} bands, "
+        + ("true orthophoto (no satellite_view)" if not info["satellite_view"] else
+           f"seen {info['satellite_view']['off_nadir_deg']:g} deg off nadir from azimuth {info['satellite_view']['azimuth_deg']:g} deg"),
+    ]
+    return "\n".join(lines)

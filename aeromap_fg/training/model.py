@@ -37,8 +37,8 @@ class ScaleYawNet(nn.Module):
         # torchvision builds MobileNetV3 with BatchNorm momentum 0.01 (tuned for long ImageNet
         # runs).  Trained from scratch for a few thousand steps, the running statistics then
         # lag the fast-changing weights, so the eval-mode (and ONNX) network is far worse than
-        # the one being trained (measured: held-out median |log s| 0.29 in eval mode vs 0.20
-        # with batch statistics after 150 steps).  PyTorch's default 0.1 tracks them.
+        # the one being trained (docs/experiments.md, "BatchNorm momentum").  PyTorch's default
+        # 0.1 tracks them.
         for mod in self.encoder.modules():
             if isinstance(mod, nn.BatchNorm2d):
                 mod.momentum = BN_MOMENTUM

@@ -113,8 +113,8 @@ class PairSpec:
     photometric: bool = True
     # per-image blur probability and maximum per-pixel noise std (at jitter strength 1; the
     # map tile gets half).  Both default to 0: they wipe out the fine texture that tells the
-    # two images' ground resolutions apart, and with them on (0.3, 0.03) the training loss
-    # of the from-scratch network stayed at chance (measured on same-year, scale-only pairs).
+    # two images' ground resolutions apart, and with them on the training loss of the
+    # from-scratch network stayed at chance (docs/experiments.md, "training augmentation").
     blur_prob: float = 0.0
     pixel_noise: float = 0.0
     max_tries: int = 200
