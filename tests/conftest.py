@@ -25,3 +25,21 @@ def shared_path(*parts: str) -> Path:
 @pytest.fixture
 def shared_data() -> Path:
     return shared_path()
+
+
+@pytest.fixture(scope="session")
+def rasters(tmp_path_factory):
+    """A 120 x 120 m satellite (random texture) and flat DEM at 500 m, UTM 32N, 1 m/px."""
+    import numpy as np
+    import rasterio
+    from pyproj import Transformer
+    from rasterio.transform import from_origin
+
+    d = tmp_path_factory.mktemp("rasters")
+    x0, y0 = Transformer.from_crs("EPSG:4326", "EPSG:32632", always_xy=True).transform(8.0, 47.0)
+    prof = dict(driver="GTiff", width=120, height=120, crs="EPSG:32632", transform=from_origin(x0 - 60, y0 + 60, 1.0, 1.0))
+    with rasterio.open(d / "sat.tif", "w", count=3, dtype="uint8", **prof) as dst:
+        dst.write(np.random.default_rng(0).integers(0, 255, (3, 120, 120), dtype=np.uint8))
+    with rasterio.open(d / "dem.tif", "w", count=1, dtype="float32", **prof) as dst:
+        dst.write(np.full((1, 120, 120), 500.0, np.float32))
+    return d

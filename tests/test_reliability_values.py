@@ -163,22 +163,6 @@ def test_coverage_is_the_associated_span_over_the_reference_span():
 
 
 # ---------------------------------------------------------------- 4. site build --origin far from the layers
-@pytest.fixture(scope="module")
-def rasters(tmp_path_factory):
-    import rasterio
-    from pyproj import Transformer
-    from rasterio.transform import from_origin
-
-    d = tmp_path_factory.mktemp("rasters")
-    x0, y0 = Transformer.from_crs("EPSG:4326", "EPSG:32632", always_xy=True).transform(8.0, 47.0)
-    prof = dict(driver="GTiff", width=120, height=120, crs="EPSG:32632", transform=from_origin(x0 - 60, y0 + 60, 1.0, 1.0))
-    with rasterio.open(d / "sat.tif", "w", count=3, dtype="uint8", **prof) as dst:
-        dst.write(np.random.default_rng(0).integers(0, 255, (3, 120, 120), dtype=np.uint8))
-    with rasterio.open(d / "dem.tif", "w", count=1, dtype="float32", **prof) as dst:
-        dst.write(np.full((1, 120, 120), 500.0, np.float32))
-    return d
-
-
 def _site(rasters, out, *extra: str) -> list[str]:
     return ["site", "build", "--satellite", str(rasters / "sat.tif"), "--dem", str(rasters / "dem.tif"),
             "--gsd", "4", "--out", str(out), *extra]
