@@ -1,33 +1,18 @@
-"""eval/registration.py: per-bin breakdown, the confidence gate (same test as the localizer), gate calibration."""
+"""aeromap_fg.benchmarks.registration: per-bin breakdown, the confidence gate (same test as the localizer), gate calibration."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import REPO_ROOT
-
-
-def _load_bench():
-    name = "aeromap_eval_registration"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "eval" / "registration.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod  # dataclasses resolve their module through sys.modules
-    spec.loader.exec_module(mod)
-    return mod
-
-
-reg = _load_bench()
-
-from aeromap_fg.frontend.adapters import AdapterResult, ScaleYawAdapter  # noqa: E402
+from aeromap_fg.benchmarks.registration import datasets, gate, modes, pair, summary
+from aeromap_fg.benchmarks.registration import report as tables
+from aeromap_fg.frontend.adapters import AdapterResult, ScaleYawAdapter
+from aeromap_fg.frontend.localizer import LocalizerConfig
 
 
 class FixedAdapter(ScaleYawAdapter):
@@ -57,7 +42,7 @@ def _row(pair, abs_yaw, scale, success, **kw):
 def test_breakdown_by_yaw_and_scale_bins_counts_edges_into_the_upper_bin():
     rows = [_row(0, 10, 0.75, True), _row(1, 45.0, 0.9, False), _row(2, 60, 1.0, True), _row(3, 89.9, 1.1, True),
             _row(4, 90.0, 1.3, False), _row(5, 180.0, 1.39, True), _row(6, 135.0, 0.7, False)]
-    s = reg.summarize(rows, reg.naip_bin_spec())
+    s = summary.summarize(rows, summary.naip_bin_spec())
     assert s["n"] == 7 and s["success_rate"] == pytest.approx(4 / 7)
     yaw = s["by_yaw"]
     assert list(yaw) == ["0-45", "45-90", "90-135", "135-180"]
@@ -72,37 +57,37 @@ def test_breakdown_by_yaw_and_scale_bins_counts_edges_into_the_upper_bin():
 
 
 def test_empty_bin_has_no_rate_and_agl_terciles_split_the_cases():
-    spec = reg.agl_bin_spec([100, 110, 120, 200, 210, 220, 300, 310, 320])
+    spec = summary.agl_bin_spec([100, 110, 120, 200, 210, 220, 300, 310, 320])
     key, inner, labels = spec["agl"]
     assert key == "agl_m" and len(labels) == 3
     rows = [_row(i, 5.0, 1.0, i % 2 == 0, agl_m=a) for i, a in enumerate([100, 110, 120, 200, 210, 220, 300, 310, 320])]
-    s = reg.summarize(rows, spec)
+    s = summary.summarize(rows, spec)
     assert [v["n"] for v in s["by_agl"].values()] == [3, 3, 3]
     assert [v["n_success"] for v in s["by_agl"].values()] == [2, 1, 2]
     assert s["by_yaw"]["90-135"] == {"n": 0, "n_success": 0, "success_rate": None}
 
 
 def test_wrap_and_yaw_error():
-    assert reg.wrap_deg(190.0) == pytest.approx(-170.0)
-    assert reg.wrap_deg(-180.0) == 180.0 and reg.wrap_deg(540.0) == 180.0
-    assert abs(reg.wrap_deg(359.0 - 1.0)) == pytest.approx(2.0)
+    assert pair.wrap_deg(190.0) == pytest.approx(-170.0)
+    assert pair.wrap_deg(-180.0) == 180.0 and pair.wrap_deg(540.0) == 180.0
+    assert abs(pair.wrap_deg(359.0 - 1.0)) == pytest.approx(2.0)
 
 
 # ------------------------------------------------------------------ gating
 def test_parse_mode():
-    assert reg.parse_mode("none") == ("none", None)
-    assert reg.parse_mode("fourier-mellin@0.25") == ("fourier-mellin", 0.25)
+    assert modes.parse_mode("none") == ("none", None)
+    assert modes.parse_mode("fourier-mellin@0.25") == ("fourier-mellin", 0.25)
     for bad in ("fourier-mellin@x", "none@0.2", "true@0.1", "fourier-mellin@nan"):
         with pytest.raises(ValueError):
-            reg.parse_mode(bad)
+            modes.parse_mode(bad)
 
 
 def test_gated_rectifier_falls_back_to_none_below_the_confidence_and_shares_the_estimate():
     fake = FixedAdapter(scale=1.2, yaw=0.5, confidence=0.3)
     cache: dict = {}
-    plain = reg.Rectifier("fourier-mellin", adapter=fake, cache=cache)
-    low = reg.Rectifier("fourier-mellin@0.25", adapter=fake, cache=cache)
-    high = reg.Rectifier("fourier-mellin@0.35", adapter=fake, cache=cache)
+    plain = modes.Rectifier("fourier-mellin", adapter=fake, cache=cache)
+    low = modes.Rectifier("fourier-mellin@0.25", adapter=fake, cache=cache)
+    high = modes.Rectifier("fourier-mellin@0.35", adapter=fake, cache=cache)
     args = (_rgb(0), _rgb(1), 100.0, 0.9, 0.4)
     r0 = plain(*args, key=7)
     r1 = low(*args, key=7)
@@ -112,15 +97,15 @@ def test_gated_rectifier_falls_back_to_none_below_the_confidence_and_shares_the_
     assert (r1.scale, r1.yaw, r1.fallback) == (pytest.approx(1.2), pytest.approx(0.5), False)  # 0.3 >= 0.25
     assert (r2.scale, r2.yaw, r2.fallback) == (1.0, 0.0, True)  # 0.3 < 0.35: as none (prior heading 0)
     assert r2.adapter_scale == pytest.approx(1.2) and r2.confidence == pytest.approx(0.3)
-    none = reg.Rectifier("none")(*args)
+    none = modes.Rectifier("none")(*args)
     assert (none.scale, none.yaw, none.fallback, none.confidence) == (1.0, 0.0, True, None)
-    true = reg.Rectifier("true")(*args)
+    true = modes.Rectifier("true")(*args)
     assert (true.scale, true.yaw, true.fallback) == (0.9, 0.4, False)
 
 
 def test_non_finite_estimate_falls_back_even_ungated():
     fake = FixedAdapter(scale=float("nan"), yaw=0.5, confidence=0.9)
-    r = reg.Rectifier("fourier-mellin", adapter=fake)(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
+    r = modes.Rectifier("fourier-mellin", adapter=fake)(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
     assert r.fallback and r.scale == 1.0
 
 
@@ -138,7 +123,7 @@ def test_gate_is_the_localizers_min_adapter_confidence(conf, gate):
     loc = Localizer(site, SimCamera(), {"min_adapter_confidence": gate, "osm_mask": False}, matcher=object(), adapter=fake)
     _, yaw, scale, c = loc.rectification(_rgb(4, 240), body_pose(0.0, 0.0, 100.0, 0.3), 100.0)
     localizer_fell_back = math.isnan(scale)
-    bench = reg.Rectifier(f"fourier-mellin@{gate}", adapter=FixedAdapter(0.8, 1.0, conf))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
+    bench = modes.Rectifier(f"fourier-mellin@{gate}", adapter=FixedAdapter(0.8, 1.0, conf))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0)
     assert bench.fallback == localizer_fell_back == (conf < gate)
     assert c == pytest.approx(conf)
 
@@ -167,7 +152,7 @@ def _one_pair():
     prior = centre + np.array([4.0, -3.0])
     u, v = site.grid.enu_to_pixel(centre[0], centre[1])
     north_up = lambda: site.tile(prior, view_m, view_px)  # noqa: E731
-    rectified = lambda sc, yw: reg.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+    rectified = lambda sc, yw: datasets.naip_match_tile(site, prior, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
     return SimpleNamespace(view=view, view_m=view_m, s=s, yaw=yaw, truth_px=np.array([float(u), float(v)]),
                            north_up=north_up, rectified=rectified)
 
@@ -191,21 +176,21 @@ def test_evaluate_pair_true_rectification_succeeds_and_a_fallback_reuses_the_non
     common = dict(match_cache=cache, matcher_name="sift", fallback_tile=lambda: p.rectified(1.0, 0.0), footprint_m=p.view_m)
 
     def run(rect):
-        return reg.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
+        return pair.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
                                  key=0, **common)
 
-    true_row = run(reg.Rectifier("true"))
+    true_row = run(modes.Rectifier("true"))
     assert true_row["success"] and true_row["centre_error_m"] < 3.0 and true_row["n_inliers"] >= 12
     assert true_row["true_yaw_deg"] == pytest.approx(70.0) and true_row["abs_yaw_deg"] == pytest.approx(70.0)
     assert true_row["yaw_error_deg"] == pytest.approx(0.0, abs=1e-9) and true_row["scale_ratio"] == pytest.approx(1.0)
-    none_row = run(reg.Rectifier("none"))
+    none_row = run(modes.Rectifier("none"))
     assert none_row["yaw_error_deg"] == pytest.approx(70.0) and none_row["confidence"] is None
     assert matcher.calls == 2
-    gated = run(reg.Rectifier("fourier-mellin@0.5", adapter=FixedAdapter(0.5, 3.0, 0.2)))
+    gated = run(modes.Rectifier("fourier-mellin@0.5", adapter=FixedAdapter(0.5, 3.0, 0.2)))
     assert matcher.calls == 2  # the fallback matched the same tile as none: reused, not re-matched
     assert gated["fallback"] and gated["n_inliers"] == none_row["n_inliers"] and gated["success"] == none_row["success"]
     assert gated["adapter_scale"] == pytest.approx(0.5) and gated["confidence"] == pytest.approx(0.2)
-    wrong = run(reg.Rectifier("fourier-mellin", adapter=FixedAdapter(1.1, yaw + math.pi, 0.9)))  # 180 deg off
+    wrong = run(modes.Rectifier("fourier-mellin", adapter=FixedAdapter(1.1, yaw + math.pi, 0.9)))  # 180 deg off
     assert matcher.calls == 3 and not wrong["fallback"] and wrong["yaw_error_deg"] == pytest.approx(180.0)
 
 
@@ -217,8 +202,8 @@ def test_yaw_check_matches_the_turned_tile_when_the_adapter_yaw_is_off_by_a_half
 
     def run(mode, adapter_yaw):
         matcher = UprightOnlyMatcher()
-        rect = reg.Rectifier(mode, adapter=FixedAdapter(p.s, adapter_yaw, 0.9))
-        row = reg.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
+        rect = modes.Rectifier(mode, adapter=FixedAdapter(p.s, adapter_yaw, 0.9))
+        row = pair.evaluate_pair(matcher, rect, p.view, p.north_up, p.rectified, p.view_m, p.s, p.yaw, p.truth_px, 1.0, 10.0,
                                 key=0, footprint_m=p.view_m)
         return row, matcher.calls
 
@@ -229,7 +214,7 @@ def test_yaw_check_matches_the_turned_tile_when_the_adapter_yaw_is_off_by_a_half
     assert checked["yaw_error_deg"] == pytest.approx(0.0, abs=1e-6) and checked["centre_error_m"] < 3.0
     assert checked["ms_total"] >= checked["ms_adapter"] + checked["ms_match"] and checked["ms_match"] > 0
     right, calls = run("fixed+flip", yaw)  # weak (< yaw_check_inliers) but right: the worse flip does not replace it
-    assert right["n_inliers"] < reg.LocalizerConfig().yaw_check_inliers and calls == 2
+    assert right["n_inliers"] < LocalizerConfig().yaw_check_inliers and calls == 2
     assert right["success"] and right["yaw_offset_deg"] == 0.0 and right["n_inliers"] == run("fixed", yaw)[0]["n_inliers"]
     # +turns: 90, 180, 270 in turn; an adapter 100 deg off is recovered (to 10 deg) by the first turn ...
     quarter, calls = run("fixed+turns", yaw - math.radians(100.0))
@@ -237,7 +222,7 @@ def test_yaw_check_matches_the_turned_tile_when_the_adapter_yaw_is_off_by_a_half
     # ... and, the right tile being weak here, the other two are tried as well and lose to it
     assert calls == 4 and quarter["yaw_hypotheses"] == 4
     with pytest.raises(ValueError, match="ambiguities"):
-        reg.Rectifier("none+flip")
+        modes.Rectifier("none+flip")
 
 
 # ------------------------------------------------------------------ calibration
@@ -251,28 +236,28 @@ def _report(year, none_success, fm_conf, fm_success, matcher="sift"):
 def test_calibrate_gate_maximises_mean_success_and_prefers_the_lowest_threshold():
     rep = _report("2012", [True, True, False, False], [0.1, 0.5, 0.2, 0.6], [False, True, False, True])
     # thresholds: 0 -> [0,1,0,1]; 0.15, 0.35, 0.55 -> [1,1,0,1]; above 0.6 -> none [1,1,0,0]
-    np.testing.assert_array_equal(reg.gated_success(rep["results"]["sift|none"]["rows"], rep["results"]["sift|fourier-mellin"]["rows"], 0.35),
+    np.testing.assert_array_equal(gate.gated_success(rep["results"]["sift|none"]["rows"], rep["results"]["sift|fourier-mellin"]["rows"], 0.35),
                                   [True, True, False, True])
-    cal = reg.calibrate_gate([rep], "fourier-mellin")
+    cal = gate.calibrate_gate([rep], "fourier-mellin")
     assert cal["threshold"] == pytest.approx(0.15) and cal["mean_success"] == pytest.approx(0.75)
     assert cal["ungated_mean_success"] == pytest.approx(0.5) and cal["none_mean_success"] == pytest.approx(0.5)
     # a second year where only a high gate helps moves the optimum up (mean over both groups)
     rep2 = _report("2009", [True, True, True, False], [0.3, 0.4, 0.45, 0.7], [False, False, False, True])
-    cal2 = reg.calibrate_gate([rep, rep2], "fourier-mellin")
+    cal2 = gate.calibrate_gate([rep, rep2], "fourier-mellin")
     assert cal2["threshold"] == pytest.approx(0.475) and cal2["mean_success"] == pytest.approx((0.75 + 1.0) / 2)
     # per matcher: a matcher that gains from every estimate keeps no gate
     rep3 = _report("2012", [False] * 4, [0.1, 0.5, 0.2, 0.6], [True, True, False, False], matcher="xfeat")
-    cal3 = reg.calibrate_gate([rep, rep3], "fourier-mellin")
+    cal3 = gate.calibrate_gate([rep, rep3], "fourier-mellin")
     assert cal3["per_matcher"]["sift"]["threshold"] == pytest.approx(0.15) and cal3["per_matcher"]["xfeat"]["threshold"] == 0.0
     assert cal3["per_matcher"]["xfeat"]["mean_success"] == pytest.approx(0.5) and cal3["per_matcher"]["xfeat"]["none_mean_success"] == 0.0
     with pytest.raises(ValueError, match="no report"):
-        reg.calibrate_gate([rep], "learned")
+        gate.calibrate_gate([rep], "learned")
 
 
 def test_tables_show_overall_and_every_bin():
     rows = [_row(0, 10, 0.8, True), _row(1, 100, 1.2, False)]
-    report = {"dataset": "naip", "success_m": 20.0, "results": {"sift|none": reg.summarize(rows, reg.naip_bin_spec())}}
-    md = reg.format_tables(report)
+    report = {"dataset": "naip", "success_m": 20.0, "results": {"sift|none": summary.summarize(rows, summary.naip_bin_spec())}}
+    md = tables.format_tables(report)
     assert "| sift | none | **50** | 100 | - | 0 | - | 100 | - | 0 |" in md
     assert "|yaw| 0-45 deg (n=1)" in md and "scale >1.1 (n=1)" in md
 
@@ -284,12 +269,12 @@ def test_gains_and_losses_attribute_lost_pairs_to_scale_or_yaw():
 
     none_rows = [_row(i, 10, 1.0, s) for i, s in enumerate([True, True, True, False, True])]
     fm_rows = [fm(0, False, 0.5, 3.0), fm(1, False, 1.02, 179.0), fm(2, True, 1.0, 1.0), fm(3, True, 1.0, 2.0), fm(4, False, 1.0, 0.0, 0.05, True)]
-    res = {"sift|none": reg.summarize(none_rows), "sift|fourier-mellin": reg.summarize(fm_rows)}
-    (g,) = reg.gains_and_losses(res)
+    res = {"sift|none": summary.summarize(none_rows), "sift|fourier-mellin": summary.summarize(fm_rows)}
+    (g,) = summary.gains_and_losses(res)
     assert (g["gained"], g["lost"]) == (1, 3)
     assert g["lost_scale_off_10pct"] == 1 and g["lost_scale_under_0.75"] == 1
     assert g["lost_yaw_off_10deg"] == 1 and g["lost_yaw_flipped_180"] == 1 and g["lost_both_right"] == 0  # the fallback is not counted
-    assert "| sift | fourier-mellin | 1 | 3 | 1 | 1 | 1 | 1 | 0 | 0.100 |" in reg.format_tables({"success_m": 20.0, "results": res})
+    assert "| sift | fourier-mellin | 1 | 3 | 1 | 1 | 1 | 1 | 0 | 0.100 |" in tables.format_tables({"success_m": 20.0, "results": res})
 
 
 def test_attribute_losses_swaps_scale_and_yaw_on_lost_pairs_only():
@@ -302,7 +287,7 @@ def test_attribute_losses_swaps_scale_and_yaw_on_lost_pairs_only():
         calls.append((pair, round(scale, 6), round(math.degrees(yaw), 6)))
         return scale > 0.9  # only the scale matters to this fake matcher
 
-    a = reg.attribute_losses(none_rows, fm_rows, rerun)
+    a = summary.attribute_losses(none_rows, fm_rows, rerun)
     assert a["lost"] == 1 and a["won_with_true_yaw"] == 0 and a["won_with_true_scale"] == 1
     assert calls == [(0, 0.5, 90.0), (0, 1.0, 92.0)]
 
@@ -330,46 +315,46 @@ def test_composed_gated_rows_equal_a_gated_run():
     rows = {}
     for mode in ("none", "fixed", "fixed@0.25"):
         cache: dict = {}
-        rect = reg.Rectifier(mode, adapter=adapter, cache={}) if mode != "none" else reg.Rectifier("none")
+        rect = modes.Rectifier(mode, adapter=adapter, cache={}) if mode != "none" else modes.Rectifier("none")
         rows[mode] = []
         for i, (view, prior, s, yaw, truth) in enumerate(cases):
             adapter.pair = i
-            rectified = lambda sc, yw, p=prior: reg.naip_match_tile(site, p, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
-            rows[mode].append(reg.evaluate_pair(matcher, rect, view, lambda p=prior: site.tile(p, view_m, view_px), rectified, view_m, s, yaw,
+            rectified = lambda sc, yw, p=prior: datasets.naip_match_tile(site, p, view_m, view_px, sc, yw, 1.4, 5.0)  # noqa: E731
+            rows[mode].append(pair.evaluate_pair(matcher, rect, view, lambda p=prior: site.tile(p, view_m, view_px), rectified, view_m, s, yaw,
                                                 truth, 1.0, 10.0, key=i, match_cache=cache, matcher_name="sift",
                                                 fallback_tile=lambda r=rectified: r(1.0, 0.0), footprint_m=view_m))
-    composed = reg.compose_gated_rows(rows["none"], rows["fixed"], 0.25)
+    composed = gate.compose_gated_rows(rows["none"], rows["fixed"], 0.25)
     assert [r["fallback"] for r in composed] == [r["fallback"] for r in rows["fixed@0.25"]] == [False, True, False]
     for a, b in zip(composed, rows["fixed@0.25"]):
         for k in ("success", "centre_error_m", "n_inliers", "scale", "yaw_deg", "confidence", "adapter_scale"):
             assert a[k] == pytest.approx(b[k]), k
-    report = {"dataset": "naip", "results": {"sift|none": reg.summarize(rows["none"]), "sift|fixed": reg.summarize(rows["fixed"])}}
-    assert reg.apply_gate(report, "fixed", {"sift": 0.25, "xfeat-lighterglue": 0.1}, "per-matcher") == ["sift|fixed@per-matcher"]
+    report = {"dataset": "naip", "results": {"sift|none": summary.summarize(rows["none"]), "sift|fixed": summary.summarize(rows["fixed"])}}
+    assert gate.apply_gate(report, "fixed", {"sift": 0.25, "xfeat-lighterglue": 0.1}, "per-matcher") == ["sift|fixed@per-matcher"]
     assert report["results"]["sift|fixed@per-matcher"]["success_rate"] == pytest.approx(np.mean([r["success"] for r in rows["fixed@0.25"]]))
 
 
 def test_adapter_options_in_the_mode_string():
-    assert reg.split_adapter_options("fourier-mellin") == ("fourier-mellin", {})
-    assert reg.split_adapter_options("fourier-mellin:zooms=[1.0];peaks=5") == ("fourier-mellin", {"zooms": [1.0], "peaks": 5})
-    rect = reg.Rectifier("fourier-mellin:zooms=[1.0]@0.2")
+    assert modes.split_adapter_options("fourier-mellin") == ("fourier-mellin", {})
+    assert modes.split_adapter_options("fourier-mellin:zooms=[1.0];peaks=5") == ("fourier-mellin", {"zooms": [1.0], "peaks": 5})
+    rect = modes.Rectifier("fourier-mellin:zooms=[1.0]@0.2")
     assert rect.adapter.zooms == (1.0,) and rect.min_confidence == 0.2 and rect.base == "fourier-mellin:zooms=[1.0]"
     with pytest.raises(ValueError, match="KEY=VALUE"):
-        reg.split_adapter_options("fourier-mellin:zooms")
+        modes.split_adapter_options("fourier-mellin:zooms")
 
 
 def test_bench_tiles_use_the_localizers_geometry_and_scale_band():
     """Issue 15: the bench calls the localizer's tile geometry and refuses the same adapter scales."""
-    from aeromap_fg.frontend.localizer import LocalizerConfig, tile_geometry
+    from aeromap_fg.frontend.localizer import tile_geometry
     from aeromap_fg.site import MapGrid, Site, SiteFrame
 
     n = 400
     site = Site(path=None, name="t", frame=SiteFrame(47.0, -99.0, 0.0), grid=MapGrid(n, n, 1.0, -n / 2, n / 2), satellite=_rgb(3, n),
                 dem=np.zeros((n, n), np.float32), buildings=np.zeros((n, n), bool), metadata={})
-    tile = reg.naip_match_tile(site, (0.0, 0.0), 150.0, 300, 0.9, 0.2, 1.4, 20.0)
+    tile = datasets.naip_match_tile(site, (0.0, 0.0), 150.0, 300, 0.9, 0.2, 1.4, 20.0)
     geo = tile_geometry(0.9 * 150.0, 20.0, 300, 1.0, LocalizerConfig())
     tile = tile[0] if isinstance(tile, tuple) else tile
     assert tile.out_px == geo.px and tile.gsd_m * tile.out_px == pytest.approx(geo.side_m)
-    wild = reg.Rectifier("fourier-mellin", adapter=FixedAdapter(0.016, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
+    wild = modes.Rectifier("fourier-mellin", adapter=FixedAdapter(0.016, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
     assert wild.scale == pytest.approx(1.0) and wild.extras.get("scale_refused") and not wild.fallback
-    fine = reg.Rectifier("fourier-mellin", adapter=FixedAdapter(0.8, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
+    fine = modes.Rectifier("fourier-mellin", adapter=FixedAdapter(0.8, 1.0, 0.9))(_rgb(0), _rgb(1), 100.0, 1.0, 0.0, footprint_m=100.0)
     assert fine.scale == pytest.approx(0.8) and not fine.extras.get("scale_refused")

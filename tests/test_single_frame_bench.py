@@ -1,28 +1,14 @@
-"""eval/single_frame.py: the per-method statistics (success radii, wrong answers) over all frames."""
+"""aeromap_fg.benchmarks.single_frame: the per-method statistics (success radii, wrong answers) over all frames."""
 
 from __future__ import annotations
-
-import importlib.util
-import sys
 
 import numpy as np
 import pytest
 
-from tests.conftest import REPO_ROOT
-
-
-def _load_bench():
-    name = "aeromap_eval_single_frame"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "eval" / "single_frame.py")
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    return sys.modules[name]
+from aeromap_fg.benchmarks import single_frame as bench
 
 
 def test_success_counts_every_frame_and_wrong_answers_are_localized_frames_beyond_the_radius():
-    bench = _load_bench()
     errors = np.array([1.0, 4.0, 12.0, 30.0, 49.0, 60.0, np.inf, np.inf])  # two frames not localized
     r = bench.stats(errors, len(errors), 50.0)
     assert r["localized"] == 6
@@ -36,7 +22,6 @@ def test_success_counts_every_frame_and_wrong_answers_are_localized_frames_beyon
 def test_frontend_settings_parse_yaml_values_and_reject_a_missing_value():
     import argparse
 
-    bench = _load_bench()
     assert bench.frontend_setting("yaw_check_inliers=0") == ("yaw_check_inliers", 0)
     assert bench.frontend_setting("yaw_check_offsets_deg=[180]") == ("yaw_check_offsets_deg", [180])
     with pytest.raises(argparse.ArgumentTypeError):

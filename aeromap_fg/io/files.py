@@ -7,8 +7,10 @@ path and the reason, never ``UnicodeDecodeError`` or a bare ``OSError``.
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
+from typing import Any
 
 from aeromap_fg.errors import InputError
 
@@ -57,6 +59,11 @@ def write_text(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path
+
+
+def write_json(path: str | Path, obj: Any, *, indent: int = 1, **dumps_options: Any) -> Path:
+    """Write ``obj`` as JSON to ``path`` (parents created; ``dumps_options`` go to ``json.dumps``)."""
+    return write_text(path, json.dumps(obj, indent=indent, **dumps_options))
 
 
 def safe_name(name: str) -> str:

@@ -1,0 +1,7 @@
+"""``python -m aeromap_fg.benchmarks.registration``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
