@@ -1,4 +1,4 @@
-"""The one plug-in registry: matchers, adapters, odometry sources, estimators, front-end methods.
+"""The one plug-in registry: matchers, adapters, pose solvers, odometry sources, estimators.
 
 Each family is a :class:`Registry` with *lazy built-ins* (``name -> "module:attr"``,
 imported only when chosen, so torch costs nothing until a learned matcher is built),
@@ -166,5 +166,13 @@ ESTIMATORS: Registry = Registry("estimator", "aeromap_fg.estimators", "aeromap_f
     "isam2": "aeromap_fg.backend.smoother:Isam2Smoother",
 })
 
+#: The last step of a registration: matches -> camera pose (``frontend.pose_solver``).
+POSE_SOLVERS: Registry = Registry("pose solver", "aeromap_fg.pose_solvers", "aeromap_fg.frontend.solvers:PoseSolver", {
+    "dem-pnp": "aeromap_fg.frontend.solvers:DemPnP",
+    "homography": "aeromap_fg.frontend.solvers:HomographySolver",
+    "footprint-pnp": "aeromap_fg.frontend.solvers:FootprintPnP",
+})
+
 #: Every family, by the name ``aeromap-fg plugins`` shows.
-FAMILIES: dict[str, Registry] = {"matcher": MATCHERS, "adapter": ADAPTERS, "odometry": ODOMETRY, "estimator": ESTIMATORS}
+FAMILIES: dict[str, Registry] = {"matcher": MATCHERS, "adapter": ADAPTERS, "pose-solver": POSE_SOLVERS,
+                                 "odometry": ODOMETRY, "estimator": ESTIMATORS}

@@ -30,7 +30,7 @@ class Status(str, Enum):
 
     OK = "ok"
     PRIOR_OUTSIDE_MAP = "prior_outside_map"  # the prior's footprint is not on the map
-    PRIOR_BELOW_GROUND = "prior_below_ground"  # the prior is below the DEM (+ min_agl_m)
+    PRIOR_BELOW_GROUND = "prior_below_ground"  # below DEM + min_agl_m, and no covariance whose vertical k-sigma reaches it
     TOO_FEW_MATCHES = "too_few_matches"  # the matcher found fewer than min_matches
     VERIFICATION_FAILED = "verification_failed"  # the optional MAGSAC prefilter refused the matches
     TOO_FEW_MATCHES_AFTER_MASK = "too_few_matches_after_mask"  # the building / vegetation mask left too few

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from types import SimpleNamespace
 
+import cv2
+import numpy as np
 import pytest
 
 from aeromap_fg.cli import main
@@ -84,3 +86,56 @@ def test_cli_choices_come_from_the_registry(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         main(["fuse", "--help"])
     assert "wheel" in capsys.readouterr().out
+
+
+def test_pose_solvers_are_one_family_named_by_the_config():
+    from aeromap_fg.frontend.localizer import LocalizerConfig
+    from aeromap_fg.frontend.solvers import PoseSolver
+    from aeromap_fg.plugins import POSE_SOLVERS
+
+    assert POSE_SOLVERS.builtin_names()[:3] == ["dem-pnp", "homography", "footprint-pnp"]
+    assert all(isinstance(POSE_SOLVERS.create(n), PoseSolver) for n in POSE_SOLVERS.builtin_names()[:3])
+    assert LocalizerConfig().pose_solver == "dem-pnp"
+    # the former key still names the method (users' YAMLs), and is resolved into the new one
+    assert LocalizerConfig.from_mapping({"baseline": "footprint-pnp"}).pose_solver == "footprint-pnp"
+    assert LocalizerConfig.from_mapping({"baseline": "none"}).pose_solver == "dem-pnp"
+    for key in ("pose_solver", "baseline"):
+        with pytest.raises(PluginError) as err:
+            LocalizerConfig.from_mapping({key: "nope"})
+        message = str(err.value)
+        assert "\n" not in message and message.startswith("unknown pose solver 'nope'; known: dem-pnp, homography, footprint-pnp")
+    with pytest.raises(ConfigError, match="disagree"):
+        LocalizerConfig.from_mapping({"baseline": "homography", "pose_solver": "footprint-pnp"})
+    with pytest.raises(PluginError, match="pose solver 'dem-pnp': bad configuration"):
+        POSE_SOLVERS.create("dem-pnp", colour="red")
+
+
+def test_a_registered_pose_solver_is_used_by_the_localizer():
+    from aeromap_fg.frontend.localizer import Localizer
+    from aeromap_fg.frontend.solvers import DemPnP, PoseSolver, SolverOutcome
+    from aeromap_fg.plugins import POSE_SOLVERS
+    from tests.frontend.synthetic import SimCamera, body_pose, make_world, render
+
+    calls = []
+
+    @POSE_SOLVERS.register("test-refuses-all")
+    class RefusesAll(PoseSolver):
+        def __init__(self, reason: str = "refused_by_plugin"):
+            self.reason = reason
+
+        def solve(self, matches, scene):
+            calls.append((len(matches), matches.threshold_uav_px, matches.threshold_map_px))
+            return SolverOutcome(self.reason, None, len(matches))
+
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur((rng.random((500, 500, 3)) * 255).astype(np.uint8), (0, 0), 1.5)
+    site, dsm = make_world(texture, gsd=2.0, relief_m=10.0, n_buildings=0)
+    camera = SimCamera(240, 180, 200.0)
+    T = body_pose(20.0, -30.0, 400.0 + 300.0, 0.4)
+    image = render(site, dsm, camera, T @ camera.T_body_camera((0.0, 0.0, 0.0)))
+    loc = Localizer(site, camera, {"matcher": "sift", "pose_solver": "test-refuses-all", "pose_solver_config": {"reason": "nope"}})
+    assert isinstance(loc.pose_solver, RefusesAll) and loc.pose_solver.reason == "nope"
+    assert not isinstance(loc.pose_solver, DemPnP)
+    m = loc.localize(image, 0.0, (0.0, 0.0, 0.0), T)
+    assert m.status == "nope" and calls and all(n >= 12 and thr_uav > 0 and thr_map > 0 for n, thr_uav, thr_map in calls)
+    assert Localizer(site, camera, {"matcher": "sift"}).localize(image, 0.0, (0.0, 0.0, 0.0), T).status == "ok"

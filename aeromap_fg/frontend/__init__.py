@@ -1,10 +1,12 @@
 """Front end: one UAV frame + map priors -> a metric 6-DoF pose measurement.
 
-Stages (each its own module): scale-yaw adapter (``adapters``) -> rectified map tile ->
-feature matching (``matchers``) -> geometric verification (``verification``) -> OSM
-building mask and DEM lifting (``lifting``) -> RANSAC-PnP with refinement and covariance
-(``pnp``, ``covariance``) -> body pose in site ENU (``localizer``).  The paper's
-single-frame baselines live in ``baselines``; offline coarse priors in ``priors``.
+Stages (each its own module): search geometry from the prior (``search``) -> scale-yaw
+adapter and rectification (``adapters``, ``rectification``) -> feature matching
+(``matchers``) -> optional geometric verification (``verification``) -> a pose solver
+(``solvers``: OSM / vegetation mask, DEM lifting and RANSAC-PnP with refinement and
+covariance, ``lifting``, ``pnp``, ``covariance``; or a baseline of ``baselines``) -> body
+pose in site ENU (``localizer``, which orchestrates; settings in ``config``).  Offline
+coarse priors live in ``priors``.
 """
 
 from __future__ import annotations

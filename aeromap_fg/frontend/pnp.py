@@ -13,6 +13,7 @@ back afterwards.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -40,6 +41,20 @@ class PnPResult:
     @property
     def n_inliers(self) -> int:
         return int(self.inliers.sum())
+
+
+@dataclass(frozen=True)
+class PnPSettings:
+    """How RANSAC-PnP runs and when it gives up (pixels are UAV image pixels)."""
+
+    solver: str = DEFAULT_SOLVER  # one of SOLVERS
+    threshold_px: float = 4.0  # RANSAC inlier threshold; also the covariance's residual gate
+    confidence: float = 0.999  # RANSAC stopping confidence
+    max_iters: int = 10000  # RANSAC trials at most
+    min_inliers: int = 6  # fewer inliers, before or after refinement: no pose
+    min_sigma_px: float = 0.3  # floor of the residual scale the covariance is built from
+    seed: int = 0  # RANSAC's random seed (runs are reproducible)
+    refine: bool = True  # LM on the inliers, inliers re-selected, then plain least squares
 
 
 def undistort_pixels(pixels: np.ndarray, K: np.ndarray, dist: np.ndarray | None) -> np.ndarray:
@@ -157,20 +172,21 @@ def solve_pnp(
     points_world: np.ndarray,
     K: np.ndarray,
     dist: np.ndarray | None = None,
-    solver: str = DEFAULT_SOLVER,
-    threshold_px: float = 4.0,
-    confidence: float = 0.999,
-    max_iters: int = 10000,
-    min_inliers: int = 6,
-    min_sigma_px: float = 0.3,
-    seed: int = 0,
-    refine: bool = True,
+    settings: PnPSettings | None = None,
+    **overrides,
 ) -> PnPResult | None:
     """RANSAC-PnP then LM refinement on the inliers; ``None`` when no pose is found.
 
     ``pixels`` are raw image pixels (undistorted here with ``dist``); ``points_world``
-    are world points in metres (any offset: they are centred internally).
+    are world points in metres (any offset: they are centred internally).  ``settings``
+    (default :class:`PnPSettings`) with any field replaced by ``overrides``
+    (``solve_pnp(px, X, K, solver="opencv-usac", seed=1)``).
     """
+    try:
+        settings = dataclasses.replace(settings or PnPSettings(), **overrides)
+    except TypeError as exc:
+        raise ConfigError(f"solve_pnp: {exc}") from None
+    solver, threshold_px, min_inliers, min_sigma_px = settings.solver, settings.threshold_px, settings.min_inliers, settings.min_sigma_px
     if solver not in SOLVERS:
         raise ConfigError(f"unknown PnP solver {solver!r}; known: {', '.join(SOLVERS)}")
     K = np.asarray(K, np.float64)
@@ -180,10 +196,11 @@ def solve_pnp(
         return None
     centre = np.median(X, axis=0)
     Xc = np.ascontiguousarray(X - centre)
-    T, inliers = _ransac(solver, Xc, np.ascontiguousarray(px), K, threshold_px, confidence, max_iters, seed)
+    T, inliers = _ransac(solver, Xc, np.ascontiguousarray(px), K, threshold_px, settings.confidence, settings.max_iters,
+                         settings.seed)
     if T is None or inliers.sum() < min_inliers:
         return None
-    if refine:
+    if settings.refine:
         T = refine_pose(T, Xc[inliers], px[inliers], K)
         # Re-select inliers with the refined pose (RANSAC's set came from a minimal sample).
         r, _, z = reprojection_residuals_and_jacobian(T, Xc, px, K)

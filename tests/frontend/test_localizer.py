@@ -425,3 +425,24 @@ def test_no_heading_flag_reaches_the_config():
     assert overrides == {"adapter": "learned", "no_heading": True}
     assert LocalizerConfig.from_mapping(overrides).no_heading is True
     assert LocalizerConfig.from_mapping({"use_prior_heading": False}).use_prior_heading is False
+
+
+def test_plausible_height_is_the_prior_truncated_to_the_band():
+    from aeromap_fg.frontend.localizer import plausible_agl
+
+    cfg = LocalizerConfig(min_agl_m=5.0, max_agl_m=400.0, search_sigma_k=3.0)
+    assert plausible_agl(80.0, float("nan"), cfg).agl_m == 80.0  # above min_agl_m: the prior's own
+    assert plausible_agl(80.0, float("nan"), cfg).rule == "prior"
+    assert plausible_agl(-30.0, float("nan"), cfg).rule == "refused"  # no covariance
+    assert plausible_agl(-30.0, 10.0, cfg).rule == "refused"  # 3 sigma reach 0 m < 5 m
+    # the mean of N(-30, 50^2) restricted to [5, 120], against a sampled one
+    rng = np.random.default_rng(0)
+    x = rng.normal(-30.0, 50.0, 2_000_000)
+    expected = x[(x >= 5.0) & (x <= 120.0)].mean()
+    h = plausible_agl(-30.0, 50.0, cfg)
+    assert h.rule == "clamped" and h.agl_m == pytest.approx(expected, abs=0.2)
+    # the config's altitude range bounds the band from above
+    low_ceiling = LocalizerConfig(min_agl_m=5.0, max_agl_m=20.0)
+    assert 5.0 <= plausible_agl(-30.0, 50.0, low_ceiling).agl_m <= 20.0
+    with pytest.raises(ConfigError):
+        LocalizerConfig(min_agl_m=50.0, max_agl_m=20.0)

@@ -161,3 +161,30 @@ def test_learned_matcher_on_one_tiny_frame(tiny_world):
     loc = Localizer(site, flight.camera, {"matcher": "xfeat-lighterglue", "matcher_config": {"top_k": 1024}})
     m = loc.localize(flight.read_image(frame), frame.t, frame.gimbal_rpy_deg, T)
     assert m.status == "ok" and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 3.0
+
+
+def test_a_prior_below_ground_localizes_when_its_vertical_sigma_reaches_the_air(tiny_world):
+    """An estimator's predicted height drifts below the DEM: 30 m under ground with a 50 m
+    vertical sigma is localized at a height the prior admits, and PnP measures the real one;
+    without a covariance, or with a sigma too small to reach min_agl_m, it is refused."""
+    site, flight = tiny_world
+    loc = Localizer(site, flight.camera, {"matcher": "sift"})
+    frame = flight.frames[3]
+    T = truth(flight, frame)
+    image = flight.read_image(frame)
+    ground = loc.ground_height(T[0, 3], T[1, 3])
+    prior = T.copy()
+    prior[2, 3] = ground - 30.0
+
+    def cov(sigma_up):
+        return np.diag([0.02**2, 0.02**2, 0.05**2, 5.0**2, 5.0**2, sigma_up**2])
+
+    m = loc.localize(image, frame.t, frame.gimbal_rpy_deg, prior, prior_cov=cov(50.0))
+    assert m.extras["height_rule"] == "clamped" and m.extras["agl_prior_m"] == pytest.approx(-30.0)
+    assert loc.config.min_agl_m < m.extras["agl_m"] <= -30.0 + loc.config.search_sigma_k * 50.0
+    assert m.status == "ok"
+    assert np.linalg.norm(m.T_world_body[:2, 3] - T[:2, 3]) < 5.0
+    assert abs(m.T_world_body[2, 3] - T[2, 3]) < 5.0  # the height is PnP's, not the clamped one
+    for refused in (loc.localize(image, frame.t, frame.gimbal_rpy_deg, prior),
+                    loc.localize(image, frame.t, frame.gimbal_rpy_deg, prior, prior_cov=cov(10.0))):
+        assert refused.status == "prior_below_ground" and refused.extras["height_rule"] == "refused"
