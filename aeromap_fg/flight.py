@@ -45,6 +45,11 @@ def gimbal_angles(G: np.ndarray) -> np.ndarray:
     return ypr[..., ::-1].copy()
 
 
+def _intrinsic(row: int, col: int, doc: str) -> property:
+    """A read-only property for one entry of the camera matrix ``K``."""
+    return property(lambda self: float(self.K[row, col]), doc=doc)
+
+
 @dataclass(frozen=True)
 class Camera:
     """Pinhole camera with OpenCV distortion (k1 k2 p1 p2 k3) on a gimbal."""
@@ -58,21 +63,10 @@ class Camera:
         default_factory=lambda: np.block([[R_GIMBAL_CAMERA_NADIR, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]])
     )
 
-    @property
-    def fx(self) -> float:
-        return float(self.K[0, 0])
-
-    @property
-    def fy(self) -> float:
-        return float(self.K[1, 1])
-
-    @property
-    def cx(self) -> float:
-        return float(self.K[0, 2])
-
-    @property
-    def cy(self) -> float:
-        return float(self.K[1, 2])
+    fx = _intrinsic(0, 0, "focal length along x (px)")
+    fy = _intrinsic(1, 1, "focal length along y (px)")
+    cx = _intrinsic(0, 2, "principal point x (px)")
+    cy = _intrinsic(1, 2, "principal point y (px)")
 
     @property
     def has_distortion(self) -> bool:
@@ -231,6 +225,12 @@ class Flight:
         T[:, :3, :3] = level_body_rotation(heading_from_track(e, n))
         T[:, :3, 3] = np.column_stack([e, n, u])
         return Trajectory(timestamps=np.asarray(self.gnss.t, float), poses=T)
+
+    def describe(self) -> str:
+        """One line: frame counts and, for an imported flight, the height datum its GNSS reference came from."""
+        datum = self.metadata.get("heights", {}).get("input_datum")
+        return (f"{self.path}: {len(self.frames)} frames, {len(self.vo_frames)} vo frames, reference gt.tum from GNSS "
+                f"({datum} heights -> ellipsoidal)")
 
     def read_image(self, frame: FrameInfo) -> np.ndarray:
         """RGB uint8 (H, W, 3); :class:`UnreadableImage` (an InputError naming the file) for a

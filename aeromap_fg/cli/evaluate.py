@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from aeromap_fg.errors import InputError
+from aeromap_fg.cli._args import parse_lengths, parse_named
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,63 +58,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=run)
 
 
-def parse_named(items: list[str], what: str) -> dict[str, str]:
-    """``["a=x.tum", "b=y.tum"]`` -> ``{"a": "x.tum", "b": "y.tum"}``; InputError if malformed."""
-    out = {}
-    for item in items:
-        name, sep, path = item.partition("=")
-        if not sep or not name.strip() or not path.strip():
-            raise InputError(f"{what} must be NAME=PATH, got {item!r}")
-        if name in out:
-            raise InputError(f"{what} name {name!r} given twice")
-        out[name.strip()] = path.strip()
-    return out
-
-
-def parse_lengths(text: str) -> list[float]:
-    try:
-        lengths = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise InputError(f"--lengths must be a comma-separated list of metres, got {text!r}") from None
-    if not lengths or any(not x > 0 for x in lengths):
-        raise InputError(f"--lengths must hold positive numbers, got {text!r}")
-    return lengths
-
-
-def _load_site(path: str | None):
-    if path is None:
-        return None
-    try:
-        from aeromap_fg.site import load_site
-    except ImportError as exc:
-        raise InputError(f"--site needs the site module (aeromap_fg.site): {exc}") from None
-    return load_site(path)
-
-
 def run(args: argparse.Namespace) -> int:
-    from aeromap_fg.evaluation.entry import evaluate_to_dir
+    from aeromap_fg.evaluation.entry import evaluate_to_dir, summary_text
     from aeromap_fg.evaluation.report import FigureOptions
 
     lengths = parse_lengths(args.lengths)
     figures = FigureOptions(style=args.style, methods=args.methods, preset=args.preset, x=args.x,
                             table_lengths=None if args.table_lengths is None else tuple(parse_lengths(args.table_lengths)),
                             lost_m=args.success_m if args.success_m > 0 else 50.0)
-    if args.gt and not args.est:
-        raise InputError("--gt needs at least one --est NAME=PATH")
     methods, what = evaluate_to_dir(
         args.out, gt=args.gt, estimates=parse_named(args.est, "--est"), runs=args.runs, metrics=args.metrics,
         fmt=args.format, gt_times=args.gt_times, covariances=parse_named(args.cov, "--cov"),
         updates=parse_named(args.updates, "--updates"), align=args.align, lengths=lengths, success_m=args.success_m,
-        max_diff=args.t_max_diff, pairs_from=args.pairs_from, site=_load_site(args.site), plane=args.plane,
+        max_diff=args.t_max_diff, pairs_from=args.pairs_from, site=args.site, plane=args.plane,
         plots=not args.no_plots, figures=figures, force=args.force)
-    _print_summary(methods, lengths, what)
+    print(summary_text(methods, lengths, what))
     wrote = "table.md, table.tex" if args.metrics else "metrics.json, table.md, table.tex"
     print(f"wrote {args.out}/{wrote}" + ("" if args.no_plots else ", figures and report.html"))
     return 0
-
-
-def _print_summary(methods: dict, lengths, what: str) -> None:
-    from aeromap_fg.evaluation.tables import summary_rows, to_markdown
-
-    print(f"evaluation against {what}")
-    print(to_markdown(summary_rows(methods, lengths)))

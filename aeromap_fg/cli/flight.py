@@ -4,23 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-DATUM_HELP = ("datum of the altitudes: ellipsoid (WGS84 height, as is), orthometric (above the geoid: + the site's "
-              "or --geoid-separation N), relative-to-takeoff (above the take-off point: + the DEM there)")
-
-
-def _common(p: argparse.ArgumentParser, calibration_required: bool = False) -> None:
-    p.add_argument("--site", required=True, metavar="SITE", help="site directory (aeromap-fg site build)")
-    p.add_argument("--out", required=True, metavar="FLIGHT", help="new flight directory")
-    p.add_argument("--height-datum", required=True, choices=("ellipsoid", "orthometric", "relative-to-takeoff"), help=DATUM_HELP)
-    p.add_argument("--geoid-separation", type=float, metavar="N", help="geoid separation N (m), h = H + N, for orthometric altitudes")
-    p.add_argument("--takeoff", type=float, nargs=2, metavar=("LAT", "LON"),
-                   help="take-off point for relative-to-takeoff (default: below the first fix)")
-    p.add_argument("--calibration", required=calibration_required, metavar="FILE",
-                   help="intrinsics: OpenCV YAML/XML, COLMAP cameras.txt or OpenDroneMap cameras.json"
-                   + ("" if calibration_required else " (default: from EXIF focal length, with the uncertainty written down)"))
-    p.add_argument("--gimbal-offset", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
-                   help="lever arm GNSS antenna -> gimbal in the body frame (x forward, y left, z up; m; default 0)")
-    p.add_argument("--name", help="flight name (default: the --out folder's name)")
+from aeromap_fg.cli._args import add_flight_import_options, flight_import_options
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +15,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     ph = kinds.add_parser("photos", help="a folder of geotagged JPEGs (EXIF GPS/time, DJI XMP attitude and altitudes)")
     ph.add_argument("dir", metavar="DIR", help="folder of JPEG photos")
-    _common(ph)
+    add_flight_import_options(ph)
     ph.add_argument("--assume-nadir", action="store_true",
                     help="photos without attitude tags: camera straight down, heading from GPSImgDirection or the course")
     ph.add_argument("--utc-offset", type=float, metavar="HOURS",
@@ -42,13 +26,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     vi.add_argument("video", metavar="VIDEO", help="video file (any format OpenCV reads)")
     vi.add_argument("--srt", required=True, metavar="SRT", help="the video's SRT telemetry")
     vi.add_argument("--rate", required=True, type=float, metavar="HZ", help="map-update frames per second (vo/ keeps every frame)")
-    _common(vi, calibration_required=True)
+    add_flight_import_options(vi, calibration_required=True)
     vi.add_argument("--assume-nadir", action="store_true", help="SRT without gb_yaw/gb_pitch/gb_roll: camera straight down, heading = course")
     vi.set_defaults(handler=_video)
 
     cs = kinds.add_parser("csv", help="a generic CSV: time,image,lat,lon,height,yaw,pitch,roll (docs/byof.md)")
     cs.add_argument("table", metavar="CSV", help="the CSV (image paths relative to its folder)")
-    _common(cs)
+    add_flight_import_options(cs)
     cs.set_defaults(handler=_csv)
 
     dr = sub.add_parser("to-drone", help="write a simulated flight as a drone's files: DJI-style photos and/or a video + SRT")
@@ -59,50 +43,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     help="write absolute altitudes orthometric, h - N (default 0: ellipsoidal)")
     dr.set_defaults(handler=_to_drone)
 
-    def usage(_args, parser=p):
-        parser.print_help()
-        return 2
-
-    p.set_defaults(handler=usage)
+    p.set_defaults(handler=lambda _a, parser=p: (parser.print_help(), 2)[1])
     imp.set_defaults(handler=lambda _a, parser=imp: (parser.print_help(), 2)[1])
-
-
-def _report(out) -> int:
-    from aeromap_fg.flight import load_flight
-
-    fl = load_flight(out)
-    print(f"{out}: {len(fl.frames)} frames, {len(fl.vo_frames)} vo frames, reference gt.tum from GNSS "
-          f"({fl.metadata.get('heights', {}).get('input_datum')} heights -> ellipsoidal)")
-    return 0
 
 
 def _photos(args: argparse.Namespace) -> int:
     from aeromap_fg.importers.photos import import_photos
 
-    out = import_photos(args.dir, args.site, args.out, height_datum=args.height_datum, calibration=args.calibration,
-                        geoid_separation_m=args.geoid_separation, takeoff=tuple(args.takeoff) if args.takeoff else None,
-                        assume_nadir=args.assume_nadir, utc_offset_h=args.utc_offset, gimbal_offset_m=args.gimbal_offset,
-                        name=args.name)  # fmt: skip
-    return _report(out)
+    return _report(import_photos(args.dir, args.site, args.out, assume_nadir=args.assume_nadir, utc_offset_h=args.utc_offset,
+                                 **flight_import_options(args)))
 
 
 def _video(args: argparse.Namespace) -> int:
     from aeromap_fg.importers.video import import_video
 
-    out = import_video(args.video, args.srt, args.site, args.out, rate_hz=args.rate, height_datum=args.height_datum,
-                       calibration=args.calibration, geoid_separation_m=args.geoid_separation,
-                       takeoff=tuple(args.takeoff) if args.takeoff else None, assume_nadir=args.assume_nadir,
-                       gimbal_offset_m=args.gimbal_offset, name=args.name)  # fmt: skip
-    return _report(out)
+    return _report(import_video(args.video, args.srt, args.site, args.out, rate_hz=args.rate, assume_nadir=args.assume_nadir,
+                                **flight_import_options(args)))
 
 
 def _csv(args: argparse.Namespace) -> int:
     from aeromap_fg.importers.csv import import_csv
 
-    out = import_csv(args.table, args.site, args.out, height_datum=args.height_datum, calibration=args.calibration,
-                     geoid_separation_m=args.geoid_separation, takeoff=tuple(args.takeoff) if args.takeoff else None,
-                     gimbal_offset_m=args.gimbal_offset, name=args.name)  # fmt: skip
-    return _report(out)
+    return _report(import_csv(args.table, args.site, args.out, **flight_import_options(args)))
+
+
+def _report(out) -> int:
+    from aeromap_fg.flight import load_flight
+
+    print(load_flight(out).describe())
+    return 0
 
 
 def _to_drone(args: argparse.Namespace) -> int:

@@ -19,6 +19,25 @@ import numpy as np
 from aeromap_fg.errors import InputError
 from aeromap_fg.evaluation.report import FigureOptions
 
+
+def summary_text(methods: dict[str, dict], lengths, what: str) -> str:
+    """The console summary of an evaluation: what was evaluated and the methods' markdown table."""
+    from aeromap_fg.evaluation.tables import summary_rows, to_markdown
+
+    return f"evaluation against {what}\n" + to_markdown(summary_rows(methods, lengths))
+
+
+def load_site_arg(site):
+    """``--site``: None, a loaded Site, or a site directory (loaded; InputError if the site module is missing)."""
+    if site is None or not isinstance(site, (str, Path)):
+        return site
+    try:
+        from aeromap_fg.site import load_site
+    except ImportError as exc:
+        raise InputError(f"--site needs the site module (aeromap_fg.site): {exc}") from None
+    return load_site(site)
+
+
 def read_events(stats_path: str | Path) -> dict[str, np.ndarray]:
     """Accepted, rejected and late measurement times from a ``--updates`` ``stats.json`` (InputError if none)."""
     from aeromap_fg.evaluation.events import update_events
@@ -55,7 +74,7 @@ def evaluate_to_dir(
     success_m: float = 50.0,
     max_diff: float = 0.01,
     pairs_from: str = "reference",
-    site=None,
+    site=None,  # a Site or a site directory
     plane: str = "auto",
     plots: bool = True,
     figures: FigureOptions | None = None,
@@ -66,12 +85,13 @@ def evaluate_to_dir(
     From files or runs, ``out_dir`` is written atomically and replaced as a whole (no file
     of an earlier evaluation survives); ``force=False`` refuses a non-empty one.
     """
-    from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
-
     from aeromap_fg.evaluation.evaluator import ALIGNMENTS
     from aeromap_fg.evaluation.loading import FORMATS
+    from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
 
     figures = figures or FigureOptions()
+    if gt is not None and not estimates:
+        raise InputError("--gt needs at least one --est NAME=PATH")
     if sum(x is not None for x in (gt, runs, metrics)) != 1:
         raise InputError("give exactly one of --gt, --runs, --metrics")
     if metrics is not None:
@@ -88,6 +108,7 @@ def evaluate_to_dir(
         raise InputError(f"unknown --format {fmt!r} (choose from {', '.join(FORMATS)})")
     if not success_m > 0:
         raise InputError(f"--success-m must be positive, got {success_m}")
+    site = load_site_arg(site)
     options = {"max_diff": max_diff, "pairs_from": pairs_from}
     if runs is not None:
         from aeromap_fg.evaluation.runs import evaluate_runs
@@ -99,7 +120,11 @@ def evaluate_to_dir(
         return m["methods"], f"{len(m['flights'])} flight(s)"
 
     from aeromap_fg.evaluation.evaluator import evaluate_detailed
-    from aeromap_fg.evaluation.loading import associate, load_trajectory, read_covariances
+    from aeromap_fg.evaluation.loading import (
+        associate,
+        load_trajectory,
+        read_covariances,
+    )
     from aeromap_fg.evaluation.report import write_report
 
     estimates, covariances, updates = estimates or {}, covariances or {}, updates or {}
