@@ -11,6 +11,7 @@ import importlib
 import logging
 import pkgutil
 import sys
+from typing import Callable
 
 from aeromap_fg import __version__
 from aeromap_fg.errors import AeromapError
@@ -49,21 +50,27 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "handler", None):
         parser.print_help()
         return 2
+    return report_errors(f"aeromap-fg {args.command}", lambda: args.handler(args), verbose=args.verbose)
+
+
+def report_errors(prog: str, run: Callable[[], int | None], verbose: bool = False) -> int:
+    """``run()``'s exit code; an AeromapError or OSError (an unwritable output, a full disk) becomes
+    one line ``PROG: error: ...`` on stderr and exit 1 (``verbose``: raised, with its traceback)."""
     try:
-        result = args.handler(args)
+        result = run()
     except AeromapError as exc:
-        if args.verbose:
+        if verbose:
             raise
-        print(f"aeromap-fg {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
-    except OSError as exc:  # an unwritable --out, a full disk, ...: one line naming the file, like AeromapError
-        if args.verbose:
+    except OSError as exc:
+        if verbose:
             raise
         what = f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else str(exc) or type(exc).__name__
-        print(f"aeromap-fg {args.command}: error: {what}", file=sys.stderr)
+        print(f"{prog}: error: {what}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("aeromap-fg: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
     return int(result or 0)
 

@@ -82,7 +82,19 @@ def evaluate_detailed(
     pairs_from: str = "reference",
     kitti_step: int = 10,
 ) -> dict[str, MethodEvaluation]:
-    """Evaluate each estimate against ``gt``; see :func:`evaluate` for the arguments."""
+    """Evaluate each estimate against ``gt``: ``{method: MethodEvaluation}`` (its ``summary`` is the JSON part).
+
+    Each summary holds ``ape`` (3D error statistics over all associated poses: rmse,
+    mean, median, std, min, max, sse, p5..p95, n), ``ape_successful`` (the same over
+    poses with error below ``success_m``: the paper's convention), ``success_rate``,
+    ``rpe`` (``{"100": stats | None, ...}`` translation RPE at each path length, with a
+    reason in ``rpe_notes`` for each None), ``kitti_drift`` and ``nees`` (None without
+    covariances). ``align``: ``none`` (default: both live in the map frame), ``se3`` or
+    ``sim3`` (Umeyama on the associated positions). Keyword options: ``covariances``
+    (``{method: (N_est, 6, 6)}``), ``max_diff`` (association tolerance, s; 0.01 as evo),
+    ``rel_tol`` (RPE pair tolerance, 0.1 as evo), ``pairs_from`` (``reference`` or
+    ``estimate``), ``kitti_step`` (10).
+    """
     if align not in ALIGNMENTS:
         raise InputError(f"unknown alignment {align!r} (choose from {', '.join(ALIGNMENTS)})")
     if not estimates:
@@ -176,25 +188,7 @@ def evaluate_detailed(
     return results
 
 
-def evaluate(
-    gt: Trajectory,
-    estimates: dict[str, Trajectory],
-    align: str = "none",
-    lengths=DEFAULT_LENGTHS,
-    success_m: float = 50.0,
-    **options,
-) -> dict:
-    """Evaluate estimates against ground truth; returns ``{method: summary}``.
-
-    Each summary holds ``ape`` (3D error statistics over all associated poses: rmse,
-    mean, median, std, min, max, sse, p5..p95, n), ``ape_successful`` (the same over
-    poses with error below ``success_m``: the paper's convention), ``success_rate``,
-    ``rpe`` (``{"100": stats | None, ...}`` translation RPE at each path length, with a
-    reason in ``rpe_notes`` for each None), ``kitti_drift`` and ``nees`` (None without
-    covariances). ``align``: ``none`` (default: both live in the map frame), ``se3`` or
-    ``sim3`` (Umeyama on the associated positions). Keyword options: ``covariances``
-    (``{method: (N_est, 6, 6)}``), ``max_diff`` (association tolerance, s; 0.01 as evo),
-    ``rel_tol`` (RPE pair tolerance, 0.1 as evo), ``pairs_from`` (``reference`` or
-    ``estimate``), ``kitti_step`` (10).
-    """
-    return {name: r.summary for name, r in evaluate_detailed(gt, estimates, align, lengths, success_m, **options).items()}
+def evaluate(gt: Trajectory, estimates: dict[str, Trajectory], *args, **options) -> dict:
+    """Evaluate estimates against ground truth; returns ``{method: summary}`` (the arguments
+    and the summary's content: :func:`evaluate_detailed`)."""
+    return {name: r.summary for name, r in evaluate_detailed(gt, estimates, *args, **options).items()}

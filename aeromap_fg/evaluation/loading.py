@@ -44,10 +44,11 @@ def load_trajectory(path: str | Path, fmt: str = "tum", *, role: str = "estimate
 
 @dataclass(frozen=True)
 class Association:
-    """Matched pose indices: ``gt`` poses ``gt_ids`` correspond to estimate poses ``est_ids``."""
+    """Matched pose indices: ``gt`` poses ``gt_ids`` correspond to estimate poses ``est_ids``
+    (``len`` pairs, in evo's ``matching_time_indices`` order)."""
 
-    gt_ids: np.ndarray
-    est_ids: np.ndarray
+    gt_ids: np.ndarray  # (M,) int: indices into the ground truth's poses
+    est_ids: np.ndarray  # (M,) int: indices into the estimate's poses, pair by pair
 
     def __len__(self) -> int:
         return len(self.gt_ids)

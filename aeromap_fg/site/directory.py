@@ -258,12 +258,12 @@ def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildin
 def write_site(
     out_dir: str | Path,
     *,
-    name: str,
-    frame: SiteFrame,
-    grid: MapGrid,
-    satellite: np.ndarray,
-    dem: np.ndarray,
-    buildings: np.ndarray,
+    name: str,  # site.yaml ``name``
+    frame: SiteFrame,  # the local ENU frame (origin, CRS)
+    grid: MapGrid,  # the raster grid every layer shares
+    satellite: np.ndarray,  # (H, W, 3|4) uint8 orthophoto (a grey (H, W) one is repeated to RGB)
+    dem: np.ndarray,  # (H, W) ellipsoidal heights, m
+    buildings: np.ndarray,  # (H, W) building mask (any truthy dtype)
     provenance: dict,
     vertical: VerticalDatum | dict | None = None,
     footprints: Iterable | None = None,

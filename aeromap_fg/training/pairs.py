@@ -103,21 +103,21 @@ def load_naip_years(folder: str | Path) -> Orthophoto:
 class PairSpec:
     """How pairs are sampled.  Ranges are (low, high); scale and tile size are log-uniform."""
 
-    px: int = 128
-    tile_size_m: tuple[float, float] = (300.0, 900.0)
-    scale: tuple[float, float] = (0.5, 2.0)
-    hfov_deg: tuple[float, float] = (50.0, 90.0)
-    max_tilt_deg: float = 8.0
+    px: int = 128  # side of both rendered images
+    tile_size_m: tuple[float, float] = (300.0, 900.0)  # ground side of the north-up map tile, m
+    scale: tuple[float, float] = (0.5, 2.0)  # UAV footprint / tile side (the adapter's scale)
+    hfov_deg: tuple[float, float] = (50.0, 90.0)  # camera horizontal field of view
+    max_tilt_deg: float = 8.0  # roll and pitch each uniform in +-this
     prior_offset_frac: float = 0.08  # std of the tile-centre error, as a fraction of the tile side
     cross_appearance_prob: float = 0.85  # else UAV and map from the same year
-    photometric: bool = True
+    photometric: bool = True  # photometric_jitter: channel gains, gamma, contrast, sometimes grey (the map tile at half strength)
     # per-image blur probability and maximum per-pixel noise std (at jitter strength 1; the
     # map tile gets half).  Both default to 0: they wipe out the fine texture that tells the
     # two images' ground resolutions apart, and with them on the training loss of the
     # from-scratch network stayed at chance (docs/experiments.md, "training augmentation").
     blur_prob: float = 0.0
     pixel_noise: float = 0.0
-    max_tries: int = 200
+    max_tries: int = 200  # draws until both footprints fit the imagery, then InputError
 
 
 @dataclass

@@ -32,32 +32,32 @@ log = logging.getLogger(__name__)
 class TrainConfig:
     """Everything that defines a training run (saved next to the exported model)."""
 
-    seed: int = 0
-    steps: int = 4000
-    batch_size: int = 32
-    lr: float = 2e-3
-    weight_decay: float = 1e-4
-    warmup_steps: int = 150
-    beta: float = 1.0
-    conf_weight: float = 0.1
+    seed: int = 0  # pairs, weights and validation sets
+    steps: int = 4000  # optimiser steps (fewer when max_minutes ends the run)
+    batch_size: int = 32  # pairs per step
+    lr: float = 2e-3  # peak learning rate (linear warm-up, then cosine to 0)
+    weight_decay: float = 1e-4  # AdamW decoupled weight decay
+    warmup_steps: int = 150  # steps of the linear learning-rate warm-up
+    beta: float = 1.0  # weight of the yaw term beta (1 - cos) against |log-scale error|
+    conf_weight: float = 0.1  # weight of the confidence head's loss
     bins_weight: float = 1.0  # yaw-bin cross-entropy (auxiliary head; 0 = the paper's loss only)
-    n_bins: int = 72
+    n_bins: int = 72  # yaw bins of the auxiliary head (5 deg each)
     curriculum_frac: float = 0.3  # cross-date share ramps up from curriculum_cross_prob over this fraction
-    curriculum_cross_prob: float = 0.3
-    hidden: int = 256
-    dropout: float = 0.1
-    threads: int = 1
-    max_minutes: float = 45.0
-    val_every: int = 250
-    n_val: int = 256
-    imagery: list[str] = field(default_factory=lambda: ["../shared/data/naip_nd"])
-    val_east_frac: float = 0.3
-    procedural_worlds: int = 6
-    procedural_weight: float = 0.35
-    procedural_size: int = 1024
-    pairs: dict = field(default_factory=dict)
-    out: str = "aeromap_fg/models/scale_yaw_mnv3s.onnx"
-    checkpoint: str = "/tmp/aeromap_fg_adapter_ckpt.pt"
+    curriculum_cross_prob: float = 0.3  # cross-date share at step 0
+    hidden: int = 256  # width of the fused MLP
+    dropout: float = 0.1  # of the fused MLP
+    threads: int = 1  # torch threads (1: the run is reproducible)
+    max_minutes: float = 45.0  # wall-time cap; the cosine schedule follows the larger of step and time fraction
+    val_every: int = 250  # steps between validations (the best one is kept)
+    n_val: int = 256  # fixed real cross-date validation pairs (half as many procedural)
+    imagery: list[str] = field(default_factory=lambda: ["../shared/data/naip_nd"])  # folders of >= 2 co-registered dates
+    val_east_frac: float = 0.3  # eastern share of each real area held out for validation
+    procedural_worlds: int = 6  # simulated worlds added to the real imagery
+    procedural_weight: float = 0.35  # share of training pairs drawn from them
+    procedural_size: int = 1024  # their side, px
+    pairs: dict = field(default_factory=dict)  # PairSpec overrides (training.pairs)
+    out: str = "aeromap_fg/models/scale_yaw_mnv3s.onnx"  # exported ONNX model
+    checkpoint: str = "/tmp/aeromap_fg_adapter_ckpt.pt"  # best weights so far (torch state dict)
     init_checkpoint: str | None = None  # warm start (continue a run with more time or new imagery)
     # checkpoint selection on the validation: "scale+yaw" (median |log s| + median yaw error in
     # rad) or "scale" (when yaw is not trained, beta = bins_weight = 0, its ~90 deg chance

@@ -120,13 +120,10 @@ def ort_session(path: Path, num_threads: int | None = None):
 
 
 def main() -> int:
-    """Build every export into the cache and print the paths."""
-    try:
-        print(xfeat_backbone_onnx())
-    except PluginError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    """Build every export into the cache and print the paths (an error: one line, exit 1)."""
+    from aeromap_fg.cli import report_errors
+
+    return report_errors("onnx_export", lambda: print(xfeat_backbone_onnx()))
 
 
 if __name__ == "__main__":
