@@ -8,8 +8,8 @@ DEM-PnP with the OSM mask; ``ours+lean-sweep``: the mask also swept along the ma
 building lean for 30 m roofs, for sites that declare their ``satellite_view``).  A frame counts as a success when it is localized and its
 3D position error is at most ``success_m``; mean / median / p95 are over localized frames.
 
-    python -m aeromap_fg.benchmarks.single_frame flights --flight runs/terra3d/flight_* --every 5 --out results/single_frame.json
-    python -m aeromap_fg.benchmarks.single_frame solvers --out results/pnp_solvers.json   # the PnP solver choice
+    python -m aeromap_fg.benchmarks.single_frame flights --flight runs/terra3d/flight_* --every 5 --out runs/single_frame.json
+    python -m aeromap_fg.benchmarks.single_frame solvers --out results/single_frame/pnp_solvers.json   # the PnP solver choice
     python -m aeromap_fg.benchmarks.single_frame subset --out runs/terra3d_subset          # simulate the documented subset
 
 ``subset`` simulates a documented, time-bounded subset of the ``terra3d`` preset: the
@@ -294,6 +294,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(simulate_subset(args), indent=2))
         return 0
     report = run_flights(args) if args.what == "flights" else run_solvers(args)
+    report["command"] = "python -m aeromap_fg.benchmarks.single_frame " + " ".join(sys.argv[1:] if argv is None else argv)
     print_table(report)
     if args.out:
         print(f"wrote {write_json(args.out, report, indent=2)}")

@@ -47,17 +47,18 @@ matcher.  The calibration views use ``--seed 1``, the held-out ones ``--seed 0``
 map years *and* other views.  The thresholds are then used, unchanged, on the *held-out*
 map year 2015: the global one as a run of ``NAME@C``, the per-matcher ones added by
 ``gate --apply`` as ``NAME@per-matcher``, composed from the held-out report's own ``none``
-and ``NAME`` rows (exactly what a gated run matches, see ``compose_gated_rows``)::
+and ``NAME`` rows (exactly what a gated run matches, see ``compose_gated_rows``); results and
+their commands: ``results/registration/`` (``MANIFEST.md``)::
 
-    python -m aeromap_fg.benchmarks.registration naip --seed 1 --map-year 2012 --adapters none,fourier-mellin --out results/frontend/registration_naip_2012_2020_cal.json
-    python -m aeromap_fg.benchmarks.registration naip --seed 1 --map-year 2009 --adapters none,fourier-mellin --out results/frontend/registration_naip_2009_2020_cal.json
-    python -m aeromap_fg.benchmarks.registration gate results/frontend/registration_naip_2012_2020_cal.json results/frontend/registration_naip_2009_2020_cal.json \\
-        --out results/frontend/registration_gate_fourier-mellin.json
+    python -m aeromap_fg.benchmarks.registration naip --seed 1 --map-year 2012 --adapters none,fourier-mellin --out results/registration/registration_naip_2012_2020_cal.json
+    python -m aeromap_fg.benchmarks.registration naip --seed 1 --map-year 2009 --adapters none,fourier-mellin --out results/registration/registration_naip_2009_2020_cal.json
+    python -m aeromap_fg.benchmarks.registration gate results/registration/registration_naip_2012_2020_cal.json results/registration/registration_naip_2009_2020_cal.json \\
+        --out results/registration/registration_gate_fourier-mellin.json
     python -m aeromap_fg.benchmarks.registration naip --pairs 30 --adapters none,true,fourier-mellin,fourier-mellin@C,learned \\
-        --out results/frontend/registration_naip_2015_2020.json --md results/frontend/registration_naip_2015_2020.md
-    python -m aeromap_fg.benchmarks.registration gate CAL_2012.json CAL_2009.json --apply results/frontend/registration_naip_2015_2020.json \\
-        --md results/frontend/registration_naip_2015_2020.md
-    python -m aeromap_fg.benchmarks.registration flights --flight runs/tiny/flight --out results/registration_flights.json
+        --out results/registration/registration_naip_2015_2020.json --md results/registration/registration_naip_2015_2020.md
+    python -m aeromap_fg.benchmarks.registration gate CAL_2012.json CAL_2009.json --apply results/registration/registration_naip_2015_2020.json \\
+        --md results/registration/registration_naip_2015_2020.md
+    python -m aeromap_fg.benchmarks.registration flights --flight runs/tiny/flights/tiny_flight --out runs/registration_flights.json
 
 Modules: ``modes`` (the rectification mini-language), ``pair`` (one pair), ``datasets`` (the
 NAIP and flight pairs), ``bench`` (the loop), ``summary`` (rates and bins), ``gate``
