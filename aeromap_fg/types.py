@@ -15,6 +15,8 @@ Conventions used everywhere in the package:
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -43,16 +45,132 @@ class Status(str, Enum):
         return self.value
 
 
+@dataclass(slots=True, eq=False)
+class FrontendExtras(Mapping):
+    """What the front end records about one frame: the measurements CSV's extras columns.
+
+    The fields, in this order, *are* the columns after the 46 core ones (``EXTRA_COLUMNS``;
+    meanings in ``docs/formats.md``); None = the frame did not reach that stage (an empty
+    cell).  A read-only mapping of the fields that are set, so ``m.extras["n_inliers"]``,
+    ``m.extras.get("ms_total")`` and ``"n_vegetation" in m.extras`` read it like the dict
+    any other front end may put in ``PoseMeasurement.extras``; a field set under a wrong
+    name is an AttributeError (slots).  ``other``: columns no field names (a plug-in's).
+    """
+
+    n_raw: int | None = None
+    n_masked: int | None = None
+    n_inliers: int | None = None
+    reproj_rmse_px: float | None = None
+    sigma_px: float | None = None
+    adapter_scale: float | None = None
+    adapter_yaw_deg: float | None = None
+    adapter_confidence: float | None = None
+    tile_size_m: float | None = None
+    tile_px: int | None = None
+    match_scale: float | None = None
+    lat: float | None = None
+    lon: float | None = None
+    h: float | None = None
+    ms_adapter: float | None = None
+    ms_matching: float | None = None
+    ms_pnp: float | None = None
+    ms_total: float | None = None
+    yaw_hypotheses: int | None = None
+    yaw_offset_deg: float | None = None
+    search_radius_m: float | None = None
+    uav_gsd_m: float | None = None
+    match_gsd_m: float | None = None
+    map_gsd_m: float | None = None
+    pnp_threshold_uav_px: float | None = None
+    search_mode: str | None = None
+    search_tiles: int | None = None
+    heading_sigma_deg: float | None = None
+    rectification: str | None = None
+    footprint_on_map: float | None = None
+    n_vegetation: int | None = None
+    agl_prior_m: float | None = None
+    agl_m: float | None = None
+    height_rule: str | None = None
+    other: dict = field(default_factory=dict)
+
+    def update(self, **values: object) -> None:
+        """Set fields by name (an unknown name is an AttributeError)."""
+        for name, value in values.items():
+            if name == "other":
+                raise AttributeError("FrontendExtras.update: set .other directly")
+            setattr(self, name, value)
+
+    def merge(self, source: "FrontendExtras", exclude: tuple[str, ...] = ()) -> None:
+        """Copy every field ``source`` has set, except ``exclude``."""
+        for name in EXTRA_COLUMNS:
+            value = getattr(source, name)
+            if value is not None and name not in exclude:
+                setattr(self, name, value)
+
+    @classmethod
+    def from_columns(cls, cells: Mapping[str, str]) -> "FrontendExtras":
+        """The record of one CSV row's extras cells (``column -> text``): known columns parsed by
+        their field's type (empty = None), any others kept in ``other`` (a number where they parse)."""
+        out = cls()
+        for name, text in cells.items():
+            text = text.strip()
+            kind = _COLUMN_KINDS.get(name)
+            if kind is None:
+                out.other[name] = _number_or_text(text)
+            elif text:
+                setattr(out, name, _PARSE[kind](text))  # ValueError for a malformed number
+        return out
+
+    # --- the read-only mapping of the fields that are set ---------------------------------------
+    def __getitem__(self, key: str) -> object:
+        if key in _COLUMN_KINDS:
+            value = getattr(self, key)
+            if value is None:
+                raise KeyError(key)
+            return value
+        return self.other[key]
+
+    def __iter__(self) -> Iterator[str]:
+        yield from (name for name in EXTRA_COLUMNS if getattr(self, name) is not None)
+        yield from self.other
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self.items()) == dict(other.items())
+
+
+def _number_or_text(text: str) -> object:
+    try:
+        return float(text) if text else None
+    except ValueError:
+        return text
+
+
+_PARSE = {int: lambda text: int(float(text)), float: float, str: str}
+#: The front end's extras columns, in CSV order (the fields of :class:`FrontendExtras`).
+EXTRA_COLUMNS: list[str] = [f.name for f in dataclasses.fields(FrontendExtras) if f.name != "other"]
+_COLUMN_KINDS: dict[str, type] = {
+    f.name: int if f.type.startswith("int") else str if f.type.startswith("str") else float
+    for f in dataclasses.fields(FrontendExtras) if f.name != "other"
+}
+
+
 @dataclass(frozen=True)
 class PoseMeasurement:
-    """An absolute body-pose measurement in the world frame (e.g. from map-based PnP)."""
+    """An absolute body-pose measurement in the world frame (e.g. from map-based PnP).
+
+    ``extras``: what the front end recorded (:class:`FrontendExtras` from the Localizer, a
+    plain dict from other front ends or old CSVs read back); the CSV writes them as columns.
+    """
 
     t_capture: float
     T_world_body: np.ndarray
     cov_xi: np.ndarray
     t_arrival: float | None = None
     status: str = "ok"
-    extras: dict = field(default_factory=dict)
+    extras: Mapping = field(default_factory=dict)
 
     @property
     def arrival(self) -> float:

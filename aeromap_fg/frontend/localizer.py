@@ -54,18 +54,9 @@ from aeromap_fg.frontend.solvers import Correspondences, SolverScene
 from aeromap_fg.frontend.verification import verify
 from aeromap_fg.lie import inv_T
 from aeromap_fg.plugins import POSE_SOLVERS
-from aeromap_fg.types import PoseMeasurement
+from aeromap_fg.types import EXTRA_COLUMNS, FrontendExtras, PoseMeasurement  # noqa: F401  (EXTRA_COLUMNS re-exported)
 
 log = logging.getLogger(__name__)
-
-#: Extras columns every measurement carries (``docs/formats.md``, measurements CSV).
-EXTRA_COLUMNS = [
-    "n_raw", "n_masked", "n_inliers", "reproj_rmse_px", "sigma_px", "adapter_scale", "adapter_yaw_deg",
-    "adapter_confidence", "tile_size_m", "tile_px", "match_scale", "lat", "lon", "h", "ms_adapter", "ms_matching", "ms_pnp", "ms_total", "yaw_hypotheses", "yaw_offset_deg",
-    "search_radius_m", "uav_gsd_m", "match_gsd_m", "map_gsd_m", "pnp_threshold_uav_px", "search_mode", "search_tiles",
-    "heading_sigma_deg", "rectification", "footprint_on_map", "n_vegetation", "agl_prior_m", "agl_m", "height_rule",
-]  # fmt: skip
-
 
 
 @dataclass
@@ -73,8 +64,8 @@ class RegistrationAttempt:
     """One rectification hypothesis matched and solved: its status, pose (or None) and extras."""
 
     status: str
-    result: object  # PnPResult | None (baselines return the same record)
-    extras: dict
+    result: object  # PnPResult | None (every pose solver returns one)
+    extras: FrontendExtras  # the attempt's own fields: tile, matches, thresholds, its milliseconds
 
     @property
     def n_inliers(self) -> int:
@@ -92,7 +83,6 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
             break
         tried.append((float(offset), attempt(float(offset))))
     return tried
-
 
 
 class Localizer:
@@ -184,7 +174,7 @@ class Localizer:
         ``width_m``, search half extent ``radius_m``) at ``gsd_m`` metres per pixel, and solve
         the camera pose."""
         cfg = self.config
-        extras: dict = {"n_raw": 0, "n_masked": 0}
+        extras = FrontendExtras(n_raw=0, n_masked=0)
 
         def failed(reason: str) -> RegistrationAttempt:
             return RegistrationAttempt(reason, None, extras)
@@ -211,8 +201,8 @@ class Localizer:
         if len(matches):
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
             matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])
-        extras["ms_matching"] = 1000 * (time.perf_counter() - tm)
-        extras["n_raw"] = len(matches)
+        extras.ms_matching = 1000 * (time.perf_counter() - tm)
+        extras.n_raw = len(matches)
         if len(matches) < cfg.min_matches:
             return failed("too_few_matches")
         if cfg.prefilter != "none":
@@ -227,10 +217,10 @@ class Localizer:
         thr_map = cfg.pnp_threshold_px * tile.gsd_m / self.site.grid.gsd_m
         corr = Correspondences(matches.kpts_uav, tile.tile_px_to_map_px(matches.kpts_tile), thr_uav, thr_map)
         solved = self.pose_solver.solve(corr, self.scene)
-        extras["n_masked"] = solved.n_masked
+        extras.n_masked = solved.n_masked
         if solved.n_vegetation is not None:
-            extras["n_vegetation"] = solved.n_vegetation
-        extras["ms_pnp"] = 1000 * (time.perf_counter() - tp)
+            extras.n_vegetation = solved.n_vegetation
+        extras.ms_pnp = 1000 * (time.perf_counter() - tp)
         return RegistrationAttempt(solved.status, solved.result, extras)
 
     # --- the measurement ----------------------------------------------------------------------
@@ -244,11 +234,11 @@ class Localizer:
         cfg = self.config
         prior_cov = check_prior_cov(prior_cov)
         t0 = time.perf_counter()
-        extras: dict = {"n_raw": 0, "n_masked": 0, "n_inliers": 0}
+        extras = FrontendExtras(n_raw=0, n_masked=0, n_inliers=0)
         prior_T = np.asarray(prior_T_world_body, np.float64)
 
         def failed(reason: str) -> PoseMeasurement:
-            extras["ms_total"] = 1000 * (time.perf_counter() - t0)
+            extras.ms_total = 1000 * (time.perf_counter() - t0)
             return PoseMeasurement(float(t_capture), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, reason, extras)
 
         e0, n0, u0 = (float(x) for x in prior_T[:3, 3])
@@ -265,7 +255,7 @@ class Localizer:
             agl = height.agl_m
             # the prior footprint, not its centre, decides whether the map can hold the frame
             on_map = self.footprint_on_map(e0, n0, self.nadir_gsd_m(agl) * int(self.camera.width), heading or 0.0)
-            extras["footprint_on_map"] = on_map
+            extras.footprint_on_map = on_map
             if on_map < max(cfg.min_footprint_on_map, 1e-9):
                 return failed("prior_outside_map")
         elif not self.site.grid.contains(e0, n0):
@@ -277,7 +267,7 @@ class Localizer:
         trusted = heading is not None and math.degrees(sigma_heading) <= cfg.heading_trust_sigma_deg  # NaN: not trusted
         rect = self.rectify(image, prior_T, agl, heading, trusted)
         width_m, yaw = rect.width_m, rect.yaw_rad
-        extras["ms_adapter"] = 1000 * (time.perf_counter() - ta)
+        extras.ms_adapter = 1000 * (time.perf_counter() - ta)
         uav_gsd = width_m / int(self.camera.width)
         extras.update(adapter_scale=rect.adapter_scale, adapter_yaw_deg=math.degrees(yaw), adapter_confidence=rect.confidence,
                       rectification=rect.source, uav_gsd_m=uav_gsd)
@@ -288,7 +278,7 @@ class Localizer:
         check = cfg.yaw_check_inliers > 0 and not getattr(self.matcher, "rotation_invariant", False)
         offsets = cfg.yaw_check_offsets_deg if check else ()
         cov_en = None if prior_cov is None else prior_horizontal_cov(prior_T, prior_cov)
-        extras["search_radius_m"] = self.search_radius_m(prior_T, prior_cov)
+        extras.search_radius_m = self.search_radius_m(prior_T, prior_cov)
         gsd0 = match_gsd_m(uav_gsd, self.site.grid.gsd_m, width_m, cfg)
         enough = cfg.yaw_check_inliers or 2 * cfg.min_inliers
 
@@ -307,9 +297,10 @@ class Localizer:
             if max(a.n_inliers for _, a in tried) >= enough:
                 break
         offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))
-        for key in ("ms_matching", "ms_pnp"):
-            extras[key] = sum(a.extras.get(key, 0.0) for _, a in tried)
-        extras.update({k: v for k, v in best.extras.items() if k not in ("ms_matching", "ms_pnp")})
+        # the stages' milliseconds over every attempt; the rest is the winner's
+        extras.ms_matching = sum(a.extras.ms_matching or 0.0 for _, a in tried)
+        extras.ms_pnp = sum(a.extras.ms_pnp or 0.0 for _, a in tried)
+        extras.merge(best.extras, exclude=("ms_matching", "ms_pnp"))
         extras.update(yaw_hypotheses=len(tried), yaw_offset_deg=offset_used, search_mode=layout.mode, search_tiles=tiles_tried)
         if best.result is None:
             return failed(best.status)
@@ -325,5 +316,5 @@ class Localizer:
             return failed("pose_far_from_prior")
         lat, lon, h = self.site.frame.enu_to_wgs84(*T_world_body[:3, 3])
         extras.update(lat=float(lat), lon=float(lon), h=float(h))
-        extras["ms_total"] = 1000 * (time.perf_counter() - t0)
+        extras.ms_total = 1000 * (time.perf_counter() - t0)
         return PoseMeasurement(float(t_capture), T_world_body, cov_body, None, "ok", extras)

@@ -2,7 +2,9 @@
 
 Columns (header row required, order of the first 46 fixed, further columns optional):
 ``t_capture, t_arrival, status, x, y, z, qx, qy, qz, qw, cov_00 ... cov_55`` then any
-extras (match counts, per-stage milliseconds).  See docs/formats.md.
+extras (match counts, per-stage milliseconds): the front end's are the fields of
+:class:`~aeromap_fg.types.FrontendExtras` (``EXTRA_COLUMNS``), read back typed; columns it
+does not name are kept in its ``other``.  See docs/formats.md.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from aeromap_fg.errors import InputError
 from aeromap_fg.io.covariance import COV_COLUMNS, check_covariance
 from aeromap_fg.io.files import os_reason, read_text
 from aeromap_fg.lie import make_T, quat_xyzw_to_R, R_to_quat_xyzw
-from aeromap_fg.types import PoseMeasurement
+from aeromap_fg.types import EXTRA_COLUMNS, FrontendExtras, PoseMeasurement
 
 POSE_COLUMNS = ["x", "y", "z", "qx", "qy", "qz", "qw"]
 CORE_COLUMNS = ["t_capture", "t_arrival", "status", *POSE_COLUMNS, *COV_COLUMNS]
@@ -28,8 +30,10 @@ CORE_COLUMNS = ["t_capture", "t_arrival", "status", *POSE_COLUMNS, *COV_COLUMNS]
 def _fmt(value: object) -> str:
     if value is None:
         return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, (float, np.floating)):  # numpy 2's repr would write "np.float64(...)"
+        return "" if math.isnan(value) else repr(float(value))
+    if isinstance(value, np.integer):
+        return str(int(value))
     return str(value)
 
 
@@ -110,13 +114,10 @@ def read_measurements(path: str | Path, include_failed: bool = False) -> list[Po
         if t_arrival is not None and (not math.isfinite(t_arrival) or t_arrival < t_capture):
             raise InputError(f"{path}:{lineno}: t_arrival {t_arrival} is before t_capture {t_capture} or not finite")
         status = row[index["status"]].strip()
-        extras = {}
-        for name in extra_names:
-            text = row[index[name]].strip()
-            try:
-                extras[name] = float(text) if text else None
-            except ValueError:
-                extras[name] = text
+        try:
+            extras = FrontendExtras.from_columns({name: row[index[name]] for name in extra_names})
+        except ValueError as exc:
+            raise InputError(f"{path}:{lineno}: an extras column is not a number of its kind ({exc})") from None
         if status != "ok":
             if include_failed:
                 out.append(PoseMeasurement(t_capture, np.full((4, 4), np.nan), np.full((6, 6), np.nan), t_arrival, status or "failed", extras))
@@ -134,5 +135,5 @@ def read_measurements(path: str | Path, include_failed: bool = False) -> list[Po
     return out
 
 
-__all__ = ["CORE_COLUMNS", "COV_COLUMNS", "POSE_COLUMNS", "check_covariance", "read_measurements", "write_measurements"]
+__all__ = ["CORE_COLUMNS", "COV_COLUMNS", "EXTRA_COLUMNS", "POSE_COLUMNS", "check_covariance", "read_measurements", "write_measurements"]
 

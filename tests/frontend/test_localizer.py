@@ -446,3 +446,30 @@ def test_plausible_height_is_the_prior_truncated_to_the_band():
     assert 5.0 <= plausible_agl(-30.0, 50.0, low_ceiling).agl_m <= 20.0
     with pytest.raises(ConfigError):
         LocalizerConfig(min_agl_m=50.0, max_agl_m=20.0)
+
+
+def test_typed_extras_are_the_csv_columns_and_old_files_still_read(tmp_path):
+    import dataclasses
+
+    from aeromap_fg.io.measurements import CORE_COLUMNS, read_measurements, write_measurements
+    from aeromap_fg.types import FrontendExtras, PoseMeasurement
+
+    assert EXTRA_COLUMNS == [f.name for f in dataclasses.fields(FrontendExtras)][:-1]  # all but ``other``
+    x = FrontendExtras(n_raw=40, n_masked=31, search_mode="tiles", match_gsd_m=0.25)
+    assert x["n_raw"] == 40 and x.get("n_inliers") is None and "n_inliers" not in x and x.get("n_vegetation", 0) == 0
+    assert list(x) == ["n_raw", "n_masked", "match_gsd_m", "search_mode"]  # the set fields, in column order
+    with pytest.raises(AttributeError):
+        x.update(n_inlier=3)  # a misspelt column is refused, not written as a new one
+    nan = np.full((4, 4), np.nan), np.full((6, 6), np.nan)
+    path = write_measurements(tmp_path / "m.csv", [PoseMeasurement(1.0, *nan, None, "pnp_failed", x)], extra_columns=EXTRA_COLUMNS)
+    header, row = path.read_text().splitlines()
+    assert header.split(",") == CORE_COLUMNS + EXTRA_COLUMNS
+    assert row.split(",")[46:50] == ["40", "31", "", ""]
+    back = read_measurements(path, include_failed=True)[0].extras
+    assert isinstance(back, FrontendExtras) and back == x and isinstance(back.n_raw, int)
+    # a file from before the newer columns, with a column of another front end: still read
+    old = tmp_path / "old.csv"
+    old.write_text(",".join(CORE_COLUMNS + ["n_raw", "retrieval_score", "search_mode"]) + "\n"
+                   + ",".join(["2.0", "", "too_few_matches"] + [""] * 43 + ["7", "0.25", "single"]) + "\n")
+    r = read_measurements(old, include_failed=True)[0].extras
+    assert r.n_raw == 7 and r.search_mode == "single" and r.height_rule is None and r["retrieval_score"] == 0.25
