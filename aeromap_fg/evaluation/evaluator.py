@@ -24,6 +24,7 @@ from aeromap_fg.evaluation.metrics import (
     success_statistics,
     umeyama,
 )
+from aeromap_fg.evaluation.summary import MethodSummary
 from aeromap_fg.io.trajectory import Trajectory
 
 DEFAULT_LENGTHS = (100.0, 200.0, 500.0, 1000.0, 1500.0, 2000.0)
@@ -59,7 +60,7 @@ class MethodEvaluation:
     """Everything computed for one estimate: the summary plus the arrays behind it."""
 
     name: str
-    summary: dict
+    summary: dict  # MethodSummary.to_dict(): the metrics.json entry
     timestamps: np.ndarray  # of the associated ground-truth poses
     gt_positions: np.ndarray  # (N, 3) associated ground truth
     est_positions: np.ndarray  # (N, 3) associated estimate, after alignment
@@ -152,36 +153,24 @@ def evaluate_detailed(
         if nees_stats is not None:  # the statistics succeeded, so the solve is not singular
             per_pose_nees = nees_values(gt_poses, est_poses, cov)[0]
 
-        summary = {
-            "n_gt": int(len(gt)),
-            "n_est": int(len(est)),
-            "n_matched": int(len(assoc)),
-            "duration_s": float(gt.timestamps[assoc.gt_ids[-1]] - gt.timestamps[assoc.gt_ids[0]]),
-            "path_length_m": float(gt_dist[-1]),
-            "align": align,
-            "alignment": alignment,
-            **success_statistics(errors, success_m),
-            "rpe": rpe,
-            "rpe_notes": rpe_notes,
-            "rpe_settings": {"pose_relation": "translation_part", "delta_unit": "m", "all_pairs": True,
-                             "rel_delta_tol": rel_tol, "pairs_from": pairs_from},
-            "kitti_drift": drift,
-            "nees": nees_stats,
-        }
-        summary["coverage"] = coverage(gt.timestamps, assoc.gt_ids)
-        summary["warnings"] = []
-        if summary["coverage"] < MIN_COVERAGE:
-            warning = (f"covers {100 * summary['coverage']:.1f} % of the reference's time span "
+        summary = MethodSummary(
+            n_gt=int(len(gt)), n_est=int(len(est)), n_matched=int(len(assoc)),
+            duration_s=float(gt.timestamps[assoc.gt_ids[-1]] - gt.timestamps[assoc.gt_ids[0]]),
+            path_length_m=float(gt_dist[-1]), align=align, alignment=alignment,
+            success=success_statistics(errors, success_m), rpe=rpe, rpe_notes=rpe_notes,
+            rpe_settings={"pose_relation": "translation_part", "delta_unit": "m", "all_pairs": True,
+                          "rel_delta_tol": rel_tol, "pairs_from": pairs_from},
+            kitti_drift=drift, nees=nees_stats, coverage=coverage(gt.timestamps, assoc.gt_ids),
+            kitti_drift_note=drift_reason or None, nees_note=nees_reason or None,
+        )
+        if summary.coverage < MIN_COVERAGE:
+            warning = (f"covers {100 * summary.coverage:.1f} % of the reference's time span "
                        f"({len(assoc)} of {len(gt)} reference poses associated), under {100 * MIN_COVERAGE:.0f} %: "
                        "its metrics describe only that part of the flight")
             log.warning("%s: %s", name, warning)
-            summary["warnings"].append(warning)
-        if drift_reason:
-            summary["kitti_drift_note"] = drift_reason
-        if nees_reason:
-            summary["nees_note"] = nees_reason
+            summary.warnings.append(warning)
         results[name] = MethodEvaluation(
-            name=name, summary=summary, timestamps=gt.timestamps[assoc.gt_ids],
+            name=name, summary=summary.to_dict(), timestamps=gt.timestamps[assoc.gt_ids],
             gt_positions=gt_poses[:, :3, 3], est_positions=est_poses[:, :3, 3], errors=errors,
             distance=gt_dist, rpe_errors=rpe_errors, nees=per_pose_nees,
         )

@@ -26,6 +26,7 @@ import numpy as np
 from aeromap_fg.evaluation.evaluator import MethodEvaluation, length_key
 from aeromap_fg.evaluation.metrics import error_statistics, success_statistics
 from aeromap_fg.errors import InputError
+from aeromap_fg.evaluation.summary import MethodSummary
 from aeromap_fg.evaluation.style import MethodStyle, assign, figure_style, order, select
 from aeromap_fg.evaluation.tables import dump_json, summary_rows, write_latex, write_tables
 from aeromap_fg.io.files import safe_name
@@ -79,18 +80,11 @@ def aggregate(per_flight: dict[str, dict[str, MethodEvaluation]], lengths, succe
                     "position_mean": _weighted(summaries, "nees", "position_mean", "n"),
                     "within_95": _weighted(summaries, "nees", "within_95", "n"),
                     "n": int(sum(s["nees"]["n"] for s in summaries if s.get("nees"))), "dof": 6}
-        out[name] = {
-            "n_flights": len(evs),
-            "n_matched": int(errors.size),
-            "duration_s": float(sum(s["duration_s"] for s in summaries)),
-            "path_length_m": float(sum(s["path_length_m"] for s in summaries)),
-            "align": summaries[0]["align"],
-            **success_statistics(errors, success_m),
-            "rpe": rpe,
-            "rpe_notes": notes,
-            "kitti_drift": drift,
-            "nees": nees,
-        }
+        out[name] = MethodSummary(
+            n_flights=len(evs), n_matched=int(errors.size), duration_s=float(sum(s["duration_s"] for s in summaries)),
+            path_length_m=float(sum(s["path_length_m"] for s in summaries)), align=summaries[0]["align"],
+            success=success_statistics(errors, success_m), rpe=rpe, rpe_notes=notes, kitti_drift=drift, nees=nees,
+        ).to_dict()
     return out
 
 
