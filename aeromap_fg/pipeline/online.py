@@ -106,6 +106,27 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
     return result
 
 
+def flight_localize_fn(flight, localizer) -> LocalizeFn:
+    """The loop's ``localize`` for one flight's frames: reads the frame's image and hands the
+    localizer the prior covariance where its ``localize`` takes one; an unreadable image is
+    one failed row, not the end of the flight."""
+    from aeromap_fg.flight import UnreadableImage
+    from aeromap_fg.stages.localize import unreadable_frame
+
+    takes_cov = "prior_cov" in inspect.signature(localizer.localize).parameters
+
+    def localize(frame, prior_T, prior_cov=None):
+        try:
+            image = flight.read_image(frame)
+        except UnreadableImage as exc:
+            return unreadable_frame(frame.t, str(exc))
+        if takes_cov:
+            return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T, prior_cov=prior_cov)
+        return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T)
+
+    return localize
+
+
 def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf", label: str | None = None,
                       backend: str = "paper", backend_overrides: dict | None = None, frontend: str = "default",
                       frontend_overrides: dict | None = None, odometry: str = "ref-odom", odometry_seed: int = 0,
@@ -121,14 +142,14 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     from aeromap_fg.backend import make_estimator
     from aeromap_fg.backend.config import load_backend_config
     from aeromap_fg.backend.driver import FuseResult
-    from aeromap_fg.flight import UnreadableImage, load_flight
+    from aeromap_fg.flight import load_flight
     from aeromap_fg.frontend.localizer import EXTRA_COLUMNS, Localizer
     from aeromap_fg.io.measurements import write_measurements
     from aeromap_fg.io.outdir import atomic_output_dir, check_output_dir
     from aeromap_fg.io.rundir import write_run_files
     from aeromap_fg.stages.fuse import initial_estimate, update_record
     from aeromap_fg.site import load_site
-    from aeromap_fg.stages.localize import frontend_config, unreadable_frame
+    from aeromap_fg.stages.localize import frontend_config
     from aeromap_fg.stages.odometry import steps as odometry_steps
 
     out = check_output_dir(out_dir, force=force, what="run directory")
@@ -142,19 +163,7 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                            **({"seed": odometry_seed, "rate": odometry_rate} if odometry == "ref-odom" else {}))
     backend_config = load_backend_config(backend, backend_overrides)
     est = make_estimator(estimator, backend_config)
-    localizer = Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides))
-
-    # the front end sizes its search region from the covariance where it can take it
-    takes_cov = "prior_cov" in inspect.signature(localizer.localize).parameters
-
-    def localize(frame, prior_T, prior_cov=None):
-        try:
-            image = flight.read_image(frame)
-        except UnreadableImage as exc:  # one bad frame is one bad row: the flight goes on
-            return unreadable_frame(frame.t, str(exc))
-        if takes_cov:
-            return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T, prior_cov=prior_cov)
-        return localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior_T)
+    localize = flight_localize_fn(flight, Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides)))
 
     start = time.perf_counter()
     online = run_online(est, initial_estimate(reference, steps), steps, flight.frames, lambda f: f.t, localize, config,
