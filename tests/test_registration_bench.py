@@ -262,6 +262,23 @@ def test_tables_show_overall_and_every_bin():
     assert "|yaw| 0-45 deg (n=1)" in md and "scale >1.1 (n=1)" in md
 
 
+def test_aeromap_fg_bench_runs_the_packaged_bench_and_lists_no_helper_module(tmp_path, capsys):
+    import json
+
+    from aeromap_fg.cli import main
+    from aeromap_fg.cli.bench import benchmark_names
+
+    assert {"registration", "single_frame", "adapter"} <= set(benchmark_names()) and "_frames" not in benchmark_names()
+    rows = [_row(0, 10, 0.8, True), _row(1, 100, 1.2, False)]
+    report = {"dataset": "naip", "map_year": "2015", "view_year": "2020", "pairs": 2, "view_m": 1500.0, "view_px": 300,
+              "scale_range": [0.7, 1.4], "prior_sigma_m": 20.0, "success_m": 20.0, "seed": 0,
+              "results": {"sift|none": summary.summarize(rows, summary.naip_bin_spec())}}
+    (tmp_path / "r.json").write_text(json.dumps(report))
+    assert main(["bench", "registration", "table", str(tmp_path / "r.json"), "--md", str(tmp_path / "r.md")]) == 0
+    assert "| sift | none | **50** |" in capsys.readouterr().out
+    assert (tmp_path / "r.md").read_text().startswith("# Registration benchmark\n\nNAIP map 2015 vs view 2020: 2 pairs")
+
+
 def test_gains_and_losses_attribute_lost_pairs_to_scale_or_yaw():
     def fm(pair, success, ratio, yaw_err, conf=0.1, fallback=False):
         return {**_row(pair, 10, 1.0, success), "scale_ratio": ratio, "yaw_error_deg": yaw_err, "confidence": conf, "fallback": fallback,
