@@ -143,9 +143,12 @@ class Isam2Config:
 class BackendConfig:
     """Everything an estimator needs; shared keys apply to all three estimators.
 
-    ``keyframe_interval_s``: the smoothers keep one graph variable every this many
-    seconds (plus one at every measurement's capture time) and pre-integrate the
-    odometry in between; outputs stay at the odometry rate.  0 = a key per step.
+    ``keyframe_interval_s``: the smoothers keep a graph variable at every applied
+    measurement's capture time, and at least one every this many seconds of odometry
+    (in an outage), with the odometry in between pre-integrated; outputs stay at the
+    odometry rate.  0 = a key per step.  The default (10 s) means one key per
+    measurement epoch at the usual 1 Hz: a key with only odometry on it changes no
+    other estimate, and each costs a solver update (docs/backend_speed.md).
     ``initial_sigma_rot_deg`` / ``initial_sigma_pos_m``: prior on the first pose when
     the initial Estimate carries no covariance.
     ``covariance_record_s``: how often the causal marginal covariance is recorded
@@ -159,7 +162,7 @@ class BackendConfig:
     ekf: EkfConfig = field(default_factory=EkfConfig)
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
     isam2: Isam2Config = field(default_factory=Isam2Config)
-    keyframe_interval_s: float = 1.0
+    keyframe_interval_s: float = 10.0
     initial_sigma_rot_deg: float = 1.0
     initial_sigma_pos_m: float = 1.0
     covariance_record_s: float = 1.0

@@ -27,37 +27,56 @@ class FuseResult:
     stats: dict = field(default_factory=dict)
 
 
-def event_order(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep]) -> list[tuple[float, int, int]]:
+def event_order(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep] | OdometryBlock) -> list[tuple[float, int, int]]:
     """Events (time, kind, index) sorted by arrival; kind 0 = odometry (first at ties), 1 = pose.
 
     A pose is processed at ``max(arrival, capture)``; the estimator itself holds one
     captured after the newest odometry until the odometry reaches it.
     """
-    events = [(float(s.t_to), 0, i) for i, s in enumerate(odometry_steps)]
-    events += [(float(max(m.arrival, m.t_capture)), 1, i) for i, m in enumerate(measurements) if m.status == "ok"]
-    events.sort()
-    return events
+    t, kind, idx = _event_arrays(measurements, _odometry_times(odometry_steps))
+    return list(zip(t.tolist(), kind.tolist(), idx.tolist()))
 
 
-def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep], estimator: Estimator,
-         initial: Estimate, gt: Trajectory | None = None, progress: bool = False, track_memory: bool = False) -> FuseResult:
-    """Run ``estimator`` over the inputs; ``gt`` (optional) adds NEES / ANEES to the stats."""
-    if not odometry_steps:
+def _odometry_times(odometry_steps) -> np.ndarray:
+    if isinstance(odometry_steps, OdometryBlock):
+        return odometry_steps.t_to
+    return np.fromiter((s.t_to for s in odometry_steps), float, len(odometry_steps))
+
+
+def _event_arrays(measurements, t_odo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``event_order`` as arrays (time, kind, index), sorted by (time, kind, index)."""
+    ok = [i for i, m in enumerate(measurements) if m.status == "ok"]
+    t_m = np.fromiter((max(measurements[i].arrival, measurements[i].t_capture) for i in ok), float, len(ok))
+    t = np.r_[np.asarray(t_odo, dtype=float), t_m]
+    kind = np.r_[np.zeros(len(t_odo), dtype=np.int64), np.ones(len(ok), dtype=np.int64)]
+    idx = np.r_[np.arange(len(t_odo), dtype=np.int64), np.asarray(ok, dtype=np.int64)]
+    order = np.lexsort((idx, kind, t))
+    return t[order], kind[order], idx[order]
+
+
+def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[OdometryStep] | OdometryBlock,
+         estimator: Estimator, initial: Estimate, gt: Trajectory | None = None, progress: bool = False,
+         track_memory: bool = False) -> FuseResult:
+    """Run ``estimator`` over the inputs; ``gt`` (optional) adds NEES / ANEES to the stats.
+
+    ``odometry_steps``: ``OdometryStep``s, or the same as one ``OdometryBlock`` of arrays
+    (what a reader of a long flight hands over without building a step object per row)."""
+    if not len(odometry_steps):
         raise InputError("no odometry steps to fuse")
-    if abs(odometry_steps[0].t_from - initial.t) > TIME_TOL * max(1.0, abs(initial.t)):
-        raise InputError(f"initial estimate at t={initial.t} but the odometry starts at t={odometry_steps[0].t_from}")
+    t_first = float(odometry_steps.t_from[0]) if isinstance(odometry_steps, OdometryBlock) else odometry_steps[0].t_from
+    if abs(t_first - initial.t) > TIME_TOL * max(1.0, abs(initial.t)):
+        raise InputError(f"initial estimate at t={initial.t} but the odometry starts at t={t_first}")
     if track_memory:
         tracemalloc.start()
     t0 = time.perf_counter()
     estimator.reserve(len(odometry_steps))
     estimator.initialize(initial)
-    events = event_order(measurements, odometry_steps)
     # the inputs are long-lived: keep them out of the cyclic GC's full collections, whose
     # pauses otherwise grow with the flight (hundreds of ms at 240k odometry steps)
     gc.collect()
     gc.freeze()
     try:
-        _replay(events, measurements, odometry_steps, estimator, progress)
+        _replay(measurements, odometry_steps, estimator, progress)
     finally:
         gc.unfreeze()
     estimator.finish()
@@ -74,48 +93,67 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
     return FuseResult(causal, smoothed, stats)
 
 
-def _replay(events, measurements, odometry_steps, estimator: Estimator, progress: bool) -> None:
-    """Runs of odometry between two measurement arrivals go to the estimator as one
-    ``OdometryBlock`` (validated and composed as arrays); measurements one by one."""
+def _as_block(odometry_steps) -> OdometryBlock | None:
+    """The odometry as one block of arrays; None if a step is malformed (shapes)."""
+    if isinstance(odometry_steps, OdometryBlock):
+        return odometry_steps
     n = len(odometry_steps)
     t_from = np.fromiter((s.t_from for s in odometry_steps), float, n)
     t_to = np.fromiter((s.t_to for s in odometry_steps), float, n)
-    T = np.asarray([s.T_from_to for s in odometry_steps], dtype=float)
-    cov = np.asarray([s.cov_xi for s in odometry_steps], dtype=float)
-    if T.shape != (n, 4, 4) or cov.shape != (n, 6, 6):  # a malformed step: one by one, for its message
-        for _, kind, i in events:
+    try:
+        T = np.asarray([s.T_from_to for s in odometry_steps], dtype=float)
+        cov = np.asarray([s.cov_xi for s in odometry_steps], dtype=float)
+    except ValueError:  # ragged: some step is not 4x4 / 6x6
+        return None
+    if T.shape != (n, 4, 4) or cov.shape != (n, 6, 6):
+        return None
+    return OdometryBlock(t_from, t_to, T, cov)
+
+
+def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) -> None:
+    """Runs of odometry between two measurement arrivals go to the estimator as one
+    ``OdometryBlock`` (validated and composed as arrays); measurements one by one."""
+    block = _as_block(odometry_steps)
+    def where(j: int) -> str:
+        t = block.t_to[j] if block is not None else odometry_steps[j].t_to
+        return f"odometry step {j} (t_to={t})"
+
+    _, kinds, idx = _event_arrays(measurements, _odometry_times(odometry_steps))
+    if block is None:  # a malformed step: one by one, for its message
+        for kind, i in zip(kinds.tolist(), idx.tolist()):
             if kind == 0:
-                estimator.add_odometry(odometry_steps[i], where=f"odometry step {i} (t_to={odometry_steps[i].t_to})")
+                estimator.add_odometry(odometry_steps[i], where=where(i))
             else:
                 estimator.add_pose(measurements[i], where=f"measurement {i} (t_capture={measurements[i].t_capture})")
         return
+    t_from, t_to = block.t_from, block.t_to
     # validate the whole run once (as arrays); each block then only checks that it continues
-    whole = OdometryBlock(t_from, t_to, T, cov)
-    if whole.valid(float(t_from[0])):
-        T, cov = whole.T, whole.cov
-        checked = True
-    else:  # each block checks itself (and a bad one is replayed step by step for its message)
-        checked = False
-    bar = tqdm(total=len(events), disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0)
+    checked = block.valid(float(t_from[0]))
+    T, cov = block.T, block.cov  # (normalised in place by valid)
+    bar = tqdm(total=len(kinds), disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0)
+    # runs of odometry events: [starts[r], ends[r]) in event order (odometry events are in index order)
+    is_odo = kinds == 0
+    edges = np.flatnonzero(np.diff(np.r_[0, is_odo.astype(np.int8), 0]))
+    runs = iter(zip(edges[0::2].tolist(), edges[1::2].tolist()))
+    next_run = next(runs, None)
     e = 0
-    while e < len(events):
-        _, kind, i = events[e]
-        if kind == 1:
-            m = measurements[i]
-            estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
-            e += 1
-            bar.update(1)
+    n_events = len(kinds)
+    while e < n_events:
+        if next_run is not None and e == next_run[0]:
+            f = next_run[1]
+            a, b = int(idx[e]), int(idx[f - 1]) + 1
+            estimator.add_odometry_block(OdometryBlock(
+                t_from[a:b], t_to[a:b], T[a:b], cov[a:b], lambda j, a=a: where(a + j),
+                checked_after=(float(t_to[a - 1]) if a else float(t_from[0])) if checked else None))
+            bar.update(f - e)
+            e = f
+            next_run = next(runs, None)
             continue
-        f = e
-        while f < len(events) and events[f][1] == 0:  # odometry events are in index order
-            f += 1
-        a, b = i, events[f - 1][2] + 1
-        estimator.add_odometry_block(OdometryBlock(
-            t_from[a:b], t_to[a:b], T[a:b], cov[a:b],
-            lambda j, a=a: f"odometry step {a + j} (t_to={odometry_steps[a + j].t_to})",
-            checked_after=(float(t_to[a - 1]) if a else float(t_from[0])) if checked else None))
-        bar.update(f - e)
-        e = f
+        i = int(idx[e])
+        m = measurements[i]
+        estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
+        e += 1
+        bar.update(1)
     bar.close()
 
 

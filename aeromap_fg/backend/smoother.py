@@ -81,6 +81,7 @@ class GraphSmoother(Estimator):
         self._L_P: np.ndarray | None = P0
         self._n_updates = 0
         self._n_splits = 0
+        self._chain_memo: tuple | None = None
         g = gtsam.NonlinearFactorGraph()
         g.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T0), _gaussian(P0)))
         v = gtsam.Values()
@@ -137,18 +138,34 @@ class GraphSmoother(Estimator):
                 self._record_causal()
             pos = stop + 1
 
-    def _extend(self, k: int) -> None:
-        """New newest key at odometry index k >= newest key."""
+    def _from_newest(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Composed odometry and its covariance from the newest key to index k >= it.
+
+        Remembered for one (key, k, newest index): a measurement's gate (``_predict``)
+        and its key (``_extend``) need the same chain."""
+        if k == self.times.n - 1:
+            return lie.orthonormalize(self._pend_T), self._pend_Q
+        tag = (self._keys[-1], k, self.times.n)
+        if self._chain_memo is None or self._chain_memo[0] != tag:
+            self._chain_memo = (tag, self._segment(self._keys[-1], k))
+        return self._chain_memo[1]
+
+    def _extend(self, k: int, *factors) -> None:
+        """New newest key at odometry index k >= newest key, with ``factors`` on it (a
+        measurement's prior) in the same solver update."""
         L = self._keys[-1]
+        g = gtsam.NonlinearFactorGraph()
         if k == L:
+            if factors:
+                for f in factors:
+                    g.add(f)
+                self._update(g, gtsam.Values(), {}, [])
             return
         n = self.times.n - 1
-        if k == n:
-            D, Q = lie.orthonormalize(self._pend_T), self._pend_Q
-        else:
-            D, Q = self._segment(L, k)
-        g = gtsam.NonlinearFactorGraph()
-        g.add(self._between(L, k, D, Q))
+        D, Q = self._from_newest(k)
+        g.add(self._between(L, k, D, Q))  # first: its index is idx[0]
+        for f in factors:
+            g.add(f)
         v = gtsam.Values()
         v.insert(X(k), gtsam.Pose3(self._L_T @ D))
         self._keys.append(k)
@@ -187,6 +204,14 @@ class GraphSmoother(Estimator):
         return 0
 
     def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if k > self._keys[-1]:
+            # after the newest key: what a new key there would get (the newest key's
+            # estimate and marginal carried along the odometry), without a solver update;
+            # the key is added only if the measurement is applied (``_apply``)
+            D, C = self._from_newest(k)
+            if self._L_P is None:
+                self._L_P = self._marginal(self._keys[-1])
+            return self._L_T @ D, lie.propagate_cov(self._L_P, D, C)
         self._ensure_key(k)
         return self._estimate(k), self._marginal(k)
 
@@ -200,9 +225,14 @@ class GraphSmoother(Estimator):
         return base
 
     def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
-        g = gtsam.NonlinearFactorGraph()
-        g.add(gtsam.PriorFactorPose3(X(k), gtsam.Pose3(Z), self._prior_noise(R)))
-        self._update(g, gtsam.Values(), {}, [])
+        prior = gtsam.PriorFactorPose3(X(k), gtsam.Pose3(Z), self._prior_noise(R))
+        if k > self._keys[-1]:
+            self._extend(k, prior)  # the measurement's key and its prior: one solver update
+        else:
+            self._ensure_key(k)
+            g = gtsam.NonlinearFactorGraph()
+            g.add(prior)
+            self._update(g, gtsam.Values(), {}, [])
         for _ in range(self._extra_updates()):
             self._update(gtsam.NonlinearFactorGraph(), gtsam.Values(), {}, [])
 
@@ -210,7 +240,8 @@ class GraphSmoother(Estimator):
         return 0
 
     def _widen(self, k: int, extra: np.ndarray) -> bool:
-        j = self._keys.index(k)
+        self._ensure_key(k)
+        j = bisect.bisect_left(self._keys, k)
         if j == 0 or not self._alive(self._keys[j - 1]):
             return False
         a = self._keys[j - 1]
@@ -360,8 +391,13 @@ class FixedLagSmoother(GraphSmoother):
         raise RuntimeError(f"between factor {a}-{b} not found in the batch smoother")
 
     def _oldest_index(self) -> int:
-        # a measurement needs its key, or the key before it, inside the window
-        return self._window[0] if self._window else 0
+        # a measurement needs its key, or the key before it, inside the window, and is
+        # late once captured more than lag_s before the newest odometry (keys come only
+        # with measurements: the window alone would trail the newest odometry in an outage)
+        n = self.times.n
+        t_old = self.times[n - 1] - self.config.fixed_lag.lag_s - 1e-9
+        by_time = int(np.searchsorted(self.times.view, t_old, side="left"))
+        return max(self._window[0] if self._window else 0, min(by_time, n - 1))
 
     def _estimate(self, k: int) -> np.ndarray:
         return self._smoother.calculateEstimatePose3(X(k)).matrix()

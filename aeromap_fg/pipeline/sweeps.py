@@ -1,7 +1,9 @@
 """``aeromap-fg sweep``: (flight x estimator x seed x configuration) fusion jobs from a YAML spec.
 
 The front end runs once per flight (a cached job); every fusion job reads those shared
-measurements, so a table compares estimators and configurations on identical inputs.
+measurements, so a table compares estimators and configurations on identical inputs.  A
+flight listed under ``measurements`` (flight name -> a ``measurements.csv`` the front end
+wrote before) is not localized at all: a back-end study re-runs only the back end.
 Jobs run in local processes or on a Dask cluster (``scheduler``), cached on disk by the
 hash of their inputs and parameters: a re-run skips finished work, an interrupted sweep
 resumes. The run directories are collected under ``OUT/runs/<flight>/<config>/<seed>/<estimator>``
@@ -33,6 +35,8 @@ class SweepSpec:
     heading_sigma_deg: float = 5.0
     every: int = 1
     latency: float | str = "measured"
+    #: flight name -> measurements CSV already made for it (the front end is then skipped)
+    measurements: dict = field(default_factory=dict)
     seeds: list[int] = field(default_factory=lambda: [0])
     configs: dict = field(default_factory=lambda: {"paper": {"preset": "paper"}})
     estimators: dict = field(default_factory=lambda: {"ekf": {"estimator": "ekf"}, "isam2": {"estimator": "isam2"}})
@@ -49,6 +53,9 @@ class SweepSpec:
         for label, spec in self.configs.items():
             if not isinstance(spec, dict):
                 raise ConfigError(f"{where}: configs.{label} must be a mapping with 'preset' and/or 'overrides'")
+        for name, csv in self.measurements.items():
+            if not Path(csv).is_file():
+                raise ConfigError(f"{where}: measurements.{name}: {csv} is not a file")
         return self
 
 
@@ -86,11 +93,13 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                     {"site": str(site), "flight": str(flight), "frontend": spec.frontend, "overrides": spec.frontend_overrides,
                      "prior_sigma_m": spec.prior_sigma_m, "heading_sigma_deg": spec.heading_sigma_deg, "seed": spec.world_seed,
                      "every": spec.every, "latency": spec.latency}, inputs=("site", "flight"), label=name)
-                for name, flight, site in flights]
+                for name, flight, site in flights if name not in spec.measurements]
     s1 = run_sweep(localize, cache, scheduler=scheduler, workers=workers, progress=progress)
     s1.raise_failures()
+    located = {r.job.label: r.out_dir / "measurements.csv" for r in s1.results}
     fuse = []
-    for (name, flight, site), loc in zip(flights, s1.results):
+    for name, flight, site in flights:
+        csv = Path(spec.measurements[name]).resolve() if name in spec.measurements else located[name]
         for config_label, config in spec.configs.items():
             for seed in spec.seeds:
                 for label, est in spec.estimators.items():
@@ -101,7 +110,7 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                               "flight_name": f"{name} seed {seed}",
                               "backend": config.get("preset", "paper"), "overrides": overrides, "odometry": "ref-odom",
                               "odometry_seed": int(seed), "label": f"{label} [{config_label}]",
-                              "estimator": est["estimator"], "measurements": str(loc.out_dir / "measurements.csv")}
+                              "estimator": est["estimator"], "measurements": str(csv)}
                     fuse.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=("gt", "measurements"),
                                     label=f"{name}/{config_label}/seed{seed}/{label}"))
     s2 = run_sweep(fuse, cache, scheduler=scheduler, workers=workers, progress=progress)
