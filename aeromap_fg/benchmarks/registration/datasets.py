@@ -124,7 +124,9 @@ def flight_cases(flight_dirs: list[str], site_arg: str | None, every: int, limit
     """Frames ``::every`` (the first ``limit`` per flight) against their site around a prior
     N(0, prior_sigma_m) off; truth from the reference pose.  The adapter gets the localizer's
     north-up tile (``adapter_tile_margin`` x footprint diagonal at ``adapter_tile_px``); the
-    rectified tile is the localizer's ``tile_geometry`` with the prior sigma as search radius."""
+    rectified tile is the localizer's ``tile_geometry`` with the prior sigma as search radius,
+    and ``none`` (or a gated fallback) matches it north-up at the altitude's footprint, as the
+    localizer without an adapter and without a heading prior."""
     cfg = LocalizerConfig()
     cases = []
     groups = load_frames(flight_dirs, every, limit, prior_sigma_m, 0.0, seed, site_arg)
@@ -147,6 +149,6 @@ def flight_cases(flight_dirs: list[str], site_arg: str | None, every: int, limit
 
             cases.append(PairCase(len(cases), flight.read_image(frame), lambda site=site, p=p, size0=size0: site.tile(p, size0, cfg.adapter_tile_px),
                                   rectified, size0, width_m / size0, heading_of(T_wb[:3, :3]), np.array([float(u), float(v)]),
-                                  site.grid.gsd_m, pair_kw={"agl_m": agl, "K": K},
+                                  site.grid.gsd_m, pair_kw={"agl_m": agl, "K": K, "fallback_tile": lambda r=rectified, s=width_m / size0: r(s, 0.0)},
                                   row_extras={"agl_m": float(agl), "flight": Path(flight_dir).name}))
     return cases
