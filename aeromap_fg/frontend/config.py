@@ -73,6 +73,11 @@ class LocalizerConfig:
     # coarse (one tile, the matching resolution lowered to fit); tiles | coarse force one
     search_mode: str = "auto"
     max_search_tiles: int = 9
+    # registrations (tiles x yaw turns) matched for one frame at most: the search stops at the
+    # first strong one anyway, so this bounds only frames that register weakly everywhere
+    # (9 tiles x 4 turns = 36 matcher calls otherwise); 12 = a whole single-tile yaw check, or
+    # nine tiles without turns (rotation-invariant matchers)
+    max_registrations: int = 12
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
@@ -136,8 +141,10 @@ class LocalizerConfig:
         for low, high in _ORDERED:
             if not getattr(self, high) >= getattr(self, low):
                 raise ConfigError(f"frontend.{high} must be >= {low}")
-        if self.max_search_tiles < 1 or self.min_match_image_px < 16 or not (0 <= self.min_footprint_on_map <= 1):
-            raise ConfigError("frontend: max_search_tiles >= 1, min_match_image_px >= 16, 0 <= min_footprint_on_map <= 1")
+        if self.max_search_tiles < 1 or self.max_registrations < 1 or self.min_match_image_px < 16 \
+                or not (0 <= self.min_footprint_on_map <= 1):
+            raise ConfigError("frontend: max_search_tiles >= 1, max_registrations >= 1, min_match_image_px >= 16, "
+                              "0 <= min_footprint_on_map <= 1")
 
     def _resolve_pose_solver(self) -> None:
         """``baseline`` (the former key) names the pose solver when set; an unknown name is a PluginError."""

@@ -167,7 +167,7 @@ class Localizer:
         """The tile's rectification (:meth:`Rectifier.rectify`)."""
         return self.rectifier.rectify(image, prior_T, agl_m, heading_rad, trust_heading)
 
-    # --- one registration: tile, matches, mask + lifting, PnP -----------------------------------
+    # --- one registration: tile, matches, pose solver -----------------------------------------
     def _register(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float,
                   radius_m: float | None = None, gsd_m: float | None = None) -> "RegistrationAttempt":
         """Match the tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` (footprint
@@ -289,11 +289,14 @@ class Localizer:
         c, s = math.cos(yaw), math.sin(yaw)
         tiles_tried = 0
         for dx, dy in layout.offsets_m:
+            if len(tried) >= cfg.max_registrations:
+                break
             e, n = e0 + dx * c + dy * s, n0 - dx * s + dy * c
             tiles_tried += 1
+            turns = offsets[: cfg.max_registrations - len(tried) - 1]  # the tile itself is one registration
             tried += yaw_check_attempts(
                 lambda offset, e=e, n=n: self._register(image, e, n, width_m, yaw + math.radians(offset), layout.half_extent_m, layout.gsd_m),
-                offsets, lambda a: a.n_inliers, cfg.yaw_check_inliers)
+                turns, lambda a: a.n_inliers, cfg.yaw_check_inliers)
             if max(a.n_inliers for _, a in tried) >= enough:
                 break
         offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))

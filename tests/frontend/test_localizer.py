@@ -473,3 +473,26 @@ def test_typed_extras_are_the_csv_columns_and_old_files_still_read(tmp_path):
                    + ",".join(["2.0", "", "too_few_matches"] + [""] * 43 + ["7", "0.25", "single"]) + "\n")
     r = read_measurements(old, include_failed=True)[0].extras
     assert r.n_raw == 7 and r.search_mode == "single" and r.height_rule is None and r["retrieval_score"] == 0.25
+
+
+def test_registrations_per_frame_are_capped(relief_world, camera, relief_frames):
+    """A frame that registers weakly everywhere (a blank image) over a search of several tiles
+    with the yaw check: at most ``max_registrations`` tile x turn matches, tiles nearest first."""
+    from tests.frontend.synthetic import UprightOnlyMatcher
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[0]
+    blank = np.full_like(img, 90)
+    cov = np.diag([1e-4, 1e-4, 1e-4, 150.0**2, 150.0**2, 1.0])
+    config = {"matcher": "sift", "max_tile_px": 256, "search_mode": "tiles", "max_search_radius_m": 600.0}
+    counts = {}
+    for cap in (36, 6, 1):
+        matcher = UprightOnlyMatcher()
+        m = Localizer(site, camera, {**config, "max_registrations": cap}, matcher=matcher).localize(blank, 0.0, g, prior, prior_cov=cov)
+        assert m.status == "too_few_matches" and m.extras["search_mode"] == "tiles"
+        counts[cap] = (matcher.calls, m.extras["yaw_hypotheses"], m.extras["search_tiles"])
+    assert counts[36][0] > 6  # uncapped, the search goes on well past the cap below
+    assert counts[6] == (6, 6, 2)  # the centre tile and its three turns, then the next tile and one turn
+    assert counts[1] == (1, 1, 1)
+    with pytest.raises(ConfigError):
+        LocalizerConfig(max_registrations=0)

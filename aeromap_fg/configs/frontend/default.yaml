@@ -23,6 +23,7 @@ min_search_radius_m: 5.0   # ... clipped to [min, max]
 max_search_radius_m: 150.0
 search_mode: auto          # region larger than one max_tile_px tile: auto (tiles while <= max_search_tiles, else coarse) | tiles | coarse
 max_search_tiles: 9
+max_registrations: 12     # tiles x yaw turns matched per frame at most (the search stops at the first strong one anyway)
 min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outside_map
 # matching resolution: at about the map's, the map upsampled at most map_upsample_max times,
 # never finer than match_scale x the UAV's, the UAV image at least min_match_image_px wide
@@ -31,7 +32,10 @@ map_upsample_max: 2.0
 min_match_image_px: 512
 min_tile_px: 128
 max_tile_px: 1024
-baseline: none             # none (dense DEM-PnP) | homography | footprint-pnp
+min_agl_m: 5.0             # prior lower above the DEM: localized at a height its vertical k-sigma admits (extras height_rule), else prior_below_ground
+max_agl_m: 3000.0
+pose_solver: dem-pnp       # the last step of a registration (plugins.POSE_SOLVERS): dem-pnp | homography | footprint-pnp | entry-point name
+pose_solver_config: {}     # (the former key baseline: homography | footprint-pnp still works)
 pnp_solver: pycolmap       # chosen by measurement, see eval/single_frame.py --compare-solvers
 pnp_threshold_px: 4.0      # pixels at the matching resolution (ground: x match_gsd_m); extras pnp_threshold_uav_px
 min_matches: 12
