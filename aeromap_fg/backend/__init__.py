@@ -1,8 +1,8 @@
 """The back end: pose priors and odometry fused by one of three estimators behind one interface.
 
-* ``ekf``: the paper's delayed-state SE(3) EKF (``aeromap_fg.backend.ekf``);
+* ``ekf``: the paper's delayed-state SE(3) EKF (``aeromap_fg.backend.estimators.ekf``);
 * ``fixed-lag``: ``gtsam.IncrementalFixedLagSmoother`` / ``BatchFixedLagSmoother``;
-* ``isam2``: ``gtsam.ISAM2`` over the whole flight (``aeromap_fg.backend.smoother``).
+* ``isam2``: ``gtsam.ISAM2`` over the whole flight (one module each in ``aeromap_fg.backend.estimators``).
 
 Usage::
 
@@ -21,8 +21,8 @@ from aeromap_fg.backend.base import (
 )
 from aeromap_fg.backend.config import BackendConfig, load_backend_config
 from aeromap_fg.backend.driver import FuseResult, fuse
-from aeromap_fg.backend import ekf as _ekf  # noqa: F401  (registers "ekf")
-from aeromap_fg.backend import smoother as _smoother  # noqa: F401  (registers "fixed-lag", "isam2")
+from aeromap_fg.backend.estimators import ekf as _ekf  # noqa: F401  (registers "ekf")
+from aeromap_fg.backend.estimators import fixed_lag as _fixed_lag, isam2 as _isam2  # noqa: F401  (register "fixed-lag", "isam2")
 
 __all__ = [
     "BackendConfig", "ENTRY_POINT_GROUP", "Estimator", "FuseResult", "available_estimators", "fuse",

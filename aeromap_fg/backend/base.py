@@ -45,6 +45,7 @@ import numpy as np
 from aeromap_fg import lie
 from aeromap_fg.backend.compose import compose
 from aeromap_fg.backend.config import BackendConfig, as_config
+from aeromap_fg.backend.records import FuseStats, TimingSummary, UpdateEvent
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.covariance import check_covariance
 from aeromap_fg.io.trajectory import Trajectory
@@ -203,15 +204,6 @@ class _Grow:
         return self._data[: self.n]
 
 
-def _summary_ms(samples: list[float]) -> dict:
-    if not samples:
-        return {"n": 0, "mean": None, "p50": None, "p95": None, "max": None, "total_s": 0.0}
-    a = np.asarray(samples) * 1e3
-    return {"n": int(a.size), "mean": float(a.mean()), "p50": float(np.median(a)), "p95": float(np.percentile(a, 95)),
-            "max": float(a.max()),
-            "total_s": float(a.sum() / 1e3)}
-
-
 class Estimator:
     """Base class: see the module docstring for what it does and what subclasses add."""
 
@@ -245,9 +237,7 @@ class Estimator:
         self._max_assoc_offset = 0.0
         self._update_s: list[float] = []
         self._odom_s: list[float] = []
-        # per measurement: t_capture, t_arrival, index, gamma, outcome (accepted, rejected, held while
-        # lost and undecided, dropped_late, before_start); reanchored / evidence flags (re-acquisition)
-        self.events: list[dict] = []
+        self.events: list[UpdateEvent] = []  # one per measurement offered, in arrival order
 
     # ------------------------------------------------------------------ public API
     def initialize(self, initial: Estimate) -> None:
@@ -448,26 +438,25 @@ class Estimator:
         return None
 
     def stats(self) -> dict:
-        """Counts, gate statistics, timings (ms) and estimator-specific details."""
+        """Counts, gate statistics, timings (ms) and estimator-specific details (``FuseStats``, as a dict)."""
+        return self.fuse_stats().to_dict()
+
+    def fuse_stats(self) -> FuseStats:
+        """The run's statistics as a record."""
         g = np.asarray(self.gammas) if self.gammas else np.zeros(0)
         finite = g[np.isfinite(g)]
-        out = {
-            "estimator": self.name,
-            "n_odometry": int(self.times.n - 1),
-            "duration_s": float(self.times[self.times.n - 1] - self.times[0]) if self.times.n else 0.0,
-            **self.counts,
-            "pending": len(self._pending),
-            "gate": {"chi2": self.config.gate.chi2, "gamma_median": float(np.median(finite)) if finite.size else None,
-                     "gamma_p95": float(np.percentile(finite, 95)) if finite.size else None,
-                     "accept_rate": (self.counts["accepted"] / max(1, self.counts["accepted"] + self.counts["rejected"]))},
-            "reacquire": {"lost_sigma_m": self.config.reacquire.lost_sigma_m,
-                          "lost_after_s": self.config.reacquire.lost_after_s, "log": list(self.reanchors)},
-            "max_association_offset_s": self._max_assoc_offset,
-            "update_ms": _summary_ms(self._update_s),
-            "odometry_ms": _summary_ms(self._odom_s),
-        }
-        out.update(self._extra_stats())
-        return out
+        return FuseStats(
+            estimator=self.name, n_odometry=int(self.times.n - 1),
+            duration_s=float(self.times[self.times.n - 1] - self.times[0]) if self.times.n else 0.0,
+            counts=dict(self.counts), pending=len(self._pending),
+            gate={"chi2": self.config.gate.chi2, "gamma_median": float(np.median(finite)) if finite.size else None,
+                  "gamma_p95": float(np.percentile(finite, 95)) if finite.size else None,
+                  "accept_rate": (self.counts["accepted"] / max(1, self.counts["accepted"] + self.counts["rejected"]))},
+            reacquire={"lost_sigma_m": self.config.reacquire.lost_sigma_m,
+                       "lost_after_s": self.config.reacquire.lost_after_s, "log": list(self.reanchors)},
+            max_association_offset_s=self._max_assoc_offset,
+            update_ms=TimingSummary.of(self._update_s), odometry_ms=TimingSummary.of(self._odom_s),
+            extra=self._extra_stats())
 
     def update_times(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-call wall times in seconds: (pose updates, odometry steps)."""
@@ -530,18 +519,18 @@ class Estimator:
 
     def _handle(self, m: PoseMeasurement) -> bool:
         t0 = self.timer()
-        event = {"t_capture": float(m.t_capture), "t_arrival": float(m.arrival), "index": None, "gamma": None}
+        event = UpdateEvent(float(m.t_capture), float(m.arrival))
         assoc = self._associate(m)
         if assoc is None:
             self.counts["dropped_before_start"] += 1
-            event["outcome"] = "before_start"
+            event.outcome = "before_start"
             self.events.append(event)
             return False
         k, Z, R = assoc
-        event["index"] = k
+        event.index = k
         if k < self._oldest_index():
             self.counts["dropped_late"] += 1
-            event["outcome"] = "dropped_late"
+            event.outcome = "dropped_late"
             self.events.append(event)
             self._update_s.append(self.timer() - t0)
             return False
@@ -549,7 +538,7 @@ class Estimator:
         T_k, P_k = self._predict(k)
         gamma, _, _ = self._gate_stat(T_k, P_k, Z, R)
         self.gammas.append(gamma)
-        event["gamma"] = gamma
+        event.gamma = gamma
         self.events.append(event)
         passes = gate.chi2 <= 0 or gamma < gate.chi2
         fix = {"t": float(m.t_capture), "k": k, "Z": Z, "R": R, "gamma": gamma, "event": event}
@@ -576,13 +565,13 @@ class Estimator:
         self.counts["accepted"] += 1
         self._t_last_accept = max(self._t_last_accept, fix["t"])
         self._lost_since = None
-        fix["event"]["outcome"] = "accepted"
+        fix["event"].outcome = "accepted"
         self._apply(fix["k"], fix["Z"], fix["R"], fix["gamma"], accepted=True)
 
     def _refuse(self, fix: dict) -> None:
         self.counts["rejected"] += 1
         fix["counted"] = "rejected"
-        fix["event"]["outcome"] = "rejected"
+        fix["event"].outcome = "rejected"
 
     def _add_refused_robust(self, fix: dict) -> None:
         """Smoothers may keep a refused fix under a robust kernel (once it is no candidate)."""
@@ -672,7 +661,7 @@ class Estimator:
         rc = self.config.reacquire
         agree = self._add_candidate(fix)
         fix["counted"] = "held"
-        fix["event"]["outcome"] = "held"
+        fix["event"].outcome = "held"
         self.counts["held"] += 1
         cluster = sorted([*agree, fix], key=lambda c: c["t"])
         span = cluster[-1]["t"] - cluster[0]["t"]
@@ -717,7 +706,7 @@ class Estimator:
             for c in usable[usable.index(anchor):]:
                 self.counts[c["counted"]] -= 1
                 self._accept(c)
-                c["event"]["reanchored"] = True
+                c["event"].reanchored = True
                 applied.add(id(c))
                 record["applied"] += 1
         for c in cluster:  # evidence only (too old for the estimator to use)
@@ -725,7 +714,7 @@ class Estimator:
                 self.counts["held"] -= 1
                 self._refuse(c)
             if id(c) not in applied:
-                c["event"]["evidence"] = True  # refused, but counted towards the re-anchoring
+                c["event"].evidence = True  # refused, but counted towards the re-anchoring
         used = {id(c) for c in cluster}
         self._discard_candidates(lambda c: id(c) not in used)  # those that disagreed: refused
         self._candidates = []

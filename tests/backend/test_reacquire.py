@@ -43,7 +43,7 @@ def _burst(meas, start: int, n: int, seed: int) -> list[PoseMeasurement]:
 
 def _used(est) -> set[float]:
     """Capture times of the measurements the estimator applied (accepted or re-anchored on)."""
-    return {round(ev["t_capture"], 6) for ev in est.events if ev["outcome"] == "accepted"}
+    return {round(ev.t_capture, 6) for ev in est.events if ev.outcome == "accepted"}
 
 
 @pytest.mark.parametrize("preset", ["paper", "robust"])

@@ -1,0 +1,312 @@
+"""What ``fixed-lag`` and ``isam2`` share: the key bookkeeping of a GTSAM factor-graph smoother.
+
+Graph: one ``Pose3`` variable per *key*; ``PriorFactorPose3`` for the initial pose and
+for every PnP measurement, ``BetweenFactorPose3`` for the odometry between consecutive
+keys.  Keys: 30 Hz odometry over a 134-minute flight would be 240k variables, so the
+smoothers keep a key at each applied measurement's (associated) capture time, and one
+after ``keyframe_interval_s`` seconds without, and pre-integrate the odometry between keys
+(composed increment, covariance propagated with the composition Jacobian: the same
+arithmetic the EKF does step by step, so the information is the same).  A late
+measurement captured between two existing keys ``a < k < b`` *splits* the segment:
+the ``a-b`` factor is removed (``factorsToRemove`` / ``removeFactorIndices``) and
+replaced by ``a-k`` and ``k-b``.  Outputs stay at the odometry rate: the causal pose at
+step ``n`` is the newest key's estimate composed with the increments since; the
+smoothed pose between two keys is the forward composition from the first with the
+closure error at the second spread along the segment in proportion to the
+accumulated odometry variance.  ``keyframe_interval_s: 0`` makes every step a key (the
+tests show both give the same answer).  A measurement captured after the newest key is
+gated against that key's estimate and marginal carried along the odometry (what a new
+key there would get); if applied, its key, the odometry factor and its prior go to the
+solver in one update.
+
+Re-anchoring in a graph: the covariance of the odometry segment that ends at the
+anchoring fix's key is widened by ``W``, the graph analogue of the EKF's
+``P_k <- P_k + W``: the key may then move to where the agreeing fixes put it.
+"""
+
+from __future__ import annotations
+
+import bisect
+
+import gtsam
+import numpy as np
+
+from aeromap_fg import lie
+from aeromap_fg.backend.base import Estimator
+from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products
+from aeromap_fg.backend.compose import exp_se3 as batch_exp
+from aeromap_fg.backend.compose import inv as batch_inv
+
+
+def X(i: int) -> int:
+    return gtsam.symbol("x", i)
+
+
+_EPS_COV = 1e-12 * np.eye(6)
+
+
+def _gaussian(cov: np.ndarray):
+    return gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov, dtype=float) + _EPS_COV)
+
+
+class GraphSmoother(Estimator):
+    """Key bookkeeping shared by the two GTSAM smoothers (see module docstring)."""
+
+    can_use_refused = True
+
+    # -- solver hooks -------------------------------------------------------
+    def _solver_update(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values,
+                       stamps: dict[int, float], remove: list[int]) -> list[int]:
+        raise NotImplementedError
+
+    def _estimate(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _marginal(self, k: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def _alive(self, k: int) -> bool:
+        return True
+
+    def _factor_index(self, a: int, b: int) -> int:
+        return self._seg[a][1]
+
+    # -- bookkeeping ----------------------------------------------------------
+    def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:
+        self._keys: list[int] = [0]
+        self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
+        self._seg_extra: dict[int, np.ndarray] = {}  # key b -> re-anchoring covariance added to (a, b)
+        self._pend_T = np.eye(4)
+        self._pend_Q = np.zeros((6, 6))
+        self._L_T = T0
+        self._L_P: np.ndarray | None = P0
+        self._n_updates = 0
+        self._n_splits = 0
+        self._chain_memo: tuple | None = None
+        g = gtsam.NonlinearFactorGraph()
+        g.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T0), _gaussian(P0)))
+        v = gtsam.Values()
+        v.insert(X(0), gtsam.Pose3(T0))
+        self._update(g, v, {0: self.times[0]}, [])
+
+    def _update(self, g, v, stamps_idx: dict[int, float], remove: list[int]) -> list[int]:
+        stamps = {X(i): t for i, t in stamps_idx.items()}
+        idx = self._solver_update(g, v, stamps, remove)
+        self._n_updates += 1
+        L = self._keys[-1]
+        self._L_T = self._estimate(L)
+        self._L_P = None  # marginal computed lazily
+        return idx
+
+    def _between(self, a: int, b: int, D: np.ndarray, Q: np.ndarray):
+        extra = self._seg_extra.get(b)
+        if extra is not None:
+            Q = Q + extra
+        return gtsam.BetweenFactorPose3(X(a), X(b), gtsam.Pose3(D), _gaussian(Q))
+
+    def _on_odometry(self, n: int) -> None:
+        inc = self.increments[n]
+        self._pend_Q = lie.propagate_cov(self._pend_Q, inc, self.inc_covs[n])
+        self._pend_T = self._pend_T @ inc
+        if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
+            self._extend(n)
+
+    def _on_odometry_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> None:
+        """``_on_odometry`` for a run of steps: the pending chain since the newest key is
+        composed in batches that end at the next key time (where ``_extend`` adds the key)."""
+        kf = self.config.keyframe_interval_s - 1e-9
+        m = len(t_to)
+        pos = 0
+        while pos < m:
+            # first step at which a key is due (as _on_odometry tests it, step by step)
+            e = int(np.searchsorted(t_to[pos:], self.times[self._keys[-1]] + kf, side="left")) + pos
+            stop = min(e, m - 1)
+            n0, n1 = self._append_block(t_to[pos:stop + 1], T[pos:stop + 1], cov[pos:stop + 1])
+            D, C = chain(T[pos:stop + 1], cov[pos:stop + 1], self._pend_Q)
+            D = self._pend_T @ D
+            last = n1 if e >= m else n1 - 1  # steps recorded in a batch (a key step: after _extend)
+            if last > n0:
+                due = self._causal_cov_due(n0, last)
+                covs = {}
+                if due and self._L_P is None:
+                    self._L_P = self._marginal(self._keys[-1])
+                for i in due:
+                    covs[i] = lie.propagate_cov(self._L_P, D[i - n0], C[i - n0])
+                self._record_causal_block(n0, self._L_T @ D[:last - n0], covs)
+            self._pend_T, self._pend_Q = D[-1], C[-1]
+            if e < m:
+                self._extend(n1 - 1)
+                self._record_causal()
+            pos = stop + 1
+
+    def _from_newest(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Composed odometry and its covariance from the newest key to index k >= it.
+
+        Remembered for one (key, k, newest index): a measurement's gate (``_predict``)
+        and its key (``_extend``) need the same chain."""
+        if k == self.times.n - 1:
+            return lie.orthonormalize(self._pend_T), self._pend_Q
+        tag = (self._keys[-1], k, self.times.n)
+        if self._chain_memo is None or self._chain_memo[0] != tag:
+            self._chain_memo = (tag, self._segment(self._keys[-1], k))
+        return self._chain_memo[1]
+
+    def _extend(self, k: int, *factors) -> None:
+        """New newest key at odometry index k >= newest key, with ``factors`` on it (a
+        measurement's prior) in the same solver update."""
+        L = self._keys[-1]
+        g = gtsam.NonlinearFactorGraph()
+        if k == L:
+            if factors:
+                for f in factors:
+                    g.add(f)
+                self._update(g, gtsam.Values(), {}, [])
+            return
+        n = self.times.n - 1
+        D, Q = self._from_newest(k)
+        g.add(self._between(L, k, D, Q))  # first: its index is idx[0]
+        for f in factors:
+            g.add(f)
+        v = gtsam.Values()
+        v.insert(X(k), gtsam.Pose3(self._L_T @ D))
+        self._keys.append(k)
+        idx = self._update(g, v, {k: self.times[k]}, [])
+        self._seg[L] = (k, idx[0])
+        if k == n:
+            self._pend_T, self._pend_Q = np.eye(4), np.zeros((6, 6))
+        else:
+            self._pend_T, self._pend_Q = self._segment(k, n)
+
+    def _split(self, k: int) -> None:
+        """Insert key k between existing keys a < k < b (a late measurement)."""
+        j = bisect.bisect_left(self._keys, k)
+        a, b = self._keys[j - 1], self._keys[j]
+        D_ak, Q_ak = self._segment(a, k)
+        D_kb, Q_kb = self._segment(k, b)
+        remove = [self._factor_index(a, b)]
+        g = gtsam.NonlinearFactorGraph()
+        g.add(self._between(a, k, D_ak, Q_ak))
+        g.add(self._between(k, b, D_kb, Q_kb))  # keeps any re-anchoring widening of the segment into b
+        v = gtsam.Values()
+        v.insert(X(k), gtsam.Pose3(self._estimate(a) @ D_ak))
+        self._keys.insert(j, k)
+        idx = self._update(g, v, {k: self.times[k]}, remove)
+        self._seg[a] = (k, idx[0])
+        self._seg[k] = (b, idx[1])
+        self._n_splits += 1
+
+    def _ensure_key(self, k: int) -> None:
+        if k > self._keys[-1]:
+            self._extend(k)
+        elif self._keys[bisect.bisect_left(self._keys, k)] != k:
+            self._split(k)
+
+    def _oldest_index(self) -> int:
+        return 0
+
+    def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if k > self._keys[-1]:
+            # after the newest key: what a new key there would get (the newest key's
+            # estimate and marginal carried along the odometry), without a solver update;
+            # the key is added only if the measurement is applied (``_apply``)
+            D, C = self._from_newest(k)
+            if self._L_P is None:
+                self._L_P = self._marginal(self._keys[-1])
+            return self._L_T @ D, lie.propagate_cov(self._L_P, D, C)
+        self._ensure_key(k)
+        return self._estimate(k), self._marginal(k)
+
+    def _prior_noise(self, R: np.ndarray):
+        rc = self.config.robust
+        base = _gaussian(R)
+        if rc.kernel == "huber":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(rc.k), base)
+        if rc.kernel == "cauchy":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(rc.k), base)
+        return base
+
+    def _apply(self, k: int, Z: np.ndarray, R: np.ndarray, gamma: float, accepted: bool) -> None:
+        prior = gtsam.PriorFactorPose3(X(k), gtsam.Pose3(Z), self._prior_noise(R))
+        if k > self._keys[-1]:
+            self._extend(k, prior)  # the measurement's key and its prior: one solver update
+        else:
+            self._ensure_key(k)
+            g = gtsam.NonlinearFactorGraph()
+            g.add(prior)
+            self._update(g, gtsam.Values(), {}, [])
+        for _ in range(self._extra_updates()):
+            self._update(gtsam.NonlinearFactorGraph(), gtsam.Values(), {}, [])
+
+    def _extra_updates(self) -> int:
+        return 0
+
+    def _widen(self, k: int, extra: np.ndarray) -> bool:
+        self._ensure_key(k)
+        j = bisect.bisect_left(self._keys, k)
+        if j == 0 or not self._alive(self._keys[j - 1]):
+            return False
+        a = self._keys[j - 1]
+        self._seg_extra[k] = self._seg_extra.get(k, 0.0) + extra
+        D, Q = self._segment(a, k)
+        g = gtsam.NonlinearFactorGraph()
+        g.add(self._between(a, k, D, Q))
+        idx = self._update(g, gtsam.Values(), {}, [self._factor_index(a, k)])
+        self._seg[a] = (k, idx[0])
+        return True
+
+    def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        T = self._L_T @ self._pend_T
+        if not with_cov:
+            return T, None
+        if self._L_P is None:
+            self._L_P = self._marginal(self._keys[-1])
+        return T, lie.propagate_cov(self._L_P, self._pend_T, self._pend_Q)
+
+    # -- smoothed output ------------------------------------------------------
+    def _key_estimates(self) -> dict[int, np.ndarray]:
+        raise NotImplementedError
+
+    def _smoothed_poses(self) -> np.ndarray:
+        est = self._key_estimates()
+        keys = sorted(est)
+        n = self.times.n
+        out = np.empty((n, 4, 4))
+        for a, b in zip(keys[:-1], keys[1:]):
+            out[a:b + 1] = self._bridge(a, b, est[a], est[b])
+        last = keys[-1]
+        out[last] = est[last]
+        if last + 1 < n:  # after the newest key: dead reckoning, as causal
+            out[last + 1:] = est[last] @ prefix_products(self.increments.view[last + 1:n])
+        out[:keys[0]] = est[keys[0]]
+        return out
+
+    def _bridge(self, a: int, b: int, T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+        """Poses a..b between two smoothed keys: the conditional mean of the odometry chain.
+
+        With ``d_i`` the error of the forward composition ``F_i = T_a U_a+1 .. U_i`` and
+        the closure error ``e = Log(F_b^-1 T_b)``: ``E[d_i | d_b = e] = C_ai Ad(D_ib^-1)^T
+        C_ab^-1 e`` (``C_ai`` the pre-integrated covariance a -> i, ``D_ib`` the increment
+        i -> b), i.e. what the smoother itself would give a key at i without measurements.
+        """
+        m = b - a
+        out = np.empty((m + 1, 4, 4))
+        out[0], out[m] = T_a, T_b
+        if m == 0:
+            return out
+        D, C = chain(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
+        F = T_a @ D  # F[j-1] = F_{a+j}
+        err = lie.log_se3(lie.inv_T(F[-1]) @ T_b)
+        try:
+            w = np.linalg.solve(C[-1] + _EPS_COV, err)
+        except np.linalg.LinAlgError:
+            w = np.zeros(6)
+        if m > 1:
+            Dj = D[:-1]  # a -> i for the inner poses i = a+1 .. b-1
+            Ai = adjoints_inv(batch_inv(Dj) @ D[-1])  # Ad(D_ib^-1)
+            xi = (C[:-1] @ (np.swapaxes(Ai, 1, 2) @ w)[:, :, None])[:, :, 0]
+            out[1:m] = F[:-1] @ batch_exp(xi)
+        return out
+
+    def _extra_stats(self) -> dict:
+        return {"keys": len(self._keys), "solver_updates": self._n_updates, "segment_splits": self._n_splits,
+                "keyframe_interval_s": self.config.keyframe_interval_s}
