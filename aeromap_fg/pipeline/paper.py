@@ -302,6 +302,50 @@ def load_world(path: str | Path) -> dict:
     return {kind: {n: out / p for n, p in record[kind].items()} for kind in ("sites", "flights")}
 
 
+def simulate_site_job(params: dict, out_dir: Path) -> dict:
+    """One site of a world and its flights -> ``world/`` (paths relative to ``out_dir``)."""
+    from aeromap_fg.sim.config import sim_config_from_dict
+    from aeromap_fg.stages.simulate import SIM_MARKER
+    from aeromap_fg.stages.simulate import main as simulate_world
+
+    world = simulate_world(sim_config_from_dict(params["sim"]), out_dir / "world", seed=params["seed"], progress=False)
+    key = json.loads((out_dir / "world" / SIM_MARKER).read_text())["key"]
+    return {"key": key, **{kind: {n: str(Path(p).relative_to(out_dir)) for n, p in world[kind].items()}
+                           for kind in ("sites", "flights")}}
+
+
+def simulate_by_site(sim, cache: Path, seed: int = 0, scheduler: str | None = None, workers: int | None = None,
+                     progress: bool = True) -> tuple[dict, dict]:
+    """A world simulated one site (with its flights) per cached sweep job, so that sites run in
+    parallel and a world that shares sites with an earlier one reuses them.  Each site's random
+    streams are named by site and flight (``aeromap_fg.sim.simulate.stream_seed``), so the sites
+    are those of the whole world simulated at once.  Returns (world paths, record)."""
+    import dataclasses
+
+    from aeromap_fg.config import to_dict
+    from aeromap_fg.io.hashing import sha256_json
+    from aeromap_fg.sim.config import SimConfig, load_sim_config, sim_config_from_dict
+
+    cfg = sim if isinstance(sim, SimConfig) else sim_config_from_dict(sim) if isinstance(sim, dict) else load_sim_config(sim)
+    jobs = []
+    for site in cfg.sites:
+        flights = [f for f in cfg.flights if f.site == site.name]
+        if flights:
+            sub = dataclasses.replace(cfg, name=f"{cfg.name}-{site.name}", sites=[site], flights=flights)
+            jobs.append(Job("aeromap_fg.pipeline.paper:simulate_site_job", {"sim": to_dict(sub), "seed": seed},
+                            label=f"simulate/{site.name}"))
+    summary = run_sweep(jobs, cache, scheduler=scheduler, workers=workers, progress=progress)
+    _raise_failures(summary)
+    world: dict = {"sites": {}, "flights": {}}
+    keys = {}
+    for r in summary.results:
+        value = r.result["value"]
+        keys[r.job.label.split("/", 1)[1]] = value["key"]
+        for kind in ("sites", "flights"):
+            world[kind].update({n: r.out_dir / rel for n, rel in value[kind].items()})
+    return world, {"name": cfg.name, "seed": seed, "key": sha256_json(keys), "site_keys": keys}
+
+
 def online_job(params: dict, out_dir: Path) -> dict:
     """The online loop on one flight -> a run directory with the loop's ``measurements.csv``."""
     from aeromap_fg.pipeline.online import OnlineConfig, run_flight_online
@@ -331,13 +375,17 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
                             workers: int | None = None, progress: bool = True) -> dict:
     """Simulate (cached), run the online loop per flight, replay its measurements through the
     smoothers, evaluate; per-flight rows with lost time.  Everything is cached under ``work_dir``."""
-    from aeromap_fg.stages.simulate import main as simulate_world
+    from aeromap_fg.stages.simulate import SIM_MARKER
 
     work = Path(work_dir)
-    world = load_world(config.world) if config.world else simulate_world(config.sim, work / "world", seed=config.seed,
-                                                                          progress=progress)
-    flights = _flights(world, config.max_flights)
     cache = work / "cache"
+    if config.world:
+        world = load_world(config.world)
+        world_record = json.loads((Path(config.world) / SIM_MARKER).read_text())
+    else:
+        world, world_record = simulate_by_site(config.sim, cache, seed=config.seed, scheduler=scheduler, workers=workers,
+                                               progress=progress)
+    flights = _flights(world, config.max_flights)
     loop_label = {"ekf": "ours + EKF", "isam2": "ours + iSAM2"}.get(config.loop_estimator, f"ours + {config.loop_estimator}")
     stage1 = [Job("aeromap_fg.pipeline.paper:online_job",
                   {"site": str(site), "flight": str(flight), "estimator": config.loop_estimator, "label": loop_label,
@@ -364,10 +412,10 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
                               inputs=("gt", "measurements"), label=f"{name}/{label}"))
     s2 = run_sweep(stage2, cache, scheduler=scheduler, workers=workers, progress=progress)
     _raise_failures(s2)
-    return _online_summary(work, config, flights, s1, s2)
+    return _online_summary(work, config, flights, s1, s2, world_record)
 
 
-def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2) -> dict:
+def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2, world_record: dict) -> dict:
     from aeromap_fg.evaluation.runs import evaluate_runs, find_runs, load_run
     from aeromap_fg.io.trajectory import read_tum
 
@@ -406,9 +454,8 @@ def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2) -> d
                          - set(rows) - {"ours + EKF/smoothed", "Ref-Odom/smoothed"})
                for f, rows in per_flight.items()}
     km = sum(float(s["path_length_m"]) for f in trajectory["flights"].values() for s in list(f.values())[:1]) / 1000.0
-    world_record = json.loads((Path(flights[0][1]).parent.parent / "simulation.json").read_text()) if flights else {}
     summary = {"config": _jsonable(config), "flights": [f[0] for f in flights], "total_km": km,
-               "world": {k: world_record.get(k) for k in ("name", "key", "seed")},
+               "world": {k: world_record.get(k) for k in ("name", "key", "seed", "site_keys") if k in world_record},
                "trajectory": trajectory["methods"], "per_flight": per_flight, "lost_s_total": lost_total,
                "loop": loop, "smoothed_equal_to_causal": {f: m for f, m in missing.items() if m}}
     return summary

@@ -22,3 +22,35 @@ def test_lost_seconds_counts_the_time_above_50_m():
     # an estimate at other times than the reference is compared at its own times
     t2 = np.arange(0.0, 99.0, 0.1)
     assert abs(lost_seconds(_line(t2, np.where(t2 < 30.0, 60.0, 0.0)), gt) - 30.0) < 1e-6
+
+
+def _two_site_tiny():
+    """The tiny preset with a second site (a copy under another name) and a flight over it."""
+    import dataclasses
+
+    from aeromap_fg.sim.config import load_sim_config
+
+    cfg = load_sim_config("tiny")
+    site2 = dataclasses.replace(cfg.sites[0], name="tiny_site_b")
+    flight2 = dataclasses.replace(cfg.flights[0], name="tiny_flight_b", site="tiny_site_b")
+    return dataclasses.replace(cfg, sites=[*cfg.sites, site2], flights=[*cfg.flights, flight2])
+
+
+def test_a_world_simulated_by_site_is_the_whole_world_and_cached(tmp_path):
+    from aeromap_fg.io.hashing import sha256_file
+    from aeromap_fg.pipeline.paper import simulate_by_site
+    from aeromap_fg.stages.simulate import main as simulate_world
+
+    sim = _two_site_tiny()
+    world, record = simulate_by_site(sim, tmp_path / "cache", workers=1, progress=False)
+    assert set(world["flights"]) == {"tiny_flight", "tiny_flight_b"} and set(record["site_keys"]) == {"tiny_site", "tiny_site_b"}
+    # random streams are named by site and flight, so a site simulated alone is the whole world's
+    whole = simulate_world(sim, tmp_path / "whole", seed=0, progress=False)
+    for kind, files in (("flights", ("gt.tum", "frames/frames.csv")), ("sites", ("dem.tif", "satellite.tif"))):
+        for name, path in whole[kind].items():
+            for f in files:
+                assert sha256_file(world[kind][name] / f) == sha256_file(path / f), (name, f)
+    # again: every site from the cache, no job added
+    jobs = sorted(p.name for p in (tmp_path / "cache").iterdir())
+    again, record2 = simulate_by_site(sim, tmp_path / "cache", workers=1, progress=False)
+    assert again == world and record2 == record and sorted(p.name for p in (tmp_path / "cache").iterdir()) == jobs
