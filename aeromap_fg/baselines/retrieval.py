@@ -6,6 +6,9 @@ and compared by normalised cross-correlation with every candidate tile centred o
 ``stride_m`` grid within ``search_radius_m`` of the prior.  The winning tile's centre is a
 position-only measurement: orientation and height are copied from the prior with a large
 covariance, so an estimator effectively fuses only E and N.
+
+Not a pose solver (``frontend.solvers``): it takes no matches and replaces the whole
+``Localizer.localize`` (same call), a coarse fix of its own (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -39,12 +42,6 @@ def _normalise(gray: np.ndarray) -> np.ndarray:
 
 def _gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image[..., :3], cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
-
-
-def heading_from_R(R_world_body: np.ndarray) -> float:
-    """Heading clockwise from north of the body x axis."""
-    forward = R_world_body[:, 0]
-    return float(np.arctan2(forward[0], forward[1]))
 
 
 class RetrievalLocalizer:

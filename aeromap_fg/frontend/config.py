@@ -73,11 +73,11 @@ class LocalizerConfig:
     # coarse (one tile, the matching resolution lowered to fit); tiles | coarse force one
     search_mode: str = "auto"
     max_search_tiles: int = 9
-    # registrations (tiles x yaw turns) matched for one frame at most: the search stops at the
-    # first strong one anyway, so this bounds only frames that register weakly everywhere
-    # (9 tiles x 4 turns = 36 matcher calls otherwise); 12 = a whole single-tile yaw check, or
-    # nine tiles without turns (rotation-invariant matchers)
-    max_registrations: int = 12
+    # registrations (tiles x yaw turns) matched for one frame at most, tiles nearest first: the
+    # search stops at the first strong one anyway, so this bounds only frames that register
+    # weakly everywhere.  36 = max_search_tiles x (1 + 3 turns), i.e. no cap with the defaults;
+    # a lower cap trades found frames for latency (measured: docs/architecture.md, front end)
+    max_registrations: int = 36
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide

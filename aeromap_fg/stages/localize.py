@@ -21,7 +21,7 @@ import numpy as np
 from aeromap_fg.config import load_yaml, merge, resolve_preset, save_resolved
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.measurements import write_measurements
-from aeromap_fg.types import PoseMeasurement, Status
+from aeromap_fg.types import EXTRA_COLUMNS, PoseMeasurement, Status
 
 log = logging.getLogger(__name__)
 
@@ -131,7 +131,6 @@ def main(site_path: str | Path, flight_path: str | Path, out_csv: str | Path, *,
     ``site_path`` None: the site that ``flight.yaml`` names.
     """
     from aeromap_fg.flight import load_flight
-    from aeromap_fg.frontend.localizer import EXTRA_COLUMNS
     from aeromap_fg.site import load_site
 
     # before the flight and site are loaded: a bad option is refused at once

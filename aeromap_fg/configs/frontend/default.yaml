@@ -23,7 +23,7 @@ min_search_radius_m: 5.0   # ... clipped to [min, max]
 max_search_radius_m: 150.0
 search_mode: auto          # region larger than one max_tile_px tile: auto (tiles while <= max_search_tiles, else coarse) | tiles | coarse
 max_search_tiles: 9
-max_registrations: 12     # tiles x yaw turns matched per frame at most (the search stops at the first strong one anyway)
+max_registrations: 36     # tiles x yaw turns matched per frame at most (36 = 9 x 4: no cap; lower trades found frames for latency)
 min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outside_map
 # matching resolution: at about the map's, the map upsampled at most map_upsample_max times,
 # never finer than match_scale x the UAV's, the UAV image at least min_match_image_px wide
