@@ -90,6 +90,12 @@ _I3 = np.eye(3)
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
+def _rigid(D: np.ndarray) -> np.ndarray:
+    """``D`` re-orthonormalised only where a chain of products has drifted (> 1e-12)."""
+    R = D[:3, :3]
+    return D if float(np.abs(R.T @ R - _I3).max()) < 1e-12 else lie.orthonormalize(D)
+
+
 class OdometryBlock:
     """Odometry steps as arrays (``t_from``, ``t_to`` (m,), ``T`` (m,4,4), ``cov`` (m,6,6)):
     the input of ``Estimator.add_odometry_block``, validated in a few array operations."""
@@ -746,7 +752,7 @@ class Estimator:
         if b <= a:
             return np.eye(4), np.zeros((6, 6))
         D, C = compose(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
-        return lie.orthonormalize(D), C
+        return _rigid(D), C
 
     # ------------------------------------------------------------------ hooks
     def _on_initialize(self, T0: np.ndarray, P0: np.ndarray) -> None:

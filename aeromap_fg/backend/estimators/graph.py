@@ -32,7 +32,7 @@ import gtsam
 import numpy as np
 
 from aeromap_fg import lie
-from aeromap_fg.backend.base import Estimator
+from aeromap_fg.backend.base import Estimator, _rigid
 from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products
 from aeromap_fg.backend.compose import exp_se3 as batch_exp
 from aeromap_fg.backend.compose import inv as batch_inv
@@ -145,7 +145,7 @@ class GraphSmoother(Estimator):
         Remembered for one (key, k, newest index): a measurement's gate (``_predict``)
         and its key (``_extend``) need the same chain."""
         if k == self.times.n - 1:
-            return lie.orthonormalize(self._pend_T), self._pend_Q
+            return _rigid(self._pend_T), self._pend_Q
         tag = (self._keys[-1], k, self.times.n)
         if self._chain_memo is None or self._chain_memo[0] != tag:
             self._chain_memo = (tag, self._segment(self._keys[-1], k))
