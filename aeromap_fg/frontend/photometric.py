@@ -9,7 +9,8 @@ sees them, each switched by a name:
   the map's own blur (``map_psf_sigma_px`` map pixels: the satellite's optics plus its pixel
   box), so detail the map cannot hold is not offered to the matcher.
 * **Grey-level normalisation** (``normalise``): ``none``; ``clahe`` (contrast-limited
-  adaptive histogram equalisation of each image's lightness); ``meanstd`` (each image's
+  adaptive histogram equalisation of each image's lightness, in cells of equal pixels and so
+  of equal ground in both images); ``meanstd`` (each image's
   channels to a common mean and spread on its valid pixels); ``histmatch`` (the tile's
   channels mapped onto the frame's histogram, so the frame's features, computed once per
   frame, stay valid for every tile).
@@ -70,10 +71,16 @@ def _stack(channels: list[np.ndarray], like: np.ndarray) -> np.ndarray:
     return channels[0] if like.ndim == 2 else np.stack(channels, axis=-1)
 
 
-def clahe(image: np.ndarray, clip_limit: float = 2.0, grid: int = 8) -> np.ndarray:
-    """CLAHE on the lightness (L of CIELAB for RGB, the image itself for grey), ``grid`` x
-    ``grid`` tiles: local contrast is equalised, colour kept."""
-    op = cv2.createCLAHE(clipLimit=float(clip_limit), tileGridSize=(int(grid), int(grid)))
+def clahe(image: np.ndarray, clip_limit: float = 2.0, cell_px: int = 64) -> np.ndarray:
+    """CLAHE on the lightness (L of CIELAB for RGB, the image itself for grey) in cells of
+    about ``cell_px`` pixels: local contrast is equalised, colour kept.
+
+    The cells are counted in pixels, not as a fixed grid, so that the frame and the tile (at
+    the same matching resolution, the tile several footprints wide) equalise the same
+    ground area per cell."""
+    h, w = image.shape[:2]
+    grid = (max(1, round(w / cell_px)), max(1, round(h / cell_px)))
+    op = cv2.createCLAHE(clipLimit=float(clip_limit), tileGridSize=grid)
     if image.ndim == 2:
         return op.apply(np.ascontiguousarray(image, np.uint8))
     lab = cv2.cvtColor(np.ascontiguousarray(image[..., :3], np.uint8), cv2.COLOR_RGB2LAB)
@@ -125,7 +132,7 @@ def histogram_match(source: np.ndarray, reference: np.ndarray, source_valid: np.
 
 
 def normalise_pair(uav: np.ndarray, tile: np.ndarray, method: str = "none", tile_valid: np.ndarray | None = None,
-                   clahe_clip: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+                   clahe_clip: float = 2.0, clahe_cell_px: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """(frame, tile) after the grey-level normalisation ``method`` (see the module docstring);
     ``tile_valid``: the tile's pixels that lie on the map (the rest are 0 and ignored).
 
@@ -136,10 +143,10 @@ def normalise_pair(uav: np.ndarray, tile: np.ndarray, method: str = "none", tile
     if method == "none":
         return uav, tile
     if method == "clahe":
-        out = clahe(tile, clahe_clip)
+        out = clahe(tile, clahe_clip, clahe_cell_px)
         if tile_valid is not None:
             out[~tile_valid] = 0
-        return clahe(uav, clahe_clip), out
+        return clahe(uav, clahe_clip, clahe_cell_px), out
     if method == "meanstd":
         return mean_std(uav), mean_std(tile, tile_valid)
     return uav, histogram_match(tile, uav, tile_valid)
