@@ -186,6 +186,43 @@ def lockout_demo(out_path: Path) -> None:
     print(f"wrote {out_path}")
 
 
+def isam2_chain(n: int, relinearize: bool = True) -> dict:
+    """GTSAM's own cost growth: a bare ``gtsam.ISAM2`` on a chain of ``n`` poses (between
+    factor + prior per pose, one update each, the smoother's settings), no aeromap_fg code.
+    Returns the mean CPU ms per update in the first and last tenth."""
+    import gtsam
+
+    from aeromap_fg.backend.config import Isam2Config
+
+    c = Isam2Config()
+    p = gtsam.ISAM2Params()
+    p.setRelinearizeThreshold(c.relinearize_threshold)
+    p.relinearizeSkip = c.relinearize_skip if relinearize else 10**9
+    p.enablePartialRelinearizationCheck = c.partial_relinearization_check
+    p.findUnusedFactorSlots = c.find_unused_factor_slots
+    isam = gtsam.ISAM2(p)
+    rng = np.random.default_rng(0)
+    sig_r = np.r_[[0.017] * 3, [3.0] * 3]
+    D = gtsam.Pose3(gtsam.Rot3.Yaw(0.01), np.array([7.0, 0.0, 0.0]))
+    q_noise = gtsam.noiseModel.Diagonal.Sigmas(np.r_[[1e-3] * 3, [0.05] * 3])
+    r_noise = gtsam.noiseModel.Diagonal.Sigmas(sig_r)
+    g, v = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    g.add(gtsam.PriorFactorPose3(0, gtsam.Pose3(), r_noise))
+    v.insert(0, gtsam.Pose3())
+    isam.update(g, v)
+    truth, times = gtsam.Pose3(), []
+    for i in range(1, n):
+        truth = truth.compose(D)
+        g, v = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        g.add(gtsam.BetweenFactorPose3(i - 1, i, D, q_noise))
+        v.insert(i, isam.calculateEstimatePose3(i - 1).compose(D))
+        g.add(gtsam.PriorFactorPose3(i, truth.compose(gtsam.Pose3.Expmap(rng.normal(size=6) * sig_r)), r_noise))
+        c0 = time.process_time()
+        isam.update(g, v)
+        times.append(time.process_time() - c0)
+    return {"n": n, "relinearize": relinearize, **_tenths(np.asarray(times))}
+
+
 def _fmt(x, f="{:.3f}"):
     return "-" if x is None else f.format(x)
 
@@ -236,7 +273,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", default="results/backend_bench_before.json",
                     help="JSON of an earlier run (same options): its mean errors and times are printed alongside")
     ap.add_argument("--lockout", action="store_true", help="run the gate lock-out demonstration instead")
+    ap.add_argument("--isam2-chain", type=int, nargs="+", metavar="N", default=None,
+                    help="instead: GTSAM's own update cost on a bare chain of N poses (first vs last tenth)")
     args = ap.parse_args(argv)
+    if args.isam2_chain:
+        rows = [isam2_chain(n, relin) for n in args.isam2_chain for relin in (True, False)]
+        print("| poses | relinearisation | update CPU ms first tenth | last tenth | ratio |\n|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['n']} | {'on' if r['relinearize'] else 'off'} | {r['first_ms']:.3f} | {r['last_ms']:.3f} | {r['ratio']:.1f} |")
+        out = Path(args.out).with_name("backend_bench_isam2_chain.json")
+        out.write_text(json.dumps({"command": "python -m aeromap_fg.benchmarks.backend " + " ".join(argv if argv is not None else sys.argv[1:]),
+                                   "load_average": os.getloadavg()[0], "rows": rows}, indent=2))
+        print(f"wrote {out}")
+        return 0
     if args.lockout:
         lockout_demo(Path(args.out).with_name("backend_lockout.json"))
         return 0

@@ -122,6 +122,8 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
             copy_run_dir(r.out_dir / "run", tmp / Path(*[slug(p) for p in r.job.label.split("/")]))
     # each (flight, seed) is one trajectory of the pooled table and one trace of the drift figure
     ev = spec.evaluation
+    # ``plots: false``: tables and metrics only (a study of many runs reads the table; the
+    # figures cost most of a back-end sweep's time)
     metrics = evaluate_runs(runs, out / "evaluation", lengths=ev.get("lengths", [100, 200, 500, 1000]),
-                            success_m=float(ev.get("success_m", 50.0)))
+                            success_m=float(ev.get("success_m", 50.0)), plots=bool(ev.get("plots", True)))
     return {"jobs": len(s1.results) + len(s2.results), "cached": s1.n_cached + s2.n_cached, "metrics": metrics}

@@ -13,4 +13,4 @@ estimators:
   ekf: {estimator: ekf}
   fixed-lag-5s: {estimator: fixed-lag, overrides: {fixed_lag: {lag_s: 5.0}}}
   isam2: {estimator: isam2}
-evaluation: {lengths: [100, 200, 500, 1000], success_m: 50.0}
+evaluation: {lengths: [100, 200, 500, 1000], success_m: 50.0, plots: false}   # tables only; true adds the figures
