@@ -18,7 +18,10 @@ estimator's covariance handed to the front end, delayed updates)::
 write ``results/paper_tables_online.{md,json}`` (pooled rows, per-flight rows with the seconds
 above 50 m, and the offline rows of ``results/paper_tables.json`` for comparison).  With
 ``--online``, ``--flights N`` simulates only the sites of the first N flights; ``--work`` holds
-the world, the job cache and the run directories (default: the output directory).
+the job cache and the run directories (default: the output directory).  The world is
+simulated one site per cached job (``simulate_by_site``), so ``--workers 2`` simulates two
+sites at once and a later run with more flights reuses the sites already done.  Measured
+cost per flight and the 20-flight estimate: ``docs/online_frontend.md``.
 """
 
 from __future__ import annotations
