@@ -249,3 +249,17 @@ def test_ctrl_c_stops_the_sweep_and_its_workers_promptly(tmp_path):
     assert rc == 130 and seconds < 10, (rc, seconds, stderr)
     assert not left, f"workers {left} still running after Ctrl-C"
     assert "Traceback" not in stderr, stderr  # the workers got no SIGINT of their own
+
+
+def test_spec_with_cached_measurements_names_a_missing_file(tmp_path):
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.pipeline.sweeps import load_sweep_spec
+
+    csv = tmp_path / "m.csv"
+    csv.write_text("t_capture\n")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"flights: [f]\nmeasurements: {{f: {csv}}}\n")
+    assert load_sweep_spec(spec).measurements == {"f": str(csv)}
+    spec.write_text(f"flights: [f]\nmeasurements: {{f: {tmp_path / 'absent.csv'}}}\n")
+    with pytest.raises(ConfigError, match="measurements.f"):
+        load_sweep_spec(spec)

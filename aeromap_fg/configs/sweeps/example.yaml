@@ -2,6 +2,7 @@
 world: tiny                 # simulate this preset (cached) ... or list flight directories under `flights:`
 world_seed: 0
 # flights: [path/to/flights/a, path/to/flights/b]
+# measurements: {a: path/to/a/measurements.csv}   # flight name -> CSV the front end already wrote: not re-localized
 frontend: default           # front end run once per flight (cached), shared by every fusion job
 frontend_overrides: {matcher: sift}
 prior_sigma_m: 20.0
@@ -14,4 +15,4 @@ estimators:                 # label -> estimator name + overrides
   ekf: {estimator: ekf}
   fixed-lag-5s: {estimator: fixed-lag, overrides: {fixed_lag: {lag_s: 5.0}}}
   isam2: {estimator: isam2}
-evaluation: {lengths: [100, 200, 500, 1000, 1500, 2000], success_m: 50.0}
+evaluation: {lengths: [100, 200, 500, 1000, 1500, 2000], success_m: 50.0}   # plots: false -> tables and metrics only
