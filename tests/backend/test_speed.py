@@ -84,3 +84,17 @@ def test_records_write_what_the_dicts_wrote():
               "update_ms", "odometry_ms", "repropagated_steps", "buffer_s"):
         assert k in res.stats
     assert set(res.stats["update_ms"]) == {"n", "mean", "p50", "p95", "max", "total_s"}
+
+
+def test_rest_of_the_pending_chain_equals_its_composition():
+    """After a key at k the pending chain k -> n is derived from L -> k and L -> n, not recomposed."""
+    gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0))
+    est, _ = run("isam2", gt, steps, meas[:-4])
+    L, n = est._keys[-1], est.times.n - 1
+    k = (L + n) // 2
+    assert L < k < n
+    D_Lk, C_Lk = est._segment(L, k)
+    D, C = est._rest_of_chain(D_Lk, C_Lk)
+    D_ref, C_ref = est._segment(k, n)
+    assert np.abs(D - D_ref).max() < 1e-9
+    assert np.abs(C - C_ref).max() < 1e-9 * np.abs(C_ref).max()

@@ -175,7 +175,16 @@ class GraphSmoother(Estimator):
         if k == n:
             self._pend_T, self._pend_Q = np.eye(4), np.zeros((6, 6))
         else:
-            self._pend_T, self._pend_Q = self._segment(k, n)
+            self._pend_T, self._pend_Q = self._rest_of_chain(D, Q)
+
+    def _rest_of_chain(self, D_Lk: np.ndarray, C_Lk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pending chain k -> n after a key at k, from the chains L -> k and L -> n:
+        ``D_kn = D_Lk^-1 D_Ln`` and, the covariance recursion being linear,
+        ``C_Ln = Ad(D_kn^-1) C_Lk Ad(D_kn^-1)^T + C_kn`` (no second composition)."""
+        D_kn = _rigid(lie.inv_T(D_Lk) @ self._pend_T)
+        A = lie.adjoint_inv(D_kn)
+        C = self._pend_Q - A @ C_Lk @ A.T
+        return D_kn, 0.5 * (C + C.T)
 
     def _split(self, k: int) -> None:
         """Insert key k between existing keys a < k < b (a late measurement)."""
