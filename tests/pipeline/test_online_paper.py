@@ -54,3 +54,18 @@ def test_a_world_simulated_by_site_is_the_whole_world_and_cached(tmp_path):
     jobs = sorted(p.name for p in (tmp_path / "cache").iterdir())
     again, record2 = simulate_by_site(sim, tmp_path / "cache", workers=1, progress=False)
     assert again == world and record2 == record and sorted(p.name for p in (tmp_path / "cache").iterdir()) == jobs
+
+
+def test_the_online_tables_on_the_tiny_world_then_again_from_the_cache(tmp_path):
+    from aeromap_fg.pipeline.paper import OnlinePaperConfig, run_paper_tables_online
+
+    config = OnlinePaperConfig(sim="tiny", every=1, lags_s=(2.0,))
+    summary = run_paper_tables_online(config, tmp_path, workers=1, progress=False)
+    rows = summary["per_flight"]["tiny_flight"]
+    assert {"ours + EKF/causal", "ours + iSAM2/smoothed", "Ref-Odom/causal"} <= set(rows)
+    assert all(r["lost_s"] >= 0.0 and r["duration_s"] > 20.0 for r in rows.values())
+    loop = summary["loop"]["tiny_flight"]
+    assert sum(loop["statuses"].values()) == loop["frames"] > 0 and summary["world"]["site_keys"].keys() == {"tiny_site"}
+    jobs = sorted(p.name for p in (tmp_path / "cache").iterdir())
+    again = run_paper_tables_online(config, tmp_path, workers=1, progress=False)
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == jobs and again["per_flight"] == summary["per_flight"]
