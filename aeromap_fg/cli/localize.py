@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from aeromap_fg.cli import plugin_names
-from aeromap_fg.plugins import ADAPTERS, MATCHERS
+from aeromap_fg.plugins import ADAPTERS, MATCHERS, POSE_SOLVERS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--matcher", metavar=plugin_names(MATCHERS), help="matcher (default: the preset's)")
     p.add_argument("--adapter", metavar=plugin_names(ADAPTERS), help="scale-yaw adapter (none: the prior heading)")
     p.add_argument("--no-osm-mask", action="store_true", help="keep matches on OSM buildings (the no-mask baseline)")
-    p.add_argument("--baseline", choices=("homography", "footprint-pnp"), help="a single-frame baseline instead of dense DEM-PnP")
+    p.add_argument("--pose-solver", "--baseline", dest="pose_solver", metavar=plugin_names(POSE_SOLVERS),
+                   help="pose solver (default: the preset's, dem-pnp); homography and footprint-pnp are the single-frame baselines")
     p.add_argument("--prior-sigma", type=float, default=20.0, metavar="METRES", help="horizontal prior error per axis (default 20)")
     p.add_argument("--heading-sigma", type=float, default=5.0, metavar="DEG", help="prior heading error (default 5)")
     p.add_argument("--no-heading", action="store_true", help="withhold every heading: the adapter's yaw or north-up, then the yaw check")
@@ -41,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def frontend_overrides(args: argparse.Namespace) -> dict:
     """Front-end config keys the command-line flags set."""
-    overrides = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter), ("baseline", args.baseline)) if v}
+    overrides = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter), ("pose_solver", args.pose_solver)) if v}
     if args.no_osm_mask:
         overrides["osm_mask"] = False
     if args.no_heading:

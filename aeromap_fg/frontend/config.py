@@ -44,7 +44,7 @@ class LocalizerConfig:
     # fewer PnP inliers than this is also tried turned by each of yaw_check_offsets_deg (its yaw
     # ambiguities), in order until one reaches it, and the best kept; 0 = never; skipped for
     # rotation-invariant matchers (sift)
-    # (eval/registration.py NAME+flip, NAME+turns)
+    # (the registration bench's NAME+flip, NAME+turns modes)
     yaw_check_inliers: int = 30
     # 180: the log-polar spectrum's point symmetry; 90 / 270: street grids and field patterns
     # (why these: docs/experiments.md, "yaw check")

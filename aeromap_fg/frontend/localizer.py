@@ -76,7 +76,7 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
     """The yaw check's order of work: ``attempt(0)``, then ``attempt(offset)`` for each of
     ``offsets_deg`` until the latest one has ``n_inliers(result) >= enough``; returns every
     (offset, result) tried.  The caller keeps the best (the localizer by PnP inliers,
-    ``eval/registration.py`` by homography inliers)."""
+    ``aeromap_fg.benchmarks.registration`` by homography inliers)."""
     tried = [(0.0, attempt(0.0))]
     for offset in offsets_deg:
         if n_inliers(tried[-1][1]) >= enough:

@@ -2,7 +2,7 @@
 
 Solvers (``solver=``): ``opencv-sqpnp`` (``cv2.solvePnPRansac`` with SQPnP),
 ``opencv-usac`` (OpenCV's USAC/MAGSAC++ PnP), ``opencv-ap3p`` and ``pycolmap`` (COLMAP's
-LO-RANSAC P3P).  ``eval/single_frame.py solvers`` measures them (synthetic nadir scenes,
+LO-RANSAC P3P).  ``python -m aeromap_fg.benchmarks.single_frame solvers`` measures them (synthetic nadir scenes,
 150 points, 1 px noise, 100 trials per outlier ratio): all four are equally accurate and
 consistent (mean NEES 5.8-6.6) up to 60% outliers; at 80-85% outliers OpenCV's SQPnP
 RANSAC takes 1.4-2 s and fails 3/100, AP3P takes 0.2-0.7 s, USAC 50-60 ms and pycolmap

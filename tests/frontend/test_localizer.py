@@ -420,11 +420,26 @@ def test_no_heading_flag_reaches_the_config():
 
     from aeromap_fg.cli.localize import frontend_overrides
 
-    args = SimpleNamespace(matcher=None, adapter="learned", baseline=None, no_osm_mask=False, no_heading=True)
+    args = SimpleNamespace(matcher=None, adapter="learned", pose_solver=None, no_osm_mask=False, no_heading=True)
     overrides = frontend_overrides(args)
     assert overrides == {"adapter": "learned", "no_heading": True}
     assert LocalizerConfig.from_mapping(overrides).no_heading is True
     assert LocalizerConfig.from_mapping({"use_prior_heading": False}).use_prior_heading is False
+
+
+def test_baseline_flag_is_the_pose_solver():
+    from aeromap_fg.cli import build_parser
+    from aeromap_fg.cli.localize import frontend_overrides
+
+    parser = build_parser()
+    for flag in ("--baseline", "--pose-solver"):
+        args = parser.parse_args(["localize", "--flight", "F", "--out", "m.csv", flag, "homography"])
+        overrides = frontend_overrides(args)
+        assert overrides == {"pose_solver": "homography"}
+        assert LocalizerConfig.from_mapping(overrides).pose_solver == "homography"
+    args = parser.parse_args(["localize", "--flight", "F", "--out", "m.csv", "--pose-solver", "nonsense"])
+    with pytest.raises(ConfigError, match="nonsense"):
+        LocalizerConfig.from_mapping(frontend_overrides(args))
 
 
 def test_plausible_height_is_the_prior_truncated_to_the_band():

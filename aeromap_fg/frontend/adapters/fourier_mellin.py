@@ -98,7 +98,7 @@ class FourierMellinAdapter(ScaleYawAdapter):
     unrelated content with a scale too small by its factor (cross-year NAIP: it won 53 of
     90 pairs and was right once; without it the scale is within 10 % on 43 % of held-out
     pairs instead of 37 %, and SIFT's registration rises from 60 % to 77 %; see
-    ``results/frontend/registration.md``).
+    ``results/registration/README.md``).
     """
 
     name = "fourier-mellin"

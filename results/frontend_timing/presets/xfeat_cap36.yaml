@@ -1,0 +1,2 @@
+matcher: xfeat-lighterglue
+max_registrations: 36

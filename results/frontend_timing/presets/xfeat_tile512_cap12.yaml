@@ -1,0 +1,2 @@
+matcher: xfeat-lighterglue
+max_tile_px: 512
