@@ -141,30 +141,37 @@ class Isam2Config:
 
 @dataclass
 class BackendConfig:
-    """Everything an estimator needs; shared keys apply to all three estimators.
+    """Everything an estimator needs: one section per concern, shared keys apply to all three.
 
-    ``keyframe_interval_s``: the smoothers keep a graph variable at every applied
-    measurement's capture time, and at least one every this many seconds of odometry
-    (in an outage), with the odometry in between pre-integrated; outputs stay at the
-    odometry rate.  0 = a key per step.  The default (10 s) means one key per
-    measurement epoch at the usual 1 Hz: a key with only odometry on it changes no
-    other estimate, and each costs a solver update (docs/backend_speed.md).
-    ``initial_sigma_rot_deg`` / ``initial_sigma_pos_m``: prior on the first pose when
-    the initial Estimate carries no covariance.
-    ``covariance_record_s``: how often the causal marginal covariance is recorded
-    (for NEES); 0 = at every odometry step.
+    Each section is its own record (documented there); the scalar keys are documented at
+    the field.  YAML presets in ``configs/backend/`` use the same names, nested alike.
     """
 
+    #: ``R = cov_scale * cov + diag(floor)`` of every pose measurement
     measurement: MeasurementNoise = field(default_factory=MeasurementNoise)
+    #: the chi2 gate on each measurement's innovation
     gate: GateConfig = field(default_factory=GateConfig)
+    #: when the estimate counts as lost and what re-anchors it
     reacquire: ReacquireConfig = field(default_factory=ReacquireConfig)
+    #: robust kernel on the pose priors (smoothers) / re-weighting (EKF)
     robust: RobustConfig = field(default_factory=RobustConfig)
+    #: ``ekf`` only: the delayed-state buffer
     ekf: EkfConfig = field(default_factory=EkfConfig)
+    #: ``fixed-lag`` only: window and solver
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
+    #: ``isam2`` only: relinearisation and the final iterations
     isam2: Isam2Config = field(default_factory=Isam2Config)
+    #: smoothers: a graph variable at every applied measurement's capture time and at least
+    #: one every this many seconds of odometry (in an outage), the odometry in between
+    #: pre-integrated; outputs stay at the odometry rate.  0 = a key per step.  10 s: one key
+    #: per measurement epoch at the usual 1 Hz (a key with only odometry on it changes no
+    #: other estimate, and each costs a solver update: docs/backend_speed.md)
     keyframe_interval_s: float = 10.0
+    #: prior on the first pose (1 sigma, degrees) when the initial Estimate has no covariance
     initial_sigma_rot_deg: float = 1.0
+    #: prior on the first pose (1 sigma, metres) when the initial Estimate has no covariance
     initial_sigma_pos_m: float = 1.0
+    #: how often the causal marginal covariance is recorded (for NEES), s; 0 = every step
     covariance_record_s: float = 1.0
 
     def validate(self) -> "BackendConfig":
