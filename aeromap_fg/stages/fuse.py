@@ -83,7 +83,8 @@ def measurement_warnings(measurements: list[PoseMeasurement], steps: list[Odomet
 def update_record(estimator) -> dict:
     """Capture times of accepted, rejected and late (dropped) map updates, marked in the evaluation's figures."""
     def times(outcome):
-        return [e.t_capture for e in estimator.events if e.outcome == outcome]
+        # by name: ``UpdateEvent``s, or the plain dicts of an estimator from outside this package
+        return [e["t_capture"] for e in estimator.events if e.get("outcome") == outcome]
 
     return {"accepted": times("accepted"), "rejected": times("rejected"), "late": times("dropped_late")}
 
