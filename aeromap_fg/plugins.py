@@ -161,9 +161,9 @@ ODOMETRY: Registry = Registry("odometry source", "aeromap_fg.odometry", "aeromap
 })
 
 ESTIMATORS: Registry = Registry("estimator", "aeromap_fg.estimators", "aeromap_fg.backend.base:Estimator", {
-    "ekf": "aeromap_fg.backend.ekf:DelayedStateEKF",
-    "fixed-lag": "aeromap_fg.backend.smoother:FixedLagSmoother",
-    "isam2": "aeromap_fg.backend.smoother:Isam2Smoother",
+    "ekf": "aeromap_fg.backend.estimators.ekf:DelayedStateEKF",
+    "fixed-lag": "aeromap_fg.backend.estimators.fixed_lag:FixedLagSmoother",
+    "isam2": "aeromap_fg.backend.estimators.isam2:Isam2Smoother",
 })
 
 #: The last step of a registration: matches -> camera pose (``frontend.pose_solver``).

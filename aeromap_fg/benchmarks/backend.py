@@ -264,13 +264,13 @@ def main(argv: list[str] | None = None) -> int:
                     help="keyframe_interval_s for the smoothers (default: the BackendConfig default)")
     ap.add_argument("--overrides", default=None, metavar="JSON",
                     help='backend config overrides, e.g. \'{"isam2": {"relinearize_skip": 10}}\'')
-    ap.add_argument("--out", default="results/backend_bench.json")
+    ap.add_argument("--out", default="results/backend/backend_bench.json")
     ap.add_argument("--cache", default=str(REPO / "runs" / "backend_bench"),
                     help="where the simulated inputs are kept (made once per option set)")
     ap.add_argument("--progress", action="store_true")
     ap.add_argument("--save-dir", default=None, help="write each estimator's causal and smoothed poses (npz) here")
     ap.add_argument("--compare-dir", default=None, help="a --save-dir of an earlier run: print the position differences")
-    ap.add_argument("--reference", default="results/backend_bench_before.json",
+    ap.add_argument("--reference", default="results/backend/backend_bench_before.json",
                     help="JSON of an earlier run (same options): its mean errors and times are printed alongside")
     ap.add_argument("--lockout", action="store_true", help="run the gate lock-out demonstration instead")
     ap.add_argument("--isam2-chain", type=int, nargs="+", metavar="N", default=None,

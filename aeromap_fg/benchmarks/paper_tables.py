@@ -4,9 +4,9 @@
     python -m aeromap_fg.benchmarks.paper_tables --quick         # 2 flights of 600 m: CI-scale
     python -m aeromap_fg.benchmarks.paper_tables --scheduler tcp://HOST:8786   # jobs on a Dask cluster
 
-Writes ``results/paper_tables.{md,json}``, ``results/single_frame.{md,csv,json}``,
-``results/trajectory/table.{md,csv,json}`` and the drift figure
-``results/trajectory/rpe_vs_length.{png,pdf}``.  Jobs are cached under ``results/cache``:
+Writes ``results/paper_tables/paper_tables.{md,json}``, ``results/paper_tables/single_frame.{md,csv,json}``,
+``results/paper_tables/trajectory/table.{md,csv,json}`` and the drift figure
+``results/paper_tables/trajectory/rpe_vs_length.{png,pdf}``.  Jobs are cached under ``results/cache``:
 a re-run skips finished work and an interrupted run resumes.
 
 The trajectory rows in the online loop of ``aeromap-fg run`` (prediction-centred tiles, the
@@ -15,8 +15,8 @@ estimator's covariance handed to the front end, delayed updates)::
     python -m aeromap_fg.benchmarks.paper_tables --online --every 3 --latency 1.0            # all 20 flights
     python -m aeromap_fg.benchmarks.paper_tables --online --flights 3 --work runs/paper_online  # the first 3
 
-write ``results/paper_tables_online.{md,json}`` (pooled rows, per-flight rows with the seconds
-above 50 m, and the offline rows of ``results/paper_tables.json`` for comparison).  With
+write ``results/paper_tables/paper_tables_online.{md,json}`` (pooled rows, per-flight rows with the seconds
+above 50 m, and the offline rows of ``results/paper_tables/paper_tables.json`` for comparison).  With
 ``--online``, ``--flights N`` simulates only the sites of the first N flights; ``--work`` holds
 the job cache and the run directories (default: the output directory).  The world is
 simulated one site per cached job (``simulate_by_site``), so ``--workers 2`` simulates two
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-vo", action="store_true", help="skip the ORB-VO row")
     parser.add_argument("--scheduler", help="Dask scheduler address (default: local processes)")
     parser.add_argument("--workers", type=int, default=None, help="local worker processes")
-    parser.add_argument("--out", default="results", help="output directory (default results/)")
+    parser.add_argument("--out", default="results/paper_tables", help="output directory (default results/paper_tables/)")
     parser.add_argument("--online", action="store_true", help="the trajectory rows in the online loop (aeromap-fg run)")
     parser.add_argument("--latency", default="1.0",
                         help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
@@ -181,8 +181,8 @@ def render_online_markdown(summary: dict, seconds: float) -> str:
                          f"{v.get('reanchors')} | {_cell(v.get('wall_s'), 0)} |")
     off = summary.get("offline")
     if off:
-        lines += ["", f"## Offline rows (`results/paper_tables.json`: {len(off['flights'])} flights, "
-                  f"{off['total_km']:.1f} km, its own command on `results/paper_tables.md`)", "",
+        lines += ["", f"## Offline rows (`results/paper_tables/paper_tables.json`: {len(off['flights'])} flights, "
+                  f"{off['total_km']:.1f} km, its own command on `results/paper_tables/paper_tables.md`)", "",
                   "| method | success < 50 m (%) | mean 3D (m) | p95 3D (m) |", "|---|---:|---:|---:|"]
         for name, m in off["trajectory"].items():
             lines.append("| " + " | ".join([name, *_trajectory_cells(m)]) + " |")

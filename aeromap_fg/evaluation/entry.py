@@ -4,7 +4,7 @@
 
     evaluate_to_dir(out, gt="gt.tum", estimates={"isam2": "smoothed.tum"})      # files
     evaluate_to_dir(out, runs="runs/")                                           # run directories
-    evaluate_to_dir(out, metrics="results/trajectory/metrics.json")             # re-render saved metrics
+    evaluate_to_dir(out, metrics="results/paper_tables/trajectory/metrics.json")             # re-render saved metrics
 
 Returns ``(methods summary {name: summary}, what was evaluated)``.
 """

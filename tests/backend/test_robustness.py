@@ -66,7 +66,7 @@ def test_gate_lockout_is_detected_and_recovered_on_real_trajectories(traj):
     meas = simulate_measurements(gt, rate_hz=1.0, sigma_pos_m=3.0, sigma_rot_deg=1.0, seed=3)
     t_gap = gt.timestamps[0] + 0.4 * (gt.timestamps[-1] - gt.timestamps[0])
     meas = [m for m in meas if not (t_gap <= m.t_capture < t_gap + 20.0)]  # a front-end outage
-    # the lock-out itself (all three estimators lock out alike: eval/backend_bench.py --lockout)
+    # the lock-out itself (all three estimators lock out alike: python -m aeromap_fg.benchmarks.backend --lockout)
     _, locked = run("ekf", gt, steps, meas, {"reacquire": {"enabled": False}})
     assert locked.stats["accepted"] < 0.1 * len(meas), "scenario must lock the gate out"
     assert pos_err(locked.causal, gt).mean() > 50.0
