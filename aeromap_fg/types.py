@@ -91,6 +91,7 @@ class FrontendExtras(Mapping):
     agl_prior_m: float | None = None
     agl_m: float | None = None
     height_rule: str | None = None
+    psf_sigma_px: float | None = None
     other: dict = field(default_factory=dict)
 
     def update(self, **values: object) -> None:

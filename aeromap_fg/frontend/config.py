@@ -7,13 +7,15 @@ from dataclasses import dataclass, field
 
 from aeromap_fg.config import from_dict
 from aeromap_fg.errors import ConfigError
+from aeromap_fg.frontend.photometric import ANTIALIAS, NORMALISE
 from aeromap_fg.frontend.pnp import DEFAULT_SOLVER, SOLVERS
 
 DEFAULT_POSE_SOLVER = "dem-pnp"
 #: keys whose value is one of a fixed set
-_CHOICES = {"pnp_solver": SOLVERS, "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse")}
+_CHOICES = {"antialias": ANTIALIAS, "normalise": NORMALISE, "pnp_solver": SOLVERS,
+            "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse")}
 #: keys that must be finite and > 0
-_POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m")
+_POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m", "clahe_clip")
 #: (low, high) key pairs of a range
 _ORDERED = (("min_search_radius_m", "max_search_radius_m"), ("min_agl_m", "max_agl_m"))
 
@@ -84,6 +86,14 @@ class LocalizerConfig:
     match_scale: float = 1.0  # in [0.05, 2]
     map_upsample_max: float = 2.0  # > 0
     min_match_image_px: int = 512  # >= 16
+    # photometric preprocessing before matching (frontend.photometric): antialias area = a box
+    # resize; psf = the frame blurred first to the map's blur, map_psf_sigma_px map pixels (the
+    # satellite's optics plus its pixel box); normalise none | clahe | meanstd | histmatch
+    antialias: str = "area"
+    map_psf_sigma_px: float = 0.65  # >= 0
+    normalise: str = "none"
+    clahe_clip: float = 2.0  # > 0, clahe only
+    clahe_cell_px: int = 64  # CLAHE cell side in matching pixels (equal ground in frame and tile)
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)
     # plausible heights above the DEM; a prior below min_agl_m is localized at a height its
@@ -141,6 +151,9 @@ class LocalizerConfig:
         for low, high in _ORDERED:
             if not getattr(self, high) >= getattr(self, low):
                 raise ConfigError(f"frontend.{high} must be >= {low}")
+        if not (math.isfinite(self.map_psf_sigma_px) and self.map_psf_sigma_px >= 0) or self.clahe_cell_px < 8:
+            raise ConfigError(f"frontend.map_psf_sigma_px must be >= 0 and clahe_cell_px >= 8, got "
+                              f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
         if self.max_search_tiles < 1 or self.max_registrations < 1 or self.min_match_image_px < 16 \
                 or not (0 <= self.min_footprint_on_map <= 1):
             raise ConfigError("frontend: max_search_tiles >= 1, max_registrations >= 1, min_match_image_px >= 16, "

@@ -20,13 +20,13 @@ import math
 import time
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from aeromap_fg.frontend.config import LocalizerConfig
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
 from aeromap_fg.frontend.lifting import BuildingMask, lean_px
 from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
+from aeromap_fg.frontend.photometric import normalise_pair, psf_sigma_px, resize_for_matching
 from aeromap_fg.frontend.pnp import PnPSettings
 from aeromap_fg.frontend.rectification import (  # noqa: F401  (re-exported)
     Rectification,
@@ -188,16 +188,18 @@ class Localizer:
         extras.update(tile_size_m=side, tile_px=px, match_scale=match_scale, match_gsd_m=gsd_m, pnp_threshold_uav_px=thr_uav)
 
         tm = time.perf_counter()
-        if abs(match_scale - 1.0) > 1e-3:
+        sigma = psf_sigma_px(uav_gsd, gsd_m, self.site.grid.gsd_m, cfg.map_psf_sigma_px) if cfg.antialias == "psf" else 0.0
+        extras.psf_sigma_px = sigma
+        if abs(match_scale - 1.0) > 1e-3 or sigma > 0:
             size = (max(16, round(image.shape[1] * match_scale)), max(16, round(image.shape[0] * match_scale)))
-            small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if match_scale < 1 else cv2.INTER_LINEAR)
-            matches = self.matcher.match(small, tile.image)
-            # back to full-resolution pixel coordinates (pixel centres at integers)
+            small = resize_for_matching(image, size, cfg.antialias, sigma)
             sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
-            matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
         else:
-            sx = sy = 1.0
-            matches = self.matcher.match(image, tile.image)
+            small, sx, sy = image, 1.0, 1.0
+        small, tile_image = normalise_pair(small, tile.image, cfg.normalise, tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
+        matches = self.matcher.match(small, tile_image)
+        if small is not image:  # back to full-resolution pixel coordinates (pixel centres at integers)
+            matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
         if len(matches):
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
             matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])

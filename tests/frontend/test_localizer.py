@@ -427,6 +427,24 @@ def test_no_heading_flag_reaches_the_config():
     assert LocalizerConfig.from_mapping({"use_prior_heading": False}).use_prior_heading is False
 
 
+def test_psf_antialias_blurs_to_the_map_and_still_localizes(relief_world, camera, relief_frames):
+    from aeromap_fg.frontend.photometric import psf_sigma_px
+
+    plain, _ = run(relief_world, camera, relief_frames[:2])
+    # this world's frames are rendered from the map's own texture (no finer detail): the blur
+    # costs accuracy here, so only the bookkeeping and a pose are asserted; its gain on frames
+    # finer than the map is measured in results/frontend/real_imagery.md
+    out, errors = run(relief_world, camera, relief_frames[:2], antialias="psf", map_psf_sigma_px=0.65)
+    assert [m.status for m in out] == ["ok", "ok"] and np.all(errors < 10.0), errors
+    for m, p in zip(out, plain):
+        assert p.extras["psf_sigma_px"] == 0.0  # area: a box resize only
+        expected = psf_sigma_px(m.extras["uav_gsd_m"], m.extras["match_gsd_m"], m.extras["map_gsd_m"], 0.65)
+        assert m.extras["psf_sigma_px"] == pytest.approx(expected) and expected > 0.3
+    for bad in ({"antialias": "gauss"}, {"normalise": "equalise"}, {"map_psf_sigma_px": -1.0}):
+        with pytest.raises(ConfigError):
+            LocalizerConfig.from_mapping(bad)
+
+
 def test_baseline_flag_is_the_pose_solver():
     from aeromap_fg.cli import build_parser
     from aeromap_fg.cli.localize import frontend_overrides
