@@ -529,3 +529,15 @@ def test_registrations_per_frame_are_capped(relief_world, camera, relief_frames)
     assert counts[1] == (1, 1, 1)
     with pytest.raises(ConfigError):
         LocalizerConfig(max_registrations=0)
+
+
+def test_every_packaged_frontend_preset_is_a_valid_config():
+    from importlib.resources import files
+
+    from aeromap_fg.stages.localize import frontend_config
+
+    names = sorted(p.name[:-5] for p in files("aeromap_fg.configs").joinpath("frontend").iterdir() if p.name.endswith(".yaml"))
+    assert {"default", "fast", "learned", "lowalt"} <= set(names)
+    configs = {name: frontend_config(name) for name in names}
+    assert configs["lowalt"].antialias == "psf" and configs["lowalt"].matcher_config == {"contrast_threshold": 0.005}
+    assert configs["default"].antialias == "area" and configs["default"].normalise == "none"

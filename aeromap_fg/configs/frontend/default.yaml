@@ -30,6 +30,9 @@ min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outsi
 match_scale: 1.0
 map_upsample_max: 2.0
 min_match_image_px: 512
+antialias: area            # area (box resize) | psf: the frame first blurred to the map's blur (frames much finer than the map: preset lowalt)
+map_psf_sigma_px: 0.65     # the map's blur in map pixels (optics + pixel box), used by antialias psf
+normalise: none            # grey-level normalisation of frame and tile: none | clahe | meanstd | histmatch (frontend.photometric)
 min_tile_px: 128
 max_tile_px: 1024
 min_agl_m: 5.0             # prior lower above the DEM: localized at a height its vertical k-sigma admits (extras height_rule), else prior_below_ground
