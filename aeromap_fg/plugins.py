@@ -107,13 +107,13 @@ class Registry(Generic[T]):
         """Build ``name`` with keyword ``config``: unknown options and bad values are PluginErrors."""
         factory = self.get(name)
         target = factory.__init__ if inspect.isclass(factory) else factory
-        params = inspect.signature(target).parameters
+        # a class without its own __init__ takes no options (object.__init__'s *args, **kwargs say otherwise)
+        params = {} if target is object.__init__ else inspect.signature(target).parameters
         if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
             allowed = [p for p in params if p != "self"]
             unknown = sorted(set(config) - set(allowed))
             if unknown:
-                raise PluginError(f"{self.kind} {name!r}: unknown options {unknown} (allowed: {allowed}); "
-                                  f"bad configuration {config}")
+                raise PluginError(f"{self.kind} {name!r}: unknown options {unknown} (allowed: {allowed})")
         try:
             obj = factory(**config)
         except TypeError as exc:

@@ -106,7 +106,7 @@ def test_pose_solvers_are_one_family_named_by_the_config():
         assert "\n" not in message and message.startswith("unknown pose solver 'nope'; known: dem-pnp, homography, footprint-pnp")
     with pytest.raises(ConfigError, match="disagree"):
         LocalizerConfig.from_mapping({"baseline": "homography", "pose_solver": "footprint-pnp"})
-    with pytest.raises(PluginError, match="pose solver 'dem-pnp': bad configuration"):
+    with pytest.raises(PluginError, match=r"pose solver 'dem-pnp': unknown options \['colour'\]"):
         POSE_SOLVERS.create("dem-pnp", colour="red")
 
 

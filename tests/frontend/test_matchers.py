@@ -36,7 +36,7 @@ def test_registry_lists_builtins_and_rejects_unknown():
         assert name in names
     with pytest.raises(PluginError, match="unknown matcher"):
         make_matcher("no-such-matcher")
-    with pytest.raises(PluginError, match="bad configuration"):
+    with pytest.raises(PluginError, match=r"matcher 'sift': unknown options \['no_such_option'\] \(allowed: "):
         make_matcher("sift", no_such_option=1)
 
 
