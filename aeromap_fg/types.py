@@ -149,7 +149,14 @@ def _number_or_text(text: str) -> object:
         return text
 
 
-_PARSE = {int: lambda text: int(float(text)), float: float, str: str}
+def _whole_number(text: str) -> int:
+    value = float(text)  # "12" and "12.0" alike (numpy and pandas writers)
+    if not value.is_integer():  # also inf and nan
+        raise ValueError(f"{text!r} is not a whole number")
+    return int(value)
+
+
+_PARSE = {int: _whole_number, float: float, str: str}
 #: The front end's extras columns, in CSV order (the fields of :class:`FrontendExtras`).
 EXTRA_COLUMNS: list[str] = [f.name for f in dataclasses.fields(FrontendExtras) if f.name != "other"]
 _COLUMN_KINDS: dict[str, type] = {
@@ -162,8 +169,9 @@ _COLUMN_KINDS: dict[str, type] = {
 class PoseMeasurement:
     """An absolute body-pose measurement in the world frame (e.g. from map-based PnP).
 
-    ``extras``: what the front end recorded (:class:`FrontendExtras` from the Localizer, a
-    plain dict from other front ends or old CSVs read back); the CSV writes them as columns.
+    ``extras``: what the front end recorded (:class:`FrontendExtras` from the Localizer and
+    from any measurements CSV read back, a plain dict from other front ends in memory); the
+    CSV writes them as columns.
     """
 
     t_capture: float

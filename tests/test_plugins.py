@@ -104,19 +104,22 @@ def test_pose_solvers_are_one_family_named_by_the_config():
             LocalizerConfig.from_mapping({key: "nope"})
         message = str(err.value)
         assert "\n" not in message and message.startswith("unknown pose solver 'nope'; known: dem-pnp, homography, footprint-pnp")
-    with pytest.raises(ConfigError, match="disagree"):
-        LocalizerConfig.from_mapping({"baseline": "homography", "pose_solver": "footprint-pnp"})
+    for explicit in ("footprint-pnp", "dem-pnp"):  # an explicit dem-pnp is not overridden by the former key
+        with pytest.raises(ConfigError, match="disagree"):
+            LocalizerConfig.from_mapping({"baseline": "homography", "pose_solver": explicit})
+    assert LocalizerConfig.from_mapping({"baseline": "homography", "pose_solver": "homography"}).pose_solver == "homography"
     with pytest.raises(PluginError, match=r"pose solver 'dem-pnp': unknown options \['colour'\]"):
         POSE_SOLVERS.create("dem-pnp", colour="red")
 
 
-def test_a_registered_pose_solver_is_used_by_the_localizer():
+def test_a_registered_pose_solver_is_used_by_the_localizer(monkeypatch):
     from aeromap_fg.frontend.localizer import Localizer
     from aeromap_fg.frontend.solvers import DemPnP, PoseSolver, SolverOutcome
     from aeromap_fg.plugins import POSE_SOLVERS
     from tests.frontend.synthetic import SimCamera, body_pose, make_world, render
 
     calls = []
+    monkeypatch.setattr(POSE_SOLVERS, "_loaded", dict(POSE_SOLVERS._loaded))  # the test's plug-in does not outlive it
 
     @POSE_SOLVERS.register("test-refuses-all")
     class RefusesAll(PoseSolver):

@@ -184,7 +184,7 @@ def write_json(out: Path, tag: str, rows: list[dict], command: str, preset: str,
     return path
 
 
-def main(matchers: list[str], sizes: list[tuple[int, int]], conditions: list[str], frames: int = 4, preset: str = "tiny",
+def run_bench(matchers: list[str], sizes: list[tuple[int, int]], conditions: list[str], frames: int = 4, preset: str = "tiny",
          seed: int = 7, worlds: Path | None = None, out: Path | None = None, tag: str = "timing",
          command: str = "") -> list[dict]:
     """Run every (matcher, size, condition) row; print the table; write ``out/tag.json``."""
@@ -221,7 +221,7 @@ def main(matchers: list[str], sizes: list[tuple[int, int]], conditions: list[str
     return rows
 
 
-def cli(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m aeromap_fg.benchmarks.frontend_timing", description=__doc__.splitlines()[0])
     p.add_argument("--matchers", default=",".join(PRESETS), help="bench names or front-end presets, comma-separated")
     p.add_argument("--sizes", default="640x480,1000x562")
@@ -237,7 +237,7 @@ def cli(argv: list[str] | None = None) -> int:
     try:
         if args.frames < 1:
             raise ConfigError("--frames must be >= 1")
-        main([m for m in args.matchers.split(",") if m], [parse_size(s) for s in args.sizes.split(",") if s],
+        run_bench([m for m in args.matchers.split(",") if m], [parse_size(s) for s in args.sizes.split(",") if s],
              [c for c in args.conditions.split(",") if c], args.frames, args.preset, args.seed, args.worlds, args.out,
              args.tag, command)
     except AeromapError as exc:
@@ -247,4 +247,4 @@ def cli(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(cli())
+    sys.exit(main())

@@ -35,8 +35,8 @@ from aeromap_fg.benchmarks._frames import load_frames
 from aeromap_fg.io.files import write_json
 
 METHODS = {
-    "homography": {"baseline": "homography"},
-    "footprint-pnp": {"baseline": "footprint-pnp"},
+    "homography": {"pose_solver": "homography"},
+    "footprint-pnp": {"pose_solver": "footprint-pnp"},
     "dem-pnp": {"osm_mask": False, "vegetation_mask": False},
     "ours": {"osm_mask": True},
     # the OSM mask swept along the orthophoto's building lean (site satellite_view) for 30 m roofs

@@ -104,7 +104,7 @@ class LocalizerConfig:
     prefilter_threshold_px: float = 6.0  # pixels at the matching resolution
     # the last step of a registration, by name (plugins.POSE_SOLVERS): dem-pnp | homography |
     # footprint-pnp | a plug-in; pose_solver_config: its options
-    pose_solver: str = DEFAULT_POSE_SOLVER
+    pose_solver: str | None = None  # None: the one ``baseline`` names, else dem-pnp (resolved on construction)
     pose_solver_config: dict = field(default_factory=dict)
     baseline: str = "none"  # the former name of pose_solver (users' YAMLs): none = dem-pnp
     pnp_solver: str = DEFAULT_SOLVER
@@ -163,11 +163,11 @@ class LocalizerConfig:
         """``baseline`` (the former key) names the pose solver when set; an unknown name is a PluginError."""
         from aeromap_fg.plugins import POSE_SOLVERS
 
-        if self.baseline not in ("none", DEFAULT_POSE_SOLVER):
-            if self.pose_solver not in (DEFAULT_POSE_SOLVER, self.baseline):
-                raise ConfigError(f"frontend.baseline {self.baseline!r} and pose_solver {self.pose_solver!r} disagree; "
-                                  "set pose_solver only")
-            self.pose_solver = self.baseline
+        from_baseline = None if self.baseline == "none" else self.baseline
+        if from_baseline is not None and self.pose_solver is not None and self.pose_solver != from_baseline:
+            raise ConfigError(f"frontend.baseline {self.baseline!r} and pose_solver {self.pose_solver!r} disagree; "
+                              "set pose_solver only")
+        self.pose_solver = self.pose_solver or from_baseline or DEFAULT_POSE_SOLVER
         POSE_SOLVERS.get(self.pose_solver)  # PluginError naming the known ones
 
     @classmethod

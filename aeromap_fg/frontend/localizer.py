@@ -196,9 +196,10 @@ class Localizer:
             sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
         else:
             small, sx, sy = image, 1.0, 1.0
+        resized = small is not image
         small, tile_image = normalise_pair(small, tile.image, cfg.normalise, tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
         matches = self.matcher.match(small, tile_image)
-        if small is not image:  # back to full-resolution pixel coordinates (pixel centres at integers)
+        if resized:  # back to full-resolution pixel coordinates (pixel centres at integers)
             matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
         if len(matches):
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)

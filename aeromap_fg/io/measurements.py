@@ -41,12 +41,10 @@ def write_measurements(path: str | Path, measurements: Iterable[PoseMeasurement]
     """Write measurements; failed ones (status != 'ok') keep their timestamp, empty pose."""
     path = Path(path)
     measurements = list(measurements)
-    if extra_columns is None:
-        extra_columns = []
-        for m in measurements:
-            for key in m.extras:
-                if key not in extra_columns:
-                    extra_columns.append(key)
+    if extra_columns is None:  # the extras any row has: the record's fields in their order, then the others as first seen
+        seen = list(dict.fromkeys(key for m in measurements for key in m.extras))
+        order = {name: i for i, name in enumerate(EXTRA_COLUMNS)}
+        extra_columns = sorted(seen, key=lambda key: (order.get(key, len(order)), seen.index(key)))
     fh = _io.StringIO(newline="")
     writer = csv.writer(fh)
     writer.writerow(CORE_COLUMNS + extra_columns)
@@ -116,7 +114,7 @@ def read_measurements(path: str | Path, include_failed: bool = False) -> list[Po
         status = row[index["status"]].strip()
         try:
             extras = FrontendExtras.from_columns({name: row[index[name]] for name in extra_names})
-        except ValueError as exc:
+        except (ValueError, OverflowError) as exc:
             raise InputError(f"{path}:{lineno}: an extras column is not a number of its kind ({exc})") from None
         if status != "ok":
             if include_failed:

@@ -26,8 +26,8 @@ log = logging.getLogger(__name__)
 
 #: single-frame methods of the paper's table: label -> front-end overrides
 SINGLE_FRAME_METHODS = {
-    "homography (2D map)": {"baseline": "homography"},
-    "footprint DEM-PnP": {"baseline": "footprint-pnp"},
+    "homography (2D map)": {"pose_solver": "homography"},
+    "footprint DEM-PnP": {"pose_solver": "footprint-pnp"},
     "dense DEM-PnP, no OSM mask": {"osm_mask": False},
     "ours (OSM mask)": {},
 }

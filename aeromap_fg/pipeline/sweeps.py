@@ -89,6 +89,10 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
     out = Path(out_dir)
     cache = out / "cache"
     flights = _flights(spec, out, progress)
+    unknown = sorted(set(spec.measurements) - {name for name, _, _ in flights})
+    if unknown:  # a misspelt name would silently localize that flight again
+        raise ConfigError(f"sweep measurements: no flight named {', '.join(unknown)}; "
+                          f"flights: {', '.join(name for name, _, _ in flights)}")
     localize = [Job("aeromap_fg.pipeline.paper:localize_job",
                     {"site": str(site), "flight": str(flight), "frontend": spec.frontend, "overrides": spec.frontend_overrides,
                      "prior_sigma_m": spec.prior_sigma_m, "heading_sigma_deg": spec.heading_sigma_deg, "seed": spec.world_seed,

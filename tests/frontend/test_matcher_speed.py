@@ -164,4 +164,4 @@ def test_timing_bench_rows_and_table(tiny_world, tmp_path):
     assert bench.frontend_for("sift", "no-heading").adapter == "fourier-mellin"
     with pytest.raises(ConfigError):
         bench.parse_size("640by480")
-    assert bench.cli(["--conditions", "sideways", "--sizes", "320x240"]) == 2
+    assert bench.main(["--conditions", "sideways", "--sizes", "320x240"]) == 2

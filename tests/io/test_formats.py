@@ -61,3 +61,25 @@ def test_measurements_reject_non_psd_naming_the_row(tmp_path):
     path = write_measurements(tmp_path / "m.csv", [PoseMeasurement(1.0, pose, np.eye(6)), PoseMeasurement(2.0, pose, cov)])
     with pytest.raises(InputError, match=r"m\.csv:3: covariance is not positive definite"):
         read_measurements(path)
+
+
+def test_measurement_extras_columns_follow_the_record_order_and_bad_cells_are_one_line(tmp_path):
+    from aeromap_fg.types import EXTRA_COLUMNS
+
+    nan_pose, nan_cov = np.full((4, 4), np.nan), np.full((6, 6), np.nan)
+    rows = [  # a failed first row with its extras in another order, then an ok row, and a foreign column
+        PoseMeasurement(0.0, nan_pose, nan_cov, None, "too_few_matches", {"tile_px": 512, "ms_total": 3.0, "n_raw": 4}),
+        PoseMeasurement(1.0, np.eye(4), np.eye(6), None, "ok", {"retrieval_score": 0.5, "n_inliers": 30, "n_raw": 80}),
+    ]
+    path = write_measurements(tmp_path / "m.csv", rows)
+    header = path.read_text().splitlines()[0].split(",")
+    ours = [c for c in header if c in EXTRA_COLUMNS]
+    assert ours == sorted(ours, key=EXTRA_COLUMNS.index) and set(ours) == {"tile_px", "ms_total", "n_raw", "n_inliers"}
+    assert header[-1] == "retrieval_score"  # another front end's column after the record's
+    back = read_measurements(path, include_failed=True)
+    assert back[0].extras["tile_px"] == 512 and back[1].extras["n_inliers"] == 30
+    text = path.read_text().replace(",30,", ",inf,", 1)
+    (tmp_path / "bad.csv").write_text(text)
+    with pytest.raises(InputError, match=r"bad.csv:3: an extras column is not a number of its kind") as err:
+        read_measurements(tmp_path / "bad.csv")
+    assert "\n" not in str(err.value)

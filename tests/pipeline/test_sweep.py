@@ -263,3 +263,16 @@ def test_spec_with_cached_measurements_names_a_missing_file(tmp_path):
     spec.write_text(f"flights: [f]\nmeasurements: {{f: {tmp_path / 'absent.csv'}}}\n")
     with pytest.raises(ConfigError, match="measurements.f"):
         load_sweep_spec(spec)
+
+
+def test_cached_measurements_for_a_flight_the_sweep_does_not_have_are_refused(tmp_path):
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.pipeline.sweeps import load_sweep_spec, run_sweep_spec
+
+    csv = tmp_path / "m.csv"
+    csv.write_text("t_capture\n")
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"world: tiny\nmeasurements: {{tiny_flihgt: {csv}}}\n")  # misspelt
+    with pytest.raises(ConfigError, match="no flight named tiny_flihgt; flights: tiny_flight"):
+        run_sweep_spec(load_sweep_spec(spec), tmp_path / "out", workers=1, progress=False)
+    assert not (tmp_path / "out" / "cache").exists()  # refused before any job ran

@@ -37,7 +37,7 @@ min_tile_px: 128
 max_tile_px: 1024
 min_agl_m: 5.0             # prior lower above the DEM: localized at a height its vertical k-sigma admits (extras height_rule), else prior_below_ground
 max_agl_m: 3000.0
-pose_solver: dem-pnp       # the last step of a registration (plugins.POSE_SOLVERS): dem-pnp | homography | footprint-pnp | entry-point name
+# pose_solver: dem-pnp     # the last step of a registration (plugins.POSE_SOLVERS): dem-pnp (unset: the default) | homography | footprint-pnp | entry-point name
 pose_solver_config: {}     # (the former key baseline: homography | footprint-pnp still works)
 pnp_solver: pycolmap       # chosen by measurement, see `python -m aeromap_fg.benchmarks.single_frame solvers`
 pnp_threshold_px: 4.0      # pixels at the matching resolution (ground: x match_gsd_m); extras pnp_threshold_uav_px
