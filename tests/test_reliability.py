@@ -22,6 +22,7 @@ from aeromap_fg.errors import InputError
 from aeromap_fg.io.measurements import write_measurements
 from aeromap_fg.io.outdir import atomic_output_dir, output_lock
 from aeromap_fg.io.trajectory import write_tum
+from tests.cli_checks import cli_fails, fuse_argv
 
 BINARY = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)) * 4
 
@@ -38,38 +39,23 @@ def inputs(tmp_path_factory):
     return {"dir": d, "gt": gt_path, "m": m_path, "bin": d / "binary.png", "latin1": d / "latin1.tum"}
 
 
-def _fuse(inputs, out, *extra: str) -> list[str]:
-    return ["fuse", "--odometry", "ref-odom", "--gt", str(inputs["gt"]), "--measurements", str(inputs["m"]),
-            "--estimator", "ekf", "--out", str(out), *extra]
-
-
-def _fails(capsys, argv, *match: str) -> str:
-    rc = main(argv)
-    err = capsys.readouterr().err
-    assert rc == 1, (rc, err)
-    assert "Traceback" not in err and err.strip().count("\n") == 0, err
-    for m in match:
-        assert m in err, err
-    return err
-
-
 # ---------------------------------------------------------------- 1. OS errors are one line
 def test_binary_or_undecodable_inputs_name_the_file(inputs, capsys, tmp_path):
     b, gt, m = str(inputs["bin"]), str(inputs["gt"]), str(inputs["m"])
     out = str(tmp_path / "run")
-    _fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", gt, "--measurements", b, "--estimator", "ekf",
+    cli_fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", gt, "--measurements", b, "--estimator", "ekf",
                     "--out", out], b, "binary")
-    _fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", b, "--measurements", m, "--estimator", "ekf",
+    cli_fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", b, "--measurements", m, "--estimator", "ekf",
                     "--out", out], b, "binary")
-    _fails(capsys, ["fuse", "--odometry", "file", "--odom", b, "--measurements", m, "--estimator", "ekf",
+    cli_fails(capsys, ["fuse", "--odometry", "file", "--odom", b, "--measurements", m, "--estimator", "ekf",
                     "--out", out], b, "binary")
-    _fails(capsys, ["evaluate", "--gt", gt, "--est", f"x={b}", "--out", str(tmp_path / "ev")], b, "binary")
-    _fails(capsys, ["evaluate", "--gt", b, "--est", f"x={gt}", "--format", "kitti", "--out", str(tmp_path / "ev")],
+    cli_fails(capsys, ["evaluate", "--gt", gt, "--est", f"x={b}", "--out", str(tmp_path / "ev")], b, "binary")
+    cli_fails(capsys, ["evaluate", "--gt", b, "--est", f"x={gt}", "--format", "kitti", "--out", str(tmp_path / "ev")],
            b, "binary")
     latin1 = str(inputs["latin1"])
-    _fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", latin1, "--measurements", m, "--estimator", "ekf",
+    cli_fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", latin1, "--measurements", m, "--estimator", "ekf",
                     "--out", out], f"{latin1}:1", "not UTF-8")
-    _fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", gt, "--measurements", str(inputs["dir"]),
+    cli_fails(capsys, ["fuse", "--odometry", "ref-odom", "--gt", gt, "--measurements", str(inputs["dir"]),
                     "--estimator", "ekf", "--out", out], str(inputs["dir"]), "is a directory")
     assert not (tmp_path / "run").exists()  # nothing written for a refused input
 
@@ -77,19 +63,19 @@ def test_binary_or_undecodable_inputs_name_the_file(inputs, capsys, tmp_path):
 def test_zero_quaternion_in_an_odometry_file_is_refused(inputs, capsys, tmp_path):
     odom = tmp_path / "odom.tum"
     odom.write_text("0 0 0 0 0 0 0 1\n0.1 1 0 0 0 0 0 0\n0.2 2 0 0 0 0 0 1\n")
-    _fails(capsys, ["fuse", "--odometry", "file", "--odom", str(odom), "--measurements", str(inputs["m"]),
+    cli_fails(capsys, ["fuse", "--odometry", "file", "--odom", str(odom), "--measurements", str(inputs["m"]),
                     "--estimator", "ekf", "--out", str(tmp_path / "run")], f"{odom}:2", "zero quaternion")
 
 
 def test_unwritable_outputs_are_one_line(inputs, capsys, tmp_path):
-    _fails(capsys, _fuse(inputs, "/proc/aeromap-nowhere/run"), "/proc/aeromap-nowhere")
+    cli_fails(capsys, fuse_argv(inputs, "/proc/aeromap-nowhere/run"), "/proc/aeromap-nowhere")
     a_file = tmp_path / "file.txt"
     a_file.write_text("x")
-    _fails(capsys, _fuse(inputs, a_file), str(a_file), "not a directory")
-    _fails(capsys, _fuse(inputs, a_file / "run"), str(a_file), "is a file")
-    _fails(capsys, ["evaluate", "--gt", str(inputs["gt"]), "--est", f"x={inputs['gt']}", "--no-plots",
+    cli_fails(capsys, fuse_argv(inputs, a_file), str(a_file), "not a directory")
+    cli_fails(capsys, fuse_argv(inputs, a_file / "run"), str(a_file), "is a file")
+    cli_fails(capsys, ["evaluate", "--gt", str(inputs["gt"]), "--est", f"x={inputs['gt']}", "--no-plots",
                     "--out", "/proc/aeromap-nowhere/ev"], "/proc/aeromap-nowhere")
-    _fails(capsys, ["odometry", "ref-odom", "--gt", str(inputs["gt"]), "--out", "/proc/aeromap-nowhere/odom.tum"],
+    cli_fails(capsys, ["odometry", "ref-odom", "--gt", str(inputs["gt"]), "--out", "/proc/aeromap-nowhere/odom.tum"],
            "/proc/aeromap-nowhere")
 
 
@@ -100,7 +86,7 @@ def test_the_cli_turns_any_oserror_into_one_line(monkeypatch, capsys, tmp_path):
         raise PermissionError(errno.EACCES, "Permission denied", "/srv/somewhere/cache")
 
     monkeypatch.setattr(sweep_cli, "run", broken)
-    _fails(capsys, ["sweep", "--spec", "x.yaml", "--out", str(tmp_path)], "/srv/somewhere/cache", "Permission denied")
+    cli_fails(capsys, ["sweep", "--spec", "x.yaml", "--out", str(tmp_path)], "/srv/somewhere/cache", "Permission denied")
 
 
 def _full_disk_on(monkeypatch, name: str) -> None:
@@ -116,10 +102,10 @@ def _full_disk_on(monkeypatch, name: str) -> None:
 
 def test_full_disk_leaves_the_previous_run_intact(inputs, capsys, tmp_path, monkeypatch):
     out = tmp_path / "run"
-    assert main(_fuse(inputs, out)) == 0
+    assert main(fuse_argv(inputs, out)) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     _full_disk_on(monkeypatch, "run.json")
-    _fails(capsys, _fuse(inputs, out, "--estimator", "isam2", "--force"), str(out / "run.json"), "No space left")
+    cli_fails(capsys, fuse_argv(inputs, out, "--estimator", "isam2", "--force"), str(out / "run.json"), "No space left")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no temporary directory, no lock left
 
@@ -127,12 +113,12 @@ def test_full_disk_leaves_the_previous_run_intact(inputs, capsys, tmp_path, monk
 # ---------------------------------------------------------------- 2. atomic, exclusive, fresh
 def test_a_rerun_is_refused_without_force_and_replaces_everything_with_it(inputs, capsys, tmp_path):
     out = tmp_path / "run"
-    assert main(_fuse(inputs, out, "--estimator", "isam2")) == 0
+    assert main(fuse_argv(inputs, out, "--estimator", "isam2")) == 0
     assert (out / "smoothed_cov.csv").is_file()
     (out / "stale.txt").write_text("from an older run")
-    _fails(capsys, _fuse(inputs, out), str(out), "not empty", "--force")
+    cli_fails(capsys, fuse_argv(inputs, out), str(out), "not empty", "--force")
     assert json.loads((out / "run.json").read_text())["estimator"] == "isam2"  # untouched
-    assert main(_fuse(inputs, out, "--force")) == 0
+    assert main(fuse_argv(inputs, out, "--force")) == 0
     assert json.loads((out / "run.json").read_text())["estimator"] == "ekf"
     assert not (out / "stale.txt").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
@@ -141,18 +127,18 @@ def test_a_rerun_is_refused_without_force_and_replaces_everything_with_it(inputs
 def test_a_concurrent_writer_is_refused(inputs, capsys, tmp_path):
     out = tmp_path / "run"
     with output_lock(out):
-        _fails(capsys, _fuse(inputs, out), str(out), "another process")
+        cli_fails(capsys, fuse_argv(inputs, out), str(out), "another process")
     assert not out.exists()
-    assert main(_fuse(inputs, out)) == 0  # the lock went with its holder
+    assert main(fuse_argv(inputs, out)) == 0  # the lock went with its holder
 
 
 def test_evaluate_replaces_its_output_as_a_whole(inputs, capsys, tmp_path):
     runs = tmp_path / "runs"
-    assert main(_fuse(inputs, runs / "ekf")) == 0
+    assert main(fuse_argv(inputs, runs / "ekf")) == 0
     ev = tmp_path / "ev"
     ev.mkdir()
     (ev / "rpe_vs_length.png").write_bytes(b"an old figure")
-    _fails(capsys, ["evaluate", "--runs", str(runs), "--no-plots", "--out", str(ev)], str(ev), "--force")
+    cli_fails(capsys, ["evaluate", "--runs", str(runs), "--no-plots", "--out", str(ev)], str(ev), "--force")
     assert main(["evaluate", "--runs", str(runs), "--no-plots", "--force", "--out", str(ev)]) == 0
     assert (ev / "metrics.json").is_file() and not (ev / "rpe_vs_length.png").exists()
 
@@ -183,10 +169,10 @@ def _site(rasters, out, *extra: str) -> list[str]:
 
 
 def test_site_build_sizes_the_grid_before_allocating_it(rasters, capsys, tmp_path):
-    err = _fails(capsys, _site(rasters, tmp_path / "s", "--gsd", "0.001"), "GiB", "px at 0.001 m", "--gsd")
+    err = cli_fails(capsys, _site(rasters, tmp_path / "s", "--gsd", "0.001"), "GiB", "px at 0.001 m", "--gsd")
     need = float(err.split("about ")[1].split(" GiB")[0].replace(",", ""))
     assert need > 300  # ~1.5e10 pixels: the figure has the real order of magnitude
-    err = _fails(capsys, _site(rasters, tmp_path / "s", "--gsd", "1000"), "less than 2 x 2 pixels of 1000 m")
+    err = cli_fails(capsys, _site(rasters, tmp_path / "s", "--gsd", "1000"), "less than 2 x 2 pixels of 1000 m")
     assert "do not overlap" not in err
     assert not (tmp_path / "s").exists()
 
@@ -195,7 +181,7 @@ def test_site_build_is_atomic_and_refuses_a_non_empty_out(rasters, capsys, tmp_p
     out = tmp_path / "site"
     assert main(_site(rasters, out, "--gsd", "2")) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    _fails(capsys, _site(rasters, out, "--gsd", "4"), str(out), "--force")
+    cli_fails(capsys, _site(rasters, out, "--gsd", "4"), str(out), "--force")
     import aeromap_fg.site.build as build
 
     real_write_site = build.write_site
@@ -205,7 +191,7 @@ def test_site_build_is_atomic_and_refuses_a_non_empty_out(rasters, capsys, tmp_p
         raise OSError(errno.ENOSPC, "No space left on device", str(Path(out_dir) / "site.yaml"))
 
     monkeypatch.setattr(build, "write_site", write_then_fill_the_disk)
-    _fails(capsys, _site(rasters, out, "--gsd", "4", "--force"), str(out), "No space left")
+    cli_fails(capsys, _site(rasters, out, "--gsd", "4", "--force"), str(out), "No space left")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the previous site survives
     monkeypatch.undo()
     assert main(_site(rasters, out, "--gsd", "4", "--force")) == 0
@@ -213,8 +199,8 @@ def test_site_build_is_atomic_and_refuses_a_non_empty_out(rasters, capsys, tmp_p
 
     assert load_site(out).grid.gsd_m == 4.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["site"]
-    _fails(capsys, _site(rasters, "/proc/aeromap-nowhere/site", "--gsd", "4"), "/proc/aeromap-nowhere")
-    _fails(capsys, ["site", "build", "--satellite", str(tmp_path / "site" / "site.yaml"), "--dem",
+    cli_fails(capsys, _site(rasters, "/proc/aeromap-nowhere/site", "--gsd", "4"), "/proc/aeromap-nowhere")
+    cli_fails(capsys, ["site", "build", "--satellite", str(tmp_path / "site" / "site.yaml"), "--dem",
                     str(rasters / "dem.tif"), "--out", str(tmp_path / "s2")], "site.yaml", "not a readable raster")
 
 
@@ -232,6 +218,6 @@ def test_run_refuses_a_non_empty_out_before_any_work(capsys, tmp_path):
     out.mkdir()
     (out / "causal.tum").write_text("0 0 0 0 0 0 0 1\n")
     # the flight does not even exist: the output is checked first, before minutes of localization
-    _fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out)], str(out), "not empty", "--force")
-    _fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out), "--force"], "no-flight")
+    cli_fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out)], str(out), "not empty", "--force")
+    cli_fails(capsys, ["run", "--flight", str(tmp_path / "no-flight"), "--out", str(out), "--force"], "no-flight")
     assert [p.name for p in out.iterdir()] == ["causal.tum"]

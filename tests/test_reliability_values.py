@@ -20,6 +20,7 @@ from aeromap_fg.cli import main
 from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.measurements import read_measurements, write_measurements
 from aeromap_fg.io.trajectory import read_tum, write_tum
+from tests.cli_checks import cli_fails, fuse_argv
 
 
 @pytest.fixture(scope="module")
@@ -37,25 +38,10 @@ def inputs(tmp_path_factory):
     return {"dir": d, "gt": gt_path, "m": m_path, "late": late_path, "shut": d / "shut.yaml"}
 
 
-def _fuse(inputs, out, *extra: str, measurements: str = "m") -> list[str]:
-    return ["fuse", "--odometry", "ref-odom", "--gt", str(inputs["gt"]), "--measurements", str(inputs[measurements]),
-            "--estimator", "ekf", "--out", str(out), *extra]
-
-
-def _fails(capsys, argv, *match: str) -> str:
-    rc = main(argv)
-    err = capsys.readouterr().err
-    assert rc == 1, (rc, err)
-    assert "Traceback" not in err and err.strip().count("\n") == 0, err
-    for m in match:
-        assert m in err, err
-    return err
-
-
 # ---------------------------------------------------------------- 4. options that gave a silent wrong value
 @pytest.mark.parametrize("lag", ["nan", "inf", "-inf"])
 def test_a_non_finite_lag_is_refused(inputs, capsys, tmp_path, lag):
-    _fails(capsys, _fuse(inputs, tmp_path / "run", f"--lag={lag}"), "--lag", "finite")
+    cli_fails(capsys, fuse_argv(inputs, tmp_path / "run", f"--lag={lag}"), "--lag", "finite")
     assert not (tmp_path / "run").exists()
     from aeromap_fg.backend.config import load_backend_config
 
@@ -80,7 +66,7 @@ def test_nan_anywhere_in_the_backend_config_is_refused_by_name():
 ])
 def test_localize_refuses_bad_options_before_reading_the_flight(capsys, tmp_path, flag, value, match):
     # the flight does not exist: the option is checked first, so its error is the one reported
-    _fails(capsys, ["localize", "--flight", str(tmp_path / "no-flight"), f"{flag}={value}", "--out", str(tmp_path / "m.csv")],
+    cli_fails(capsys, ["localize", "--flight", str(tmp_path / "no-flight"), f"{flag}={value}", "--out", str(tmp_path / "m.csv")],
            match)
     assert not (tmp_path / "m.csv").exists()
 
@@ -99,7 +85,7 @@ def _stats(out: Path) -> dict:
 
 
 def test_fuse_records_no_warning_when_measurements_are_used(inputs, capsys, tmp_path):
-    assert main(_fuse(inputs, tmp_path / "run")) == 0
+    assert main(fuse_argv(inputs, tmp_path / "run")) == 0
     assert "WARNING" not in capsys.readouterr().err
     stats = _stats(tmp_path / "run")
     assert stats["warnings"] == [] and stats["updates"]["accepted"]
@@ -107,7 +93,7 @@ def test_fuse_records_no_warning_when_measurements_are_used(inputs, capsys, tmp_
 
 def test_fuse_warns_when_no_measurement_is_inside_the_odometry_span(inputs, capsys, tmp_path, caplog):
     with caplog.at_level("WARNING"):
-        assert main(_fuse(inputs, tmp_path / "run", measurements="late")) == 0
+        assert main(fuse_argv(inputs, tmp_path / "run", measurements="late")) == 0
     assert any("no measurement inside the odometry span" in r.getMessage() and str(inputs["late"]) in r.getMessage()
                for r in caplog.records)
     (warning,) = _stats(tmp_path / "run")["warnings"]
@@ -116,7 +102,7 @@ def test_fuse_warns_when_no_measurement_is_inside_the_odometry_span(inputs, caps
 
 def test_fuse_warns_when_no_measurement_is_accepted(inputs, capsys, tmp_path, caplog):
     with caplog.at_level("WARNING"):
-        assert main(_fuse(inputs, tmp_path / "run", "--config", str(inputs["shut"]))) == 0
+        assert main(fuse_argv(inputs, tmp_path / "run", "--config", str(inputs["shut"]))) == 0
     assert any("was accepted" in r.getMessage() for r in caplog.records)
     stats = _stats(tmp_path / "run")
     (warning,) = stats["warnings"]
@@ -170,8 +156,8 @@ def _site(rasters, out, *extra: str) -> list[str]:
 
 def test_site_build_refuses_an_origin_far_from_the_layers(rasters, capsys, tmp_path):
     # swapped LAT LON, and a mistyped latitude ~55 km north
-    _fails(capsys, _site(rasters, tmp_path / "s", "--origin", "8.0", "47.0"), "--origin")
-    err = _fails(capsys, _site(rasters, tmp_path / "s", "--origin", "47.5", "8.0"), "--origin 47.5 8", "more than 10 km")
+    cli_fails(capsys, _site(rasters, tmp_path / "s", "--origin", "8.0", "47.0"), "--origin")
+    err = cli_fails(capsys, _site(rasters, tmp_path / "s", "--origin", "47.5", "8.0"), "--origin 47.5 8", "more than 10 km")
     assert 50 < float(err.split(" is ")[1].split(" km")[0]) < 60
     assert not (tmp_path / "s").exists()
     # an origin off the map but near it (a take-off point 2 km away) is a legitimate choice
@@ -254,8 +240,8 @@ def test_run_marks_unreadable_frames_and_goes_on(tiny_flight, capsys, tmp_path):
 
 
 def test_run_refuses_every_zero_and_a_nan_lag(tiny_flight, capsys, tmp_path):
-    _fails(capsys, ["run", "--flight", str(tiny_flight), "--every", "0", "--out", str(tmp_path / "a")], "every")
-    _fails(capsys, ["run", "--flight", str(tiny_flight), "--lag", "nan", "--out", str(tmp_path / "b")], "--lag")
+    cli_fails(capsys, ["run", "--flight", str(tiny_flight), "--every", "0", "--out", str(tmp_path / "a")], "every")
+    cli_fails(capsys, ["run", "--flight", str(tiny_flight), "--lag", "nan", "--out", str(tmp_path / "b")], "--lag")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 
 
