@@ -43,3 +43,13 @@ def rasters(tmp_path_factory):
     with rasterio.open(d / "dem.tif", "w", count=1, dtype="float32", **prof) as dst:
         dst.write(np.full((1, 120, 120), 500.0, np.float32))
     return d
+
+
+@pytest.fixture(scope="session")
+def tiny_simulation(tmp_path_factory) -> Path:
+    """The simulator's ``tiny`` preset, simulated once per session (read-only: copy it to change it)."""
+    from aeromap_fg.cli import main
+
+    out = tmp_path_factory.mktemp("tiny_simulation")
+    assert main(["simulate", "--config", "tiny", "--out", str(out)]) == 0
+    return out

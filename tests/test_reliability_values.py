@@ -167,12 +167,14 @@ def test_site_build_refuses_an_origin_far_from_the_layers(rasters, capsys, tmp_p
 
 # ---------------------------------------------------------------- 5. one bad frame is one bad row
 @pytest.fixture(scope="module")
-def tiny_flight(tmp_path_factory):
+def tiny_flight(tiny_simulation, tmp_path_factory):
     """The simulator's tiny flight with frame 1 a JPEG cut in half and frame 2 not an image at all."""
+    import shutil
+
     from aeromap_fg.flight import load_flight
 
-    out = tmp_path_factory.mktemp("tiny")
-    assert main(["simulate", "--config", "tiny", "--out", str(out)]) == 0
+    out = tmp_path_factory.mktemp("tiny") / "world"
+    shutil.copytree(tiny_simulation, out)  # the session's simulation stays intact for other tests
     flight_dir = next((out / "flights").iterdir())
     flight = load_flight(flight_dir)
     cut, junk = flight.frames[1].image_path, flight.frames[2].image_path

@@ -37,14 +37,11 @@ def camera() -> SimCamera:
 
 
 @pytest.fixture(scope="session")
-def tiny_world(tmp_path_factory):
+def tiny_world(tiny_simulation):
     """The simulator's ``tiny`` preset, simulated once per session: (site, flight)."""
-    from aeromap_fg.cli import main
     from aeromap_fg.flight import load_flight
     from aeromap_fg.site import load_site
 
-    out = tmp_path_factory.mktemp("tiny_world")
-    assert main(["simulate", "--config", "tiny", "--out", str(out)]) == 0
-    flight_dir = next((out / "flights").iterdir())
+    flight_dir = next((tiny_simulation / "flights").iterdir())
     flight = load_flight(flight_dir)
     return load_site(flight.site_path), flight

@@ -35,12 +35,9 @@ def orthometric_site(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def tiny_world(tmp_path_factory):
-    """The simulator's ``tiny`` preset: (site dir, flight dir)."""
-    from aeromap_fg.sim import simulate
-
-    res = simulate("tiny", tmp_path_factory.mktemp("tiny_world"), progress=False)
-    return res.sites["tiny_site"], res.flights["tiny_flight"]
+def tiny_world(tiny_simulation):
+    """The simulator's ``tiny`` preset (the session's one simulation): (site dir, flight dir)."""
+    return tiny_simulation / "sites" / "tiny_site", tiny_simulation / "flights" / "tiny_flight"
 
 
 def rotation_error_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
