@@ -4,7 +4,7 @@ The file is read by :mod:`aeromap_fg.io.trajectory`; increments are taken betwee
 consecutive poses.  Covariances: the sidecar ``<stem>.cov.csv`` when present (written
 by ``aeromap-fg odometry``), else the configured model: ``noise="ref-odom"`` (the
 paper's alpha/beta formula evaluated on each increment, no noise added: the file is
-already an estimate) or ``noise="fixed"`` with ``sigma_pos_m`` / ``sigma_rot_deg`` per
+already an estimate; ``noise_model`` density or per_step as in :mod:`~aeromap_fg.odometry.ref_odom`) or ``noise="fixed"`` with ``sigma_pos_m`` / ``sigma_rot_deg`` per
 step.  KITTI files have no times: give ``times`` (a file of one time per line) or ``rate``.
 """
 
@@ -20,7 +20,8 @@ from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.trajectory import FORMATS, Trajectory, detect_format, read_trajectory
 from aeromap_fg.odometry.base import OdometrySource, register_odometry
 from aeromap_fg.io.odometry import read_covariance_sidecar, sidecar_path
-from aeromap_fg.odometry.ref_odom import PAPER_ALPHA, PAPER_BETA_P, PAPER_BETA_R_DEG, increment_sigmas
+from aeromap_fg.odometry.ref_odom import (PAPER_ALPHA, PAPER_BETA_P, PAPER_BETA_R_DEG, check_noise_model, increment_sigmas,
+                                         step_dt)
 from aeromap_fg.types import OdometryStep
 
 
@@ -50,11 +51,12 @@ def read_trajectory_any(path: str | Path, fmt: str = "auto", times: str | Path |
 class FileOdometry(OdometrySource):
     """Config: ``path``, ``format`` (auto|tum|kitti|euroc), ``times``, ``rate``, ``noise``
     (sidecar|ref-odom|fixed; default: sidecar if present else ref-odom), ``sigma_pos_m``,
-    ``sigma_rot_deg``, ``alpha``, ``beta_p``, ``beta_R_deg``."""
+    ``sigma_rot_deg``, ``alpha``, ``beta_p``, ``beta_R_deg``, ``noise_model`` (density|per_step)."""
 
     def __init__(self, path: str | Path, format: str = "auto", times: str | Path | None = None, rate: float | None = None,
                  noise: str | None = None, sigma_pos_m: float = 0.05, sigma_rot_deg: float = 0.5,
-                 alpha=PAPER_ALPHA, beta_p: float = PAPER_BETA_P, beta_R_deg: float = PAPER_BETA_R_DEG):
+                 alpha=PAPER_ALPHA, beta_p: float = PAPER_BETA_P, beta_R_deg: float = PAPER_BETA_R_DEG,
+                 noise_model: str = "density"):
         self.path = Path(path)
         self.trajectory = read_trajectory_any(path, format, times, rate)
         side = sidecar_path(self.path)
@@ -66,6 +68,7 @@ class FileOdometry(OdometrySource):
         self.sidecar = side if self.noise == "sidecar" else None
         self.sigma_pos_m, self.sigma_rot_deg = float(sigma_pos_m), float(sigma_rot_deg)
         self.alpha, self.beta_p, self.beta_R_deg = tuple(alpha), float(beta_p), float(beta_R_deg)
+        self.noise_model = check_noise_model(noise_model)
 
     @property
     def first_pose(self) -> np.ndarray:
@@ -86,7 +89,8 @@ class FileOdometry(OdometrySource):
             elif self.noise == "fixed":
                 C = fixed
             else:
-                sp, sr = increment_sigmas(dT, self.alpha, self.beta_p, self.beta_R_deg)
+                sp, sr = increment_sigmas(dT, self.alpha, self.beta_p, self.beta_R_deg,
+                                          step_dt(self.noise_model, t[i], t[i + 1]))
                 C = np.diag([sr**2] * 3 + [sp**2] * 3)
             out.append(OdometryStep(float(t[i]), float(t[i + 1]), dT, C))
         return out

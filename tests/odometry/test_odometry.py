@@ -28,14 +28,16 @@ def _constant_turn(n=8001, rate=10.0, speed=8.0, yaw_rate=0.1):
     return Trajectory(t, poses)
 
 
-def test_ref_odom_noise_matches_the_paper_formula():
+@pytest.mark.parametrize("noise_model", ["density", "per_step"])
+def test_ref_odom_noise_matches_the_paper_formula(noise_model):
     gt = _constant_turn()
-    steps = ref_odometry(gt, seed=7)
+    steps = ref_odometry(gt, seed=7, noise_model=noise_model)
     dT = lie.inv_T(gt.poses[0]) @ gt.poses[1]
     dp, dr = np.linalg.norm(dT[:3, 3]), 0.01  # per step: ~0.8 m chord, 0.01 rad
-    sp = 0.05 * dp + 0.10 * dr + 0.05
-    sr = 0.05 * dr + 0.01 * dp + math.radians(0.5)
-    assert np.allclose(increment_sigmas(dT), (sp, sr), rtol=1e-6)
+    scale = math.sqrt(0.1) if noise_model == "density" else 1.0  # 10 Hz: beta per sqrt(s) times sqrt(0.1 s)
+    sp = 0.05 * dp + 0.10 * dr + 0.05 * scale
+    sr = 0.05 * dr + 0.01 * dp + math.radians(0.5) * scale
+    assert np.allclose(increment_sigmas(dT, dt_s=0.1 if noise_model == "density" else None), (sp, sr), rtol=1e-6)
     xi = np.asarray([lie.log_se3(lie.inv_T(lie.inv_T(gt.poses[i]) @ gt.poses[i + 1]) @ s.T_from_to)
                      for i, s in enumerate(steps)])
     cov = np.cov(xi.T)
@@ -49,9 +51,79 @@ def test_ref_odom_noise_matches_the_paper_formula():
     assert np.allclose(steps[0].cov_xi, expected)
     # seeded: same seed same noise, other seed other noise
     short = Trajectory(gt.timestamps[:200], gt.poses[:200])
-    again = ref_odometry(short, seed=7)
+    again = ref_odometry(short, seed=7, noise_model=noise_model)
     assert np.array_equal(again[100].T_from_to, steps[100].T_from_to)
-    assert not np.allclose(ref_odometry(short, seed=8)[100].T_from_to, steps[100].T_from_to)
+    assert not np.allclose(ref_odometry(short, seed=8, noise_model=noise_model)[100].T_from_to, steps[100].T_from_to)
+
+
+def _hover(duration_s: float, rate_hz: float) -> Trajectory:
+    t = np.arange(int(round(duration_s * rate_hz)) + 1) / rate_hz
+    poses = np.tile(np.eye(4), (len(t), 1, 1))
+    poses[:, 2, 3] = 100.0
+    return Trajectory(t, poses)
+
+
+def _window_drift(steps, window_s: float) -> np.ndarray:
+    """Dead-reckoning error (rotation vector [rad], position [m]) of each disjoint window of
+    ``window_s`` seconds, started from the truth (a hover: the truth is the identity)."""
+    per = int(round(window_s / (steps[0].t_to - steps[0].t_from)))
+    out = []
+    for k in range(len(steps) // per):
+        T = np.eye(4)
+        for s in steps[k * per:(k + 1) * per]:
+            T = T @ s.T_from_to
+        out.append(lie.log_se3(T)[:3].tolist() + T[:3, 3].tolist())
+    return np.asarray(out)
+
+
+def test_density_model_drift_does_not_depend_on_the_rate():
+    # Hovering, the paper's motion terms vanish and the drift is the beta terms alone:
+    # a random walk of variance beta^2 * T per axis under the density model at any rate.
+    window, n_windows = 10.0, 150
+    var = {}
+    for model in ("density", "per_step"):
+        for rate in (10.0, 30.0):
+            steps = ref_odometry(_hover(window * n_windows, rate), seed=int(rate), noise_model=model)
+            d = _window_drift(steps, window)
+            var[model, rate] = (d[:, :3].var(axis=0).mean(), d[:, 3:].var(axis=0).mean())
+    n = 3 * n_windows  # 3 axes per window, independent
+    tol = 5 * math.sqrt(2 / n)  # 5 relative standard errors of a sample variance
+    theory = (math.radians(0.5) ** 2 * window, 0.05**2 * window)
+    for rate in (10.0, 30.0):
+        for got, want in zip(var["density", rate], theory):
+            assert abs(got / want - 1) < tol
+    for k in range(2):  # rate-consistent under density, sqrt(3) apart in sigma under per_step
+        assert abs(var["density", 30.0][k] / var["density", 10.0][k] - 1) < 2 * tol
+        assert abs(var["per_step", 30.0][k] / var["per_step", 10.0][k] - 3) < 3 * 2 * tol
+
+
+def _old_ref_odometry(reference: Trajectory, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The model as it was before the density option (beta per step), written out again."""
+    rng = np.random.default_rng(seed)
+    t, P = reference.timestamps, reference.poses
+    noise = rng.standard_normal((len(t) - 1, 6))
+    out = []
+    for i in range(len(t) - 1):
+        dT = lie.inv_T(P[i]) @ P[i + 1]
+        dp = float(np.linalg.norm(dT[:3, 3]))
+        dr = float(np.linalg.norm(lie.log_se3(dT)[:3]))
+        sp, sr = 0.05 * dp + 0.10 * dr + 0.05, 0.05 * dr + 0.01 * dp + math.radians(0.5)
+        sig = np.array([sr, sr, sr, sp, sp, sp])
+        out.append((dT @ lie.exp_se3(noise[i] * sig), np.diag(sig**2)))
+    return out
+
+
+def test_per_step_option_reproduces_the_old_output_bit_for_bit():
+    gt = survey_flight(duration_s=30.0, rate_hz=30.0)
+    new = make_odometry("ref-odom", gt=gt, seed=5, noise_model="per_step").steps()
+    old = _old_ref_odometry(gt, 5)
+    assert len(new) == len(old) == 900
+    assert all(np.array_equal(s.T_from_to, T) and np.array_equal(s.cov_xi, C) for s, (T, C) in zip(new, old))
+    default = make_odometry("ref-odom", gt=gt, seed=5).steps()
+    assert np.allclose(np.sqrt(np.diag(default[0].cov_xi))[3] - 0.05 * np.linalg.norm(
+        (lie.inv_T(gt.poses[0]) @ gt.poses[1])[:3, 3]), 0.05 * math.sqrt(1 / 30), atol=1e-3)
+    with pytest.raises(ConfigError, match="noise_model"):
+        make_odometry("ref-odom", gt=gt, noise_model="per_second")
 
 
 def test_ref_odom_resamples_to_the_requested_rate():
@@ -77,6 +149,13 @@ def test_file_source_round_trips_increments_and_covariances(tmp_path):
     side.unlink()
     model = make_odometry("file", path=tum)
     assert model.noise == "ref-odom"
+    # the file's model: beta per sqrt(s) by default (1 s reference), per step on request
+    dt = steps[0].t_to - steps[0].t_from
+    dT = lie.inv_T(model.trajectory.poses[0]) @ model.trajectory.poses[1]  # the file's increment, not the truth's
+    for name, dt_s in (("density", dt), ("per_step", None)):
+        sp, sr = increment_sigmas(dT, dt_s=dt_s)
+        got = make_odometry("file", path=tum, noise_model=name).steps()[0].cov_xi
+        assert np.allclose(np.diag(got), [sr**2] * 3 + [sp**2] * 3, rtol=1e-3)
     with pytest.raises(InputError, match="sidecar not found"):
         make_odometry("file", path=tum, noise="sidecar")
 
