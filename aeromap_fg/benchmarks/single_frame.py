@@ -90,7 +90,7 @@ def run_flights(args) -> dict:
 
     groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site, args.offset,
                          args.metadata_heading)
-    matcher = make_matcher(args.matcher, **({"num_threads": args.threads} if args.matcher not in ("sift",) else {}))
+    matcher = make_matcher(args.matcher, num_threads=args.threads)  # sift: OpenCV's threads
     methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
     for solver in args.solvers or []:
         methods[f"ours[{solver}]"] = {"osm_mask": True, "pnp_solver": solver}

@@ -33,9 +33,15 @@ class SiftMatcher(Matcher):
     name = "sift"
     rotation_invariant = True  # descriptors in the keypoint's dominant orientation
 
-    def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02):
-        if not (0.0 < ratio <= 1.0) or int(max_keypoints) < 2:
-            raise PluginError(f"sift: ratio must be in (0, 1] and max_keypoints >= 2, got {ratio}, {max_keypoints}")
+    def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02, num_threads: int | None = 1):
+        """``num_threads``: OpenCV's (process-wide) thread count, set here; None leaves it.  One by
+        default: on a loaded machine OpenCV's pool waits for its busiest core, and a frame took
+        4-8 x its CPU time in wall time with two (results/frontend_timing/README.md)."""
+        if not (0.0 < ratio <= 1.0) or int(max_keypoints) < 2 or (num_threads is not None and int(num_threads) < 1):
+            raise PluginError(f"sift: ratio must be in (0, 1], max_keypoints >= 2 and num_threads >= 1, got {ratio}, "
+                              f"{max_keypoints}, {num_threads}")
+        if num_threads is not None:
+            cv2.setNumThreads(int(num_threads))
         self.ratio = float(ratio)
         self.max_keypoints = int(max_keypoints)
         self.sift = cv2.SIFT_create(nfeatures=self.max_keypoints, contrastThreshold=float(contrast_threshold))
