@@ -23,6 +23,7 @@ from aeromap_fg.sim.appearance import render_appearance
 from aeromap_fg.sim.config import CameraConfig, FlightConfig, SimConfig, SiteConfig, load_sim_config, sim_config_from_dict
 from aeromap_fg.sim.orthophoto import render_orthophoto
 from aeromap_fg.sim.render import FrameRenderer, SurfaceShader
+from aeromap_fg.sim.surface import DSM_CELL_M, DSM_NOISE_M, degraded_dsm
 from aeromap_fg.sim.trajectory import FlightPath, fly
 from aeromap_fg.sim.world import World, generate_world, vegetation_layer
 
@@ -252,6 +253,7 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
     osm_mask = rasterize_footprints(world.osm_footprints, grid)
     # its own random stream: the layers above do not depend on it
     veg_mask = vegetation_layer(world, site.osm.vegetation_completeness, np.random.default_rng(stream_seed(seed, "vegetation", site.name)))
+    dsm = degraded_dsm(world.dsm, world.gsd, np.random.default_rng(stream_seed(seed, "dsm", site.name)))
     n_b = len(world.buildings)
     provenance = {
         "generator": "aeromap_fg.sim (procedural)",
@@ -264,6 +266,8 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
         "buildings": f"synthetic OSM layer: {len(world.osm_footprints)} of {n_b} buildings, footprints perturbed",
         "vegetation": f"synthetic OSM layer: tree groups (connected crowns grown by one cell), each kept with "
                       f"probability {site.osm.vegetation_completeness:g}",
+        "dsm": f"synthetic surface model: the true DSM averaged over {DSM_CELL_M:g} m cells, N(0, {DSM_NOISE_M:g} m) "
+               f"per cell, resampled bilinearly onto the grid",
     }
     if site.fine_detail.enabled:
         fd = site.fine_detail
@@ -272,7 +276,7 @@ def write_world_site(out: Path, world: World, site: SiteConfig, seed: int) -> tu
                                     f"noise {fd.map_noise_sigma:g}")
     path = write_site(
         out, name=site.name, frame=frame, grid=grid, satellite=map_rgb, dem=world.dem, buildings=osm_mask,
-        provenance=provenance, footprints=world.osm_footprints, vegetation=veg_mask,
+        provenance=provenance, footprints=world.osm_footprints, vegetation=veg_mask, dsm=dsm,
         satellite_view=(site.map_view.off_nadir_deg, site.map_view.azimuth_deg) if site.map_view.off_nadir_deg > 0 else None,
         extra_metadata={"simulated": {"truth": "truth/", "n_buildings": n_b, "n_osm": len(world.osm_footprints),
                                       "osm_completeness": len(world.osm_footprints) / max(n_b, 1),

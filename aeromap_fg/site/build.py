@@ -236,12 +236,15 @@ def build_site(
     tree_row_width: float = 6.0,
     tree_radius: float | None = None,
     force: bool = True,
+    dsm: str | Path | None = None,
 ) -> Path:
     """Resample real map priors onto one site grid and write the site directory; returns its path.
 
     ``vegetation``: OSM or GeoJSON (may be the ``buildings`` file) whose woods, scrub,
     forests, orchards and tree rows (buffered to ``tree_row_width`` m; single trees to
     ``tree_radius`` m when given) become the optional ``vegetation`` layer.
+    ``dsm``: an optional surface model raster (e.g. a lidar DSM) in the DEM's vertical
+    datum (``dem_vertical``), resampled like the DEM into the optional ``dsm`` layer.
     The site directory is written atomically (a failed build leaves a previous site
     intact); ``force=False`` refuses an existing non-empty ``out`` (``site build`` without
     ``--force``).
@@ -269,6 +272,8 @@ def build_site(
     if geoid_raster is not None:
         with open_raster(geoid_raster, "geoid raster"):
             pass
+    if dsm is not None and not Path(dsm).is_file():
+        raise InputError(f"DSM file not found: {dsm}")
 
     # disable=None: tqdm draws only on a terminal, so a piped stderr carries just the error line
     with tqdm(total=4, desc="site build", unit="layer", disable=None if progress else True, leave=False) as steps:
@@ -330,8 +335,18 @@ def build_site(
             if not np.isfinite(dem_f).any():
                 raise InputError(f"DEM {dem} has no valid height inside the satellite extent")
             dem_prov = _layer_provenance(dem, dem_src, resampling="bilinear", vertical=vertical.to_dict())
+        dsm_f, dsm_prov = None, {"source": None}
+        if dsm is not None:
+            with open_raster(dsm, "DSM") as dsm_src:
+                dsm_f = _reproject(dsm_src, [1], grid, frame, dsm_src.nodata)[0]
+                if not np.isfinite(dsm_f).any():
+                    raise InputError(f"DSM {dsm} has no valid height inside the site")
+                dsm_prov = _layer_provenance(Path(dsm), dsm_src, resampling="bilinear", vertical=vertical.to_dict())
         if vertical.input == "orthometric":
-            dem_f = (dem_f + geoid_separation_on_grid(vertical, grid, frame)).astype(np.float32)
+            separation = geoid_separation_on_grid(vertical, grid, frame)
+            dem_f = (dem_f + separation).astype(np.float32)
+            if dsm_f is not None:
+                dsm_f = (dsm_f + separation).astype(np.float32)
         steps.update()
 
         # the origin's height: DEM at the origin when it is on the map, else the DEM median
@@ -382,8 +397,10 @@ def build_site(
                 dem=dem_f,
                 buildings=mask,
                 provenance={"satellite": sat_prov, "dem": dem_prov, "buildings": bld_prov,
-                            **({"vegetation": veg_prov} if vegetation is not None else {})},
+                            **({"vegetation": veg_prov} if vegetation is not None else {}),
+                            **({"dsm": dsm_prov} if dsm is not None else {})},
                 vegetation=veg_mask,
+                dsm=dsm_f,
                 satellite_view=satellite_view,
                 vertical=vertical,
                 footprints=footprints,

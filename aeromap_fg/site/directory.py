@@ -30,9 +30,10 @@ LAYER_FILES = {
     "buildings": "buildings.tif",
     "footprints": "footprints.geojson",
     "vegetation": "vegetation.tif",
+    "dsm": "dsm.tif",
 }
-#: layers a site may lack (a missing vegetation layer loads as all False)
-OPTIONAL_LAYERS = ("footprints", "vegetation")
+#: layers a site may lack (a missing vegetation layer loads as all False, a missing DSM as None)
+OPTIONAL_LAYERS = ("footprints", "vegetation", "dsm")
 _RESERVED_KEYS = {
     "format", "version", "name", "created", "software", "origin", "crs", "crs_wkt", "gsd_m", "width",
     "height", "e_min", "n_max", "vertical", "layers", "provenance", "stats", "satellite_view",
@@ -73,8 +74,9 @@ class Site:
         buildings: np.ndarray,
         metadata: dict,
         vegetation: np.ndarray | None = None,
+        dsm: np.ndarray | None = None,
     ) -> None:
-        _check_layers(grid, satellite, dem, buildings, vegetation)
+        _check_layers(grid, satellite, dem, buildings, vegetation, dsm)
         self.path = path
         self.name = name
         self.frame = frame
@@ -84,6 +86,8 @@ class Site:
         self.buildings = buildings.astype(bool, copy=False)
         # tree crowns (woods, scrub, forests, orchards, tree rows): all False when the site has no layer
         self.vegetation = (np.zeros(grid.shape, dtype=bool) if vegetation is None else vegetation.astype(bool, copy=False))
+        # surface model (ellipsoidal heights of roofs, crowns and ground; NaN = nodata), or None
+        self.dsm = None if dsm is None else dsm.astype(np.float32, copy=False)
         self.metadata = metadata
         self._samplers: dict[str, TileSampler] = {}
         self._footprints: list | None = None
@@ -151,6 +155,11 @@ class Site:
         """Whether the site directory has a vegetation layer (else ``vegetation`` is all False)."""
         return "vegetation" in (self.metadata.get("layers") or {})
 
+    @property
+    def has_dsm(self) -> bool:
+        """Whether the site has a surface model (``dsm.tif``)."""
+        return self.dsm is not None
+
     def _in_mask(self, mask: np.ndarray, e, n) -> np.ndarray:
         u, v = self.grid.enu_to_pixel(e, n)
         j = np.floor(np.asarray(u) + 0.5)
@@ -211,6 +220,7 @@ class Site:
             "dem_valid_fraction": float(finite.mean()),
             "building_fraction": float(self.buildings.mean()),
             "vegetation_fraction": float(self.vegetation.mean()),
+            **({"dsm_valid_fraction": float(np.isfinite(self.dsm).mean())} if self.dsm is not None else {}),
         }
 
     def info(self) -> dict:
@@ -236,11 +246,12 @@ class Site:
         d["n_footprints"] = len(self.footprints)
         d["has_truth"] = bool(self.path is not None and (self.path / "truth").is_dir())
         d["has_vegetation"] = self.has_vegetation
+        d["has_dsm"] = self.has_dsm
         return d
 
 
 def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildings: np.ndarray,
-                  vegetation: np.ndarray | None = None) -> None:
+                  vegetation: np.ndarray | None = None, dsm: np.ndarray | None = None) -> None:
     hw = grid.shape
     if satellite.ndim != 3 or satellite.shape[:2] != hw or satellite.shape[2] not in (3, 4):
         raise InputError(f"satellite layer must be (H, W, 3|4) = {hw} + bands, got {satellite.shape}")
@@ -252,6 +263,8 @@ def _check_layers(grid: MapGrid, satellite: np.ndarray, dem: np.ndarray, buildin
         raise InputError(f"buildings layer must be {hw}, got {buildings.shape}")
     if vegetation is not None and vegetation.shape != hw:
         raise InputError(f"vegetation layer must be {hw}, got {vegetation.shape}")
+    if dsm is not None and dsm.shape != hw:
+        raise InputError(f"DSM layer must be {hw}, got {dsm.shape}")
 
 
 # --- writing --------------------------------------------------------------------------------
@@ -270,11 +283,13 @@ def write_site(
     extra_metadata: dict | None = None,
     satellite_view: dict | tuple | None = None,
     vegetation: np.ndarray | None = None,
+    dsm: np.ndarray | None = None,
 ) -> Path:
     """Write a site directory; ``dem`` is already ellipsoidal, ``footprints`` shapely polygons in site (E, N).
 
     ``vegetation``: optional bool mask of tree crowns on the grid (``vegetation.tif``); None
-    writes no vegetation layer (readers then see an all-False mask).
+    writes no vegetation layer (readers then see an all-False mask).  ``dsm``: optional
+    surface model on the grid, ellipsoidal heights, NaN = nodata (``dsm.tif``).
     """
     import rasterio
 
@@ -284,7 +299,8 @@ def write_site(
     dem = np.asarray(dem, dtype=np.float32)
     buildings = np.asarray(buildings).astype(bool)
     vegetation = None if vegetation is None else np.asarray(vegetation).astype(bool)
-    _check_layers(grid, satellite, dem, buildings, vegetation)
+    dsm = None if dsm is None else np.asarray(dsm, dtype=np.float32)
+    _check_layers(grid, satellite, dem, buildings, vegetation, dsm)
     if isinstance(vertical, dict) or vertical is None:
         vertical = VerticalDatum.from_dict(vertical)
     satellite_view = check_satellite_view(satellite_view)
@@ -327,6 +343,14 @@ def write_site(
         layers["vegetation"] = LAYER_FILES["vegetation"]
     elif (out / LAYER_FILES["vegetation"]).exists():
         (out / LAYER_FILES["vegetation"]).unlink()  # stale layer of an earlier build
+    if dsm is not None:
+        with rasterio.open(out / LAYER_FILES["dsm"], "w", count=1, dtype="float32", nodata=float("nan"),
+                           predictor=3, **profile) as dst:  # fmt: skip
+            dst.write(dsm, 1)
+            dst.set_band_description(1, "surface height (m, WGS84 ellipsoidal): roofs, crowns, ground")
+        layers["dsm"] = LAYER_FILES["dsm"]
+    elif (out / LAYER_FILES["dsm"]).exists():
+        (out / LAYER_FILES["dsm"]).unlink()  # stale layer of an earlier build
     footprints = list(footprints) if footprints is not None else None
     if footprints is not None:
         from aeromap_fg.site.footprints import write_geojson
@@ -339,7 +363,7 @@ def write_site(
     from aeromap_fg import __version__
 
     site = Site(path=out, name=name, frame=frame, grid=grid, satellite=satellite, dem=dem, buildings=buildings, metadata={},
-                vegetation=vegetation)
+                vegetation=vegetation, dsm=dsm)
     meta: dict[str, Any] = {
         "format": SITE_FORMAT,
         "version": SITE_VERSION,
@@ -422,6 +446,14 @@ def load_site(path: str | Path) -> Site:
         if not (root / layers["vegetation"]).is_file():
             raise InputError(f"{meta_path} lists a vegetation layer {layers['vegetation']} that does not exist")
         veg = read("vegetation", "vegetation")[0][0] > 0
+    dsm = None
+    if "dsm" in layers:  # optional: a surface model for lifting roof matches
+        if not (root / layers["dsm"]).is_file():
+            raise InputError(f"{meta_path} lists a DSM layer {layers['dsm']} that does not exist")
+        dsm_raw, dsm_nodata = read("dsm", "DSM")
+        dsm = dsm_raw[0].astype(np.float32)
+        if dsm_nodata is not None and np.isfinite(dsm_nodata):
+            dsm[dsm == dsm_nodata] = np.nan
     check_satellite_view(meta.get("satellite_view"), f"{meta_path}: satellite_view")
     return Site(
         path=root,
@@ -433,6 +465,7 @@ def load_site(path: str | Path) -> Site:
         buildings=bld[0] > 0,
         metadata=meta,
         vegetation=veg,
+        dsm=dsm,
     )
 
 
@@ -452,6 +485,7 @@ def format_info(info: dict) -> str:
         f"vertical    {info['vertical']}",
         f"buildings   {100 * info['building_fraction']:.2f}% of the map, {info['n_footprints']} footprints",
         f"vegetation  " + (f"{100 * info['vegetation_fraction']:.2f}% of the map" if info.get("has_vegetation") else "no layer"),
+        f"dsm         " + (f"valid {100 * info['dsm_valid_fraction']:.1f}%" if info.get("has_dsm") else "no layer"),
         f"satellite   {info['satellite_bands']} bands, "
         + ("true orthophoto (no satellite_view)" if not info["satellite_view"] else
            f"seen {info['satellite_view']['off_nadir_deg']:g} deg off nadir from azimuth {info['satellite_view']['azimuth_deg']:g} deg"),

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aeromap_fg.frontend.lifting import BuildingMask, lean_px, lift_matches
+from aeromap_fg.errors import InputError
+from aeromap_fg.frontend.lifting import BuildingMask, SurfaceLift, lean_px, lift_matches
 from aeromap_fg.site import MapGrid, Site, SiteFrame
 
 
@@ -79,3 +80,75 @@ def test_localizer_sweeps_the_mask_only_for_an_off_nadir_site(camera):
     site.metadata["satellite_view"] = {"off_nadir_deg": 75.0, "azimuth_deg": 90.0}
     with pytest.raises(InputError, match="off_nadir_deg"):
         Localizer(site, camera, {"matcher": "sift"})
+
+
+# --- lifting on a surface model (a box building, a leaning map) ---------------------------------
+VIEW = {"off_nadir_deg": 18.0, "azimuth_deg": 200.0}  # the terra3d dense core's map view
+TAN = np.tan(np.radians(18.0))
+TO_SENSOR = np.array([np.sin(np.radians(200.0)), np.cos(np.radians(200.0))])
+
+
+def box_site(view=VIEW, with_dsm=True):
+    """100 x 100 m at 0.5 m, flat ground at 100 m, a 20 m box on E, N in [-10, 10]."""
+    grid = MapGrid(200, 200, 0.5, -50.0, 50.0)
+    e, n = grid.pixel_to_enu(*np.meshgrid(np.arange(200), np.arange(200)))
+    box = (np.abs(e) < 10) & (np.abs(n) < 10)
+    dem = np.full((200, 200), 100.0, np.float32)
+    dsm = np.where(box, 120.0, 100.0).astype(np.float32)
+    return Site(path=None, name="box", frame=SiteFrame(47.0, 8.0, 100.0), grid=grid, satellite=np.zeros((200, 200, 3), np.uint8),
+                dem=dem, buildings=box, metadata={"satellite_view": view} if view else {}, dsm=dsm if with_dsm else None)
+
+
+def map_uv_of(site, X, view=VIEW):
+    """Where the 3D point X appears in the map: its bare-earth point along the line of sight."""
+    tan = np.tan(np.radians(view["off_nadir_deg"])) if view else 0.0
+    en = np.asarray(X[:2]) - (X[2] - 100.0) * tan * TO_SENSOR
+    return np.array(site.grid.enu_to_pixel(*en))
+
+
+def test_surface_lift_finds_a_leaning_roof_where_it_is():
+    site = box_site()
+    lift = SurfaceLift(site)
+    # a roof point near the edge away from the sensor: in the map it appears outside the footprint
+    X = np.array([5.0, 9.0, 120.0])
+    uv = map_uv_of(site, X)
+    assert not site.in_buildings(*site.grid.pixel_to_enu(*uv))
+    got = lift(uv[None])[0]
+    assert np.allclose(got, X, atol=0.3)
+    # the DEM lifts it to the ground under the map pixel: 20 m low and 6.5 m off
+    dem_point = site.lift_pixels(*uv)
+    assert abs(dem_point[2] - 100.0) < 1e-6 and np.hypot(*(dem_point[:2] - X[:2])) > 6.0
+    # a facade that faces the sensor (south, N = -10), 10 m up, and the open ground
+    for X in (np.array([0.0, -10.0, 110.0]), np.array([-30.0, -30.0, 100.0])):
+        assert np.allclose(lift(map_uv_of(site, X)[None])[0], X, atol=1.0)
+
+
+def test_surface_lift_of_a_true_orthophoto_is_the_dsm_above_the_pixel():
+    site = box_site(view=None)
+    lift = SurfaceLift(site)
+    uv = np.array(site.grid.enu_to_pixel([3.0, 30.0], [-2.0, 30.0])).T
+    assert np.allclose(lift(uv), [[3.0, -2.0, 120.0], [30.0, 30.0, 100.0]])
+
+
+def test_lift_matches_keeps_building_matches_on_the_surface_model():
+    site = box_site()
+    mask = BuildingMask(site.buildings, lean_px=lean_px(site.satellite_view, 25.0, 0.5))
+    roof = np.array([[5.0, 9.0, 120.0], [-8.0, 0.0, 120.0], [0.0, -9.0, 120.0]])
+    ground = np.array([[-30.0, -30.0, 100.0], [35.0, 20.0, 100.0]])
+    uv = np.array([map_uv_of(site, X) for X in np.r_[roof, ground]])
+    dropped = lift_matches(site, uv, mask)
+    assert dropped.keep.tolist() == [False] * 3 + [True] * 2 and dropped.n_building == 3 and dropped.n_surface == 0
+    lifted = lift_matches(site, uv, mask, surface=SurfaceLift(site))
+    assert lifted.keep.all() and lifted.n_building == 0 and lifted.n_surface == 3
+    assert np.allclose(lifted.points_world, np.r_[roof, ground], atol=0.3)
+    assert np.array_equal(lifted.points_world[3:], dropped.points_world)  # the rest: DEM lifting as before
+
+
+def test_surface_lift_needs_a_dsm_and_drops_its_nodata():
+    with pytest.raises(InputError, match="surface model"):
+        SurfaceLift(box_site(with_dsm=False))
+    site = box_site()
+    site.dsm[:, :40] = np.nan  # west of E = -30: no DSM
+    res = lift_matches(site, np.array([map_uv_of(site, [-45.0, 0.0, 100.0]), map_uv_of(site, [0.0, 0.0, 120.0])]),
+                       BuildingMask(np.ones((200, 200), bool)), surface=SurfaceLift(site))
+    assert res.keep.tolist() == [False, True] and res.n_nodata == 1 and res.n_surface == 1

@@ -43,7 +43,8 @@ def alexandria(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("alexandria")
     sat = write_hillshade(shared_path("alexandria_va", "dsm.tif"), tmp / "hillshade.tif")
     site_dir = build_site(sat, shared_path("alexandria_va", "dtm.tif"), tmp / "site",
-                          buildings=shared_path("alexandria_va", "buildings.geojson"), progress=False)  # fmt: skip
+                          buildings=shared_path("alexandria_va", "buildings.geojson"), progress=False,
+                          dsm=shared_path("alexandria_va", "dsm.tif"))  # fmt: skip
     # footprints in UTM 18N straight from the GeoJSON (lon/lat), independently of the site code
     doc = json.loads(shared_path("alexandria_va", "buildings.geojson").read_text())
     to_utm = Transformer.from_crs("OGC:CRS84", UTM18, always_xy=True)
@@ -122,6 +123,22 @@ def test_alexandria_dsm_stands_above_dtm_inside_footprints(alexandria):
     col, row = apply_affine(~t, x, y)
     off = bilinear(dsm, col - 0.5, row - 0.5) - site.height(e, n)
     assert np.median(above) > np.nanmedian(off) + 3.0
+
+
+def test_alexandria_dsm_layer_is_the_lidar_dsm_on_the_site_grid(alexandria):
+    site, union_utm, _ = alexandria
+    assert site.has_dsm and site.provenance["dsm"]["crs"] == "EPSG:26918"
+    dsm, t, _ = _read(shared_path("alexandria_va", "dsm.tif"))
+    rows, cols = np.meshgrid(np.arange(5, site.grid.height - 5, 7), np.arange(5, site.grid.width - 5, 7), indexing="ij")
+    e, n = site.grid.pixel_to_enu(cols.ravel(), rows.ravel())
+    x, y = site.frame.to_crs(UTM18, e, n)
+    col, row = apply_affine(~t, x, y)
+    ref = bilinear(dsm, col - 0.5, row - 0.5)
+    got = site.dsm[rows.ravel(), cols.ravel()]
+    ok = np.isfinite(ref) & np.isfinite(got) & ~shapely.contains_xy(union_utm.buffer(4.0).boundary.buffer(4.0), x, y)
+    assert ok.sum() > 1000 and np.median(np.abs(got[ok] - ref[ok])) < 0.05  # away from roof edges: the same surface
+    inside = site.buildings & np.isfinite(site.dsm) & np.isfinite(site.dem)
+    assert np.median((site.dsm - site.dem)[inside]) > 2.0
 
 
 @pytest.fixture(scope="module")

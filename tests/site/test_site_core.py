@@ -232,3 +232,26 @@ def test_vegetation_layer_round_trip_and_absent(synthetic, tmp_path):
     (out / "vegetation.tif").unlink()
     with pytest.raises(InputError, match="vegetation layer vegetation.tif that does not exist"):
         load_site(out)
+
+
+def test_dsm_layer_round_trip_and_absent(synthetic, tmp_path):
+    path, frame, grid, sat, dem, bld, footprints = synthetic
+    old = load_site(path)  # written without a DSM: None, no file
+    assert not old.has_dsm and old.dsm is None and not (path / "dsm.tif").exists() and not old.info()["has_dsm"]
+    dsm = dem + np.where(bld, 12.0, 0.0).astype(np.float32)
+    dsm[0:3, 0:5] = np.nan
+    out = write_site(tmp_path / "dsm", name="dsm", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld,
+                     provenance={}, dsm=dsm)  # fmt: skip
+    site = load_site(out)
+    assert site.has_dsm and np.array_equal(site.dsm, dsm, equal_nan=True)
+    assert site.info()["dsm_valid_fraction"] == pytest.approx(np.isfinite(dsm).mean())
+    assert "dsm         valid" in aeromap_fg.site.directory.format_info(site.info())
+    with pytest.raises(InputError, match="DSM layer must be"):
+        write_site(tmp_path / "bad", name="b", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld,
+                   provenance={}, dsm=dsm[:-1])  # fmt: skip
+    write_site(out, name="dsm", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld, provenance={})
+    assert not (out / "dsm.tif").exists() and not load_site(out).has_dsm  # a rebuild without one removes the stale layer
+    write_site(out, name="dsm", frame=frame, grid=grid, satellite=sat, dem=dem, buildings=bld, provenance={}, dsm=dsm)
+    (out / "dsm.tif").unlink()
+    with pytest.raises(InputError, match="DSM layer dsm.tif that does not exist"):
+        load_site(out)
