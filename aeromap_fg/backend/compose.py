@@ -12,6 +12,9 @@ numbers come from whole arrays:
   the noise of every step is carried to the chain's start frame, summed, and carried
   back once.  Chains are processed in blocks of ``BLOCK`` steps so that the lever
   arms in ``Ad`` (metres of travel) stay short and rounding stays at the 1e-12 level.
+
+Every function takes leading batch dimensions (``(..., m, 4, 4)``): many chains of one
+length at once (the smoothed output's segments between keys).
 """
 
 from __future__ import annotations
@@ -22,65 +25,66 @@ BLOCK = 64
 
 
 def prefix_products(U: np.ndarray) -> np.ndarray:
-    """(m,4,4) -> (m,4,4) with ``out[j] = U[0] @ ... @ U[j]``."""
+    """(..., m,4,4) -> (..., m,4,4) with ``out[j] = U[0] @ ... @ U[j]`` along the chain axis."""
     out = np.array(U, dtype=float, copy=True)
     s = 1
-    m = len(out)
+    m = out.shape[-3]
     while s < m:
-        out[s:] = out[:-s] @ out[s:]
+        out[..., s:, :, :] = out[..., :-s, :, :] @ out[..., s:, :, :]
         s *= 2
     return out
 
 
 def adjoints(T: np.ndarray) -> np.ndarray:
-    """Batched ``lie.adjoint``: (m,4,4) -> (m,6,6) for the [rot, trans] tangent."""
-    R, t = T[:, :3, :3], T[:, :3, 3]
-    A = np.zeros((len(T), 6, 6))
-    A[:, :3, :3] = R
-    A[:, 3:, 3:] = R
-    A[:, 3:, :3] = _skew(t) @ R
+    """Batched ``lie.adjoint``: (..., 4,4) -> (..., 6,6) for the [rot, trans] tangent."""
+    R, t = T[..., :3, :3], T[..., :3, 3]
+    A = np.zeros((*T.shape[:-2], 6, 6))
+    A[..., :3, :3] = R
+    A[..., 3:, 3:] = R
+    A[..., 3:, :3] = _skew(t) @ R
     return A
 
 
 def adjoints_inv(T: np.ndarray) -> np.ndarray:
-    """Batched ``lie.adjoint_inv``: Ad(T^-1) for each pose of (m,4,4)."""
-    Rt = np.swapaxes(T[:, :3, :3], 1, 2)
-    t = T[:, :3, 3]
-    A = np.zeros((len(T), 6, 6))
-    A[:, :3, :3] = Rt
-    A[:, 3:, 3:] = Rt
-    A[:, 3:, :3] = -Rt @ _skew(t)
+    """Batched ``lie.adjoint_inv``: Ad(T^-1) for each pose of (..., 4,4)."""
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    t = T[..., :3, 3]
+    A = np.zeros((*T.shape[:-2], 6, 6))
+    A[..., :3, :3] = Rt
+    A[..., 3:, 3:] = Rt
+    A[..., 3:, :3] = -Rt @ _skew(t)
     return A
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
-    S = np.zeros((len(v), 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    S = np.zeros((*v.shape[:-1], 3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
     return S
 
 
 def chain(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Every prefix of the chain U_1 .. U_m: (D (m,4,4), C (m,6,6)), ``C_0 = C0`` (zero if None).
+    """Every prefix of the chain U_1 .. U_m: (D (...,m,4,4), C (...,m,6,6)), ``C_0 = C0`` (zero if None).
 
     Equal, to rounding, to ``D_j = D_{j-1} @ U_j``, ``C_j = propagate_cov(C_{j-1}, U_j, Q_j)``.
     """
-    m = len(U)
-    D = np.empty((m, 4, 4))
-    C = np.empty((m, 6, 6))
-    D_prev = np.eye(4)
-    C_prev = np.zeros((6, 6)) if C0 is None else np.asarray(C0, dtype=float)
+    U = np.asarray(U, dtype=float)
+    batch, m = U.shape[:-3], U.shape[-3]
+    D = np.empty((*batch, m, 4, 4))
+    C = np.empty((*batch, m, 6, 6))
+    D_prev = np.broadcast_to(np.eye(4), (*batch, 4, 4))
+    C_prev = np.zeros((*batch, 6, 6)) if C0 is None else np.asarray(C0, dtype=float)
     for s in range(0, m, BLOCK):
         e = min(m, s + BLOCK)
-        Dl = prefix_products(U[s:e])  # local to the block's start
+        Dl = prefix_products(U[..., s:e, :, :])  # local to the block's start
         A = adjoints(Dl)
-        S = np.cumsum(A @ Q[s:e] @ np.swapaxes(A, 1, 2), axis=0)
-        S += C_prev
+        S = np.cumsum(A @ Q[..., s:e, :, :] @ np.swapaxes(A, -1, -2), axis=-3)
+        S += C_prev[..., None, :, :]
         Ai = adjoints_inv(Dl)
-        Cb = Ai @ S @ np.swapaxes(Ai, 1, 2)
-        C[s:e] = 0.5 * (Cb + np.swapaxes(Cb, 1, 2))
-        D[s:e] = D_prev @ Dl
-        D_prev, C_prev = D[e - 1], C[e - 1]
+        Cb = Ai @ S @ np.swapaxes(Ai, -1, -2)
+        C[..., s:e, :, :] = 0.5 * (Cb + np.swapaxes(Cb, -1, -2))
+        D[..., s:e, :, :] = D_prev[..., None, :, :] @ Dl
+        D_prev, C_prev = D[..., e - 1, :, :], C[..., e - 1, :, :]
     return D, C
 
 
@@ -115,10 +119,10 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
 
 
 def inv(T: np.ndarray) -> np.ndarray:
-    """Batched rigid inverse of (m,4,4)."""
-    Rt = np.swapaxes(T[:, :3, :3], 1, 2)
+    """Batched rigid inverse of (..., 4,4)."""
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
     out = np.zeros_like(T)
-    out[:, :3, :3] = Rt
-    out[:, :3, 3] = -(Rt @ T[:, :3, 3:4])[:, :, 0]
-    out[:, 3, 3] = 1.0
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ T[..., :3, 3:4])[..., 0]
+    out[..., 3, 3] = 1.0
     return out

@@ -86,15 +86,50 @@ def test_records_write_what_the_dicts_wrote():
     assert set(res.stats["update_ms"]) == {"n", "mean", "p50", "p95", "max", "total_s"}
 
 
-def test_rest_of_the_pending_chain_equals_its_composition():
-    """After a key at k the pending chain k -> n is derived from L -> k and L -> n, not recomposed."""
+def test_pending_chain_is_the_composition_from_the_newest_key():
+    """The chain since the newest key is kept as it is composed, and restarted at a new key
+    from the chain itself (not recomposed): both equal a fresh composition."""
     gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0))
     est, _ = run("isam2", gt, steps, meas[:-4])
     L, n = est._keys[-1], est.times.n - 1
+    assert n - L > 20 and est._pend.start == L and est._pend.end == n
+    for k in (L, L + 1, (L + n) // 2, n):
+        D, C = est._pend.at(k)
+        D_ref, C_ref = est._segment(L, k)
+        assert np.abs(D - D_ref).max() < 1e-9
+        assert np.abs(C - C_ref).max() <= 1e-9 * max(np.abs(C_ref).max(), 1e-300)
     k = (L + n) // 2
-    assert L < k < n
-    D_Lk, C_Lk = est._segment(L, k)
-    D, C = est._rest_of_chain(D_Lk, C_Lk)
-    D_ref, C_ref = est._segment(k, n)
-    assert np.abs(D - D_ref).max() < 1e-9
-    assert np.abs(C - C_ref).max() < 1e-9 * np.abs(C_ref).max()
+    est._pend.restart(k)
+    assert est._pend.start == k and est._pend.end == n
+    for j in (k + 1, n):
+        D, C = est._pend.at(j)
+        D_ref, C_ref = est._segment(k, j)
+        assert np.abs(D - D_ref).max() < 1e-9
+        assert np.abs(C - C_ref).max() < 1e-9 * np.abs(C_ref).max()
+
+
+@pytest.mark.parametrize("keyframe", [0.7, 10.0])
+def test_smoothed_poses_between_keys_are_the_conditional_mean_of_each_segment(keyframe):
+    """The segments composed together (grouped by length, padded) give, pose by pose, the
+    conditional mean of the odometry chain computed one segment at a time, step by step."""
+    from aeromap_fg import lie
+
+    gt, steps, meas = scenario(duration_s=60.0, delay=(0.2, 1.0), outliers=0.2)
+    meas = [m for m in meas if not 20.0 < m.t_capture < 37.0]  # an outage: segments longer than a block
+    est, res = run("isam2", gt, steps, meas, {"keyframe_interval_s": keyframe})
+    keys = est.key_indices()
+    assert len(set(np.diff(keys))) > 2  # segments of several lengths
+    est_k = est._key_estimates()
+    out = res.smoothed.poses
+    for a, b in zip(keys[:-1], keys[1:]):
+        F, C = [est_k[a]], [np.zeros((6, 6))]
+        for i in range(a + 1, b + 1):
+            F.append(F[-1] @ est.increments[i])
+            C.append(lie.propagate_cov(C[-1], est.increments[i], est.inc_covs[i]))
+        w = np.linalg.solve(C[-1] + 1e-12 * np.eye(6), lie.log_se3(lie.inv_T(F[-1]) @ est_k[b]))
+        for i in range(a + 1, b):
+            D_ib = lie.inv_T(F[i - a]) @ F[-1]
+            xi = C[i - a] @ lie.adjoint_inv(D_ib).T @ w
+            ref = F[i - a] @ lie.exp_se3(xi)
+            assert np.abs(out[i] - ref).max() < 1e-8, (a, b, i)
+        assert np.abs(out[a] - est_k[a]).max() == 0.0

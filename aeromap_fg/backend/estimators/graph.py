@@ -32,7 +32,7 @@ import gtsam
 import numpy as np
 
 from aeromap_fg import lie
-from aeromap_fg.backend.base import Estimator, _rigid
+from aeromap_fg.backend.base import Estimator, _Grow, _rigid
 from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products
 from aeromap_fg.backend.compose import exp_se3 as batch_exp
 from aeromap_fg.backend.compose import inv as batch_inv
@@ -47,6 +47,60 @@ _EPS_COV = 1e-12 * np.eye(6)
 
 def _gaussian(cov: np.ndarray):
     return gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov, dtype=float) + _EPS_COV)
+
+
+class PendingChain:
+    """The odometry composed since the newest key ``start``: ``D_j``, ``C_j`` for every
+    index ``start < j <= n``, kept as the steps arrive so that the segment to a
+    measurement (its gate, its key) is read, not recomposed."""
+
+    def __init__(self, start: int):
+        self.start = start
+        self._D = _Grow((4, 4))
+        self._C = _Grow((6, 6))
+
+    @property
+    def end(self) -> int:
+        """The newest index the chain reaches (``start`` when empty)."""
+        return self.start + self._D.n
+
+    def extend(self, D: np.ndarray, C: np.ndarray) -> None:
+        """Append the chain's values at the next ``len(D)`` indices."""
+        self._D.extend(D)
+        self._C.extend(C)
+
+    def at(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(D, C) from ``start`` to index ``k`` (start <= k <= end)."""
+        if k == self.start:
+            return np.eye(4), np.zeros((6, 6))
+        i = k - self.start - 1
+        return _rigid(self._D[i]), self._C[i]
+
+    def newest(self) -> tuple[np.ndarray, np.ndarray]:
+        """(D, C) to the newest index, as composed (no re-orthonormalisation: the causal pose)."""
+        if self._D.n == 0:
+            return np.eye(4), np.zeros((6, 6))
+        return self._D[self._D.n - 1], self._C[self._C.n - 1]
+
+    def restart(self, k: int) -> None:
+        """A key at ``k``: the chain now starts there.  ``D_kj = D_k^-1 D_j`` and, the
+        covariance recursion being linear, ``C_j = Ad(D_kj^-1) C_k Ad(D_kj^-1)^T + C_kj``
+        (no second composition)."""
+        i = k - self.start - 1
+        if i < 0:
+            return
+        D_k, C_k = _rigid(self._D[i]), self._C[i]
+        # re-orthonormalised where drifted: a rotation error of the start would otherwise
+        # double at every restart (the inverse is the transpose)
+        D = batch_inv(D_k[None]) @ self._D.view[i + 1:]
+        R = D[:, :3, :3]
+        for j in np.flatnonzero(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2)) >= 1e-12):
+            D[j] = lie.orthonormalize(D[j])
+        A = adjoints_inv(D)
+        C = self._C.view[i + 1:] - A @ C_k @ np.swapaxes(A, 1, 2)
+        self.start = k
+        self._D.n = self._C.n = 0
+        self.extend(D, 0.5 * (C + np.swapaxes(C, 1, 2)))
 
 
 class GraphSmoother(Estimator):
@@ -76,13 +130,11 @@ class GraphSmoother(Estimator):
         self._keys: list[int] = [0]
         self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
         self._seg_extra: dict[int, np.ndarray] = {}  # key b -> re-anchoring covariance added to (a, b)
-        self._pend_T = np.eye(4)
-        self._pend_Q = np.zeros((6, 6))
+        self._pend = PendingChain(0)
         self._L_T = T0
         self._L_P: np.ndarray | None = P0
         self._n_updates = 0
         self._n_splits = 0
-        self._chain_memo: tuple | None = None
         g = gtsam.NonlinearFactorGraph()
         g.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T0), _gaussian(P0)))
         v = gtsam.Values()
@@ -105,9 +157,9 @@ class GraphSmoother(Estimator):
         return gtsam.BetweenFactorPose3(X(a), X(b), gtsam.Pose3(D), _gaussian(Q))
 
     def _on_odometry(self, n: int) -> None:
-        inc = self.increments[n]
-        self._pend_Q = lie.propagate_cov(self._pend_Q, inc, self.inc_covs[n])
-        self._pend_T = self._pend_T @ inc
+        D, C = self._pend.newest()
+        self._pend.extend((D @ self.increments[n])[None],
+                          lie.propagate_cov(C, self.increments[n], self.inc_covs[n])[None])
         if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
             self._extend(n)
 
@@ -122,8 +174,10 @@ class GraphSmoother(Estimator):
             e = int(np.searchsorted(t_to[pos:], self.times[self._keys[-1]] + kf, side="left")) + pos
             stop = min(e, m - 1)
             n0, n1 = self._append_block(t_to[pos:stop + 1], T[pos:stop + 1], cov[pos:stop + 1])
-            D, C = chain(T[pos:stop + 1], cov[pos:stop + 1], self._pend_Q)
-            D = self._pend_T @ D
+            D_L, C_L = self._pend.newest()
+            D, C = chain(T[pos:stop + 1], cov[pos:stop + 1], C_L)
+            D = D_L @ D
+            self._pend.extend(D, C)
             last = n1 if e >= m else n1 - 1  # steps recorded in a batch (a key step: after _extend)
             if last > n0:
                 due = self._causal_cov_due(n0, last)
@@ -133,23 +187,15 @@ class GraphSmoother(Estimator):
                 for i in due:
                     covs[i] = lie.propagate_cov(self._L_P, D[i - n0], C[i - n0])
                 self._record_causal_block(n0, self._L_T @ D[:last - n0], covs)
-            self._pend_T, self._pend_Q = D[-1], C[-1]
             if e < m:
                 self._extend(n1 - 1)
                 self._record_causal()
             pos = stop + 1
 
     def _from_newest(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Composed odometry and its covariance from the newest key to index k >= it.
-
-        Remembered for one (key, k, newest index): a measurement's gate (``_predict``)
-        and its key (``_extend``) need the same chain."""
-        if k == self.times.n - 1:
-            return _rigid(self._pend_T), self._pend_Q
-        tag = (self._keys[-1], k, self.times.n)
-        if self._chain_memo is None or self._chain_memo[0] != tag:
-            self._chain_memo = (tag, self._segment(self._keys[-1], k))
-        return self._chain_memo[1]
+        """Composed odometry and its covariance from the newest key to index k >= it (read
+        from the pending chain)."""
+        return self._pend.at(k)
 
     def _extend(self, k: int, *factors) -> None:
         """New newest key at odometry index k >= newest key, with ``factors`` on it (a
@@ -162,7 +208,6 @@ class GraphSmoother(Estimator):
                     g.add(f)
                 self._update(g, gtsam.Values(), {}, [])
             return
-        n = self.times.n - 1
         D, Q = self._from_newest(k)
         g.add(self._between(L, k, D, Q))  # first: its index is idx[0]
         for f in factors:
@@ -172,19 +217,7 @@ class GraphSmoother(Estimator):
         self._keys.append(k)
         idx = self._update(g, v, {k: self.times[k]}, [])
         self._seg[L] = (k, idx[0])
-        if k == n:
-            self._pend_T, self._pend_Q = np.eye(4), np.zeros((6, 6))
-        else:
-            self._pend_T, self._pend_Q = self._rest_of_chain(D, Q)
-
-    def _rest_of_chain(self, D_Lk: np.ndarray, C_Lk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The pending chain k -> n after a key at k, from the chains L -> k and L -> n:
-        ``D_kn = D_Lk^-1 D_Ln`` and, the covariance recursion being linear,
-        ``C_Ln = Ad(D_kn^-1) C_Lk Ad(D_kn^-1)^T + C_kn`` (no second composition)."""
-        D_kn = _rigid(lie.inv_T(D_Lk) @ self._pend_T)
-        A = lie.adjoint_inv(D_kn)
-        C = self._pend_Q - A @ C_Lk @ A.T
-        return D_kn, 0.5 * (C + C.T)
+        self._pend.restart(k)
 
     def _split(self, k: int) -> None:
         """Insert key k between existing keys a < k < b (a late measurement)."""
@@ -264,12 +297,13 @@ class GraphSmoother(Estimator):
         return True
 
     def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        T = self._L_T @ self._pend_T
+        D, C = self._pend.newest()
+        T = self._L_T @ D
         if not with_cov:
             return T, None
         if self._L_P is None:
             self._L_P = self._marginal(self._keys[-1])
-        return T, lie.propagate_cov(self._L_P, self._pend_T, self._pend_Q)
+        return T, lie.propagate_cov(self._L_P, D, C)
 
     # -- smoothed output ------------------------------------------------------
     def _key_estimates(self) -> dict[int, np.ndarray]:
@@ -277,44 +311,74 @@ class GraphSmoother(Estimator):
 
     def _smoothed_poses(self) -> np.ndarray:
         est = self._key_estimates()
-        keys = sorted(est)
+        keys = np.asarray(sorted(est), dtype=int)
         n = self.times.n
+        T_keys = np.asarray([est[k] for k in keys]).reshape(-1, 4, 4)
         out = np.empty((n, 4, 4))
-        for a, b in zip(keys[:-1], keys[1:]):
-            out[a:b + 1] = self._bridge(a, b, est[a], est[b])
+        out[keys] = T_keys
+        self._bridges(keys[:-1], keys[1:], T_keys[:-1], T_keys[1:], out)
         last = keys[-1]
-        out[last] = est[last]
         if last + 1 < n:  # after the newest key: dead reckoning, as causal
-            out[last + 1:] = est[last] @ prefix_products(self.increments.view[last + 1:n])
-        out[:keys[0]] = est[keys[0]]
+            out[last + 1:] = T_keys[-1] @ prefix_products(self.increments.view[last + 1:n])
+        out[:keys[0]] = T_keys[0]
         return out
 
-    def _bridge(self, a: int, b: int, T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
-        """Poses a..b between two smoothed keys: the conditional mean of the odometry chain.
+    #: steps (segments x padded length) composed at once by ``_bridges``: bounds its memory
+    BRIDGE_BATCH = 16384
+
+    def _bridges(self, a: np.ndarray, b: np.ndarray, T_a: np.ndarray, T_b: np.ndarray, out: np.ndarray) -> None:
+        """Poses strictly between two smoothed keys, for every segment (a, b): the
+        conditional mean of the odometry chain.
 
         With ``d_i`` the error of the forward composition ``F_i = T_a U_a+1 .. U_i`` and
         the closure error ``e = Log(F_b^-1 T_b)``: ``E[d_i | d_b = e] = C_ai Ad(D_ib^-1)^T
         C_ab^-1 e`` (``C_ai`` the pre-integrated covariance a -> i, ``D_ib`` the increment
         i -> b), i.e. what the smoother itself would give a key at i without measurements.
+        Segments are composed together, grouped by length (padded to the next power of
+        two with identity steps of zero noise, which leave every prefix unchanged).
         """
         m = b - a
-        out = np.empty((m + 1, 4, 4))
-        out[0], out[m] = T_a, T_b
-        if m == 0:
-            return out
-        D, C = chain(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
-        F = T_a @ D  # F[j-1] = F_{a+j}
-        err = lie.log_se3(lie.inv_T(F[-1]) @ T_b)
+        todo = np.flatnonzero(m > 1)
+        if not len(todo):
+            return
+        width = 2 ** np.ceil(np.log2(m[todo])).astype(int)
+        inc, covs = self.increments.view, self.inc_covs.view
+        for L in np.unique(width):
+            group = todo[width == L]
+            per = max(1, self.BRIDGE_BATCH // int(L))
+            for s in range(0, len(group), per):
+                g = group[s:s + per]
+                j = np.arange(L)
+                valid = j[None, :] < m[g, None]
+                idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
+                U = np.where(valid[..., None, None], inc[idx], np.eye(4))
+                Q = np.where(valid[..., None, None], covs[idx], 0.0)
+                D, C = chain(U, Q)  # padded: D[:, -1], C[:, -1] are the whole segment's
+                F = T_a[g, None] @ D
+                E = batch_inv(F[:, -1]) @ T_b[g]
+                err = np.asarray([lie.log_se3(x) for x in E]).reshape(-1, 6)
+                w = self._closure_weights(C[:, -1], err)
+                # inner poses i = a+1 .. b-1 are the chain's prefixes 0 .. m-2
+                Ai = adjoints_inv(batch_inv(D[:, :-1]) @ D[:, -1:])  # Ad(D_ib^-1)
+                xi = (C[:, :-1] @ (np.swapaxes(Ai, -1, -2) @ w[:, None, :, None]))[..., 0]
+                inner = valid[:, 1:]  # prefix j is an inner pose where j + 1 < m
+                poses = F[:, :-1][inner] @ batch_exp(xi[inner])
+                out[(a[g, None] + 1 + j[None, :-1])[inner]] = poses
+
+    @staticmethod
+    def _closure_weights(C_ab: np.ndarray, err: np.ndarray) -> np.ndarray:
+        """``C_ab^-1 e`` per segment; zero where ``C_ab`` is singular (no odometry noise)."""
+        C_ab = C_ab + _EPS_COV
         try:
-            w = np.linalg.solve(C[-1] + _EPS_COV, err)
+            return np.linalg.solve(C_ab, err[..., None])[..., 0]
         except np.linalg.LinAlgError:
-            w = np.zeros(6)
-        if m > 1:
-            Dj = D[:-1]  # a -> i for the inner poses i = a+1 .. b-1
-            Ai = adjoints_inv(batch_inv(Dj) @ D[-1])  # Ad(D_ib^-1)
-            xi = (C[:-1] @ (np.swapaxes(Ai, 1, 2) @ w)[:, :, None])[:, :, 0]
-            out[1:m] = F[:-1] @ batch_exp(xi)
-        return out
+            w = np.zeros_like(err)
+            for i in range(len(err)):
+                try:
+                    w[i] = np.linalg.solve(C_ab[i], err[i])
+                except np.linalg.LinAlgError:
+                    pass
+            return w
 
     def _extra_stats(self) -> dict:
         return {"keys": len(self._keys), "solver_updates": self._n_updates, "segment_splits": self._n_splits,
