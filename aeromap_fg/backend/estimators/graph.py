@@ -89,13 +89,10 @@ class PendingChain:
         i = k - self.start - 1
         if i < 0:
             return
-        D_k, C_k = _rigid(self._D[i]), self._C[i]
-        # re-orthonormalised where drifted: a rotation error of the start would otherwise
-        # double at every restart (the inverse is the transpose)
-        D = batch_inv(D_k[None]) @ self._D.view[i + 1:]
-        R = D[:, :3, :3]
-        for j in np.flatnonzero(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2)) >= 1e-12):
-            D[j] = lie.orthonormalize(D[j])
+        C_k = self._C[i]
+        # the exact inverse, not the rigid one (transpose): the products' tiny departure
+        # from orthonormal then cancels instead of doubling at every restart
+        D = np.linalg.inv(self._D[i]) @ self._D.view[i + 1:]
         A = adjoints_inv(D)
         C = self._C.view[i + 1:] - A @ C_k @ np.swapaxes(A, 1, 2)
         self.start = k
