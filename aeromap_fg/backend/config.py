@@ -137,6 +137,13 @@ class Isam2Config:
     extra_updates: int = 0
     final_iterations: int = 20
     smoothed_nees_samples: int = 200
+    #: the causal pass on a window of this many seconds (``IncrementalFixedLagSmoother``,
+    #: flat cost; older keys' linearisation fixed as they leave it), the whole flight's
+    #: graph solved once at the end; ``None``: the causal pass on the whole-flight
+    #: ``ISAM2`` (cost grows with the flight).  60 s: twice ``reacquire.window_s``, so
+    #: every fix kept as re-acquisition evidence can still be applied, and far more than
+    #: a front end's latency (docs/backend_speed.md)
+    causal_window_s: float | None = 60.0
 
 
 @dataclass
@@ -185,6 +192,9 @@ class BackendConfig:
             raise ConfigError(f"robust.kernel must be none, huber or cauchy, not {self.robust.kernel!r}")
         if self.fixed_lag.method not in ("incremental", "batch"):
             raise ConfigError(f"fixed_lag.method must be incremental or batch, not {self.fixed_lag.method!r}")
+        w = self.isam2.causal_window_s
+        if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0):
+            raise ConfigError(f"isam2.causal_window_s must be a number of seconds > 0 or null, not {w!r}")
         if self.isam2.factorization not in ("CHOLESKY", "QR"):
             raise ConfigError("isam2.factorization must be CHOLESKY or QR")
         if self.gate.chi2 < 0:

@@ -131,6 +131,8 @@ def _worker(name: str, args, inputs: Path, out: queue.Queue) -> None:
         "diff_to_reference": diff, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
         "reanchors": s["reanchors"], "keys": s.get("keys"), "solver_updates": s.get("solver_updates"),
+        "causal_window_s": s.get("causal_window_s"), "window_keys": s.get("window_keys"),
+        "final_solve_s": s.get("final_solve_s"),
         "update_ms": s["update_ms"], "odometry_ms": s["odometry_ms"],
         "update_tenths": _tenths(upd), "odometry_tenths": _tenths(odo),
         "peak_rss_mb": _rss_mb("VmHWM"), "rss_before_mb": rss0,
@@ -227,11 +229,19 @@ def _fmt(x, f="{:.3f}"):
     return "-" if x is None else f.format(x)
 
 
+def _window_text(r: dict) -> str:
+    """``isam2``'s causal window (s, keys in it at the end) and final solve (s); '-' elsewhere."""
+    if r.get("final_solve_s") is None:
+        return "-"
+    w = "whole tree" if r.get("causal_window_s") is None else f"{r['causal_window_s']:g} ({r.get('window_keys')})"
+    return f"{w} / {r['final_solve_s']:.2f}"
+
+
 def _table(rows: list[dict], ref: dict) -> list[str]:
     lines = ["| estimator | replay s (CPU s) | before s (CPU s) | inputs / outputs s | pose upd p50 / p95 / max ms | "
              "odom step mean ms | last/first tenth (upd, odom) | keys / solver updates | peak RSS MB | "
              "causal err mean m (before) | smoothed err mean m (before) | diff to --compare-dir causal / smoothed mean (max) m | "
-             "ANEES causal / smoothed | acc / rej |", "|" + "---|" * 14]
+             "ANEES causal / smoothed | acc / rej | causal window s (keys) / final solve s |", "|" + "---|" * 15]
     for r in rows:
         u, o = r["update_ms"], r["odometry_ms"]
         b = ref.get(r["estimator"])
@@ -247,7 +257,8 @@ def _table(rows: list[dict], ref: dict) -> list[str]:
             f"{r['keys'] if r['keys'] is not None else '-'} / {r['solver_updates'] if r.get('solver_updates') is not None else '-'} | "
             f"{r['peak_rss_mb']:.0f} | {r['causal_err_m']['mean']:.3f} ({'-' if b is None else format(b['causal_err_m']['mean'], '.3f')}) | "
             f"{r['smoothed_err_m']['mean']:.3f} ({'-' if b is None else format(b['smoothed_err_m']['mean'], '.3f')}) | {dtxt} | "
-            f"{_fmt(r['anees_causal'], '{:.2f}')} / {_fmt(r['anees_smoothed'], '{:.2f}')} | {r['accepted']} / {r['rejected']} |")
+            f"{_fmt(r['anees_causal'], '{:.2f}')} / {_fmt(r['anees_smoothed'], '{:.2f}')} | {r['accepted']} / {r['rejected']} | "
+            f"{_window_text(r)} |")
     return lines
 
 

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import bisect
 import math
-from collections import deque
 
 import gtsam
 import numpy as np
 
 from aeromap_fg.backend.base import register_estimator
 from aeromap_fg.backend.estimators.graph import GraphSmoother, X
+from aeromap_fg.backend.estimators.window import KeyWindow
 
 
 @register_estimator("fixed-lag")
@@ -34,19 +33,15 @@ class FixedLagSmoother(GraphSmoother):
             self._smoother = gtsam.IncrementalFixedLagSmoother(c.lag_s, params)
         else:
             self._smoother = gtsam.BatchFixedLagSmoother(c.lag_s)
-        self._window: deque[int] = deque()  # alive keys in time order
-        self._latest_stamp = -math.inf
+        self._window = KeyWindow(c.lag_s)
         self._lagged: dict[int, np.ndarray] = {}
         self._lagged_cov: list[tuple[int, np.ndarray]] = []
         self._last_lagged_cov_t = -math.inf
         super()._on_initialize(T0, P0)
 
     def _solver_update(self, graph, values, stamps, remove):
-        lag = self.config.fixed_lag.lag_s
-        new_latest = max([self._latest_stamp, *stamps.values()])
         # snapshot the keys this update marginalises: their lagged (final) estimate
-        while self._window and self.times[self._window[0]] < new_latest - lag:
-            k = self._window.popleft()
+        for k in self._window.leaving(self.times.view, stamps):
             self._lagged[k] = self._estimate(k)
             if self.times[k] - self._last_lagged_cov_t >= self.config.covariance_record_s:
                 self._lagged_cov.append((k, self._marginal(k)))
@@ -54,11 +49,7 @@ class FixedLagSmoother(GraphSmoother):
         if not self.config.fixed_lag.method == "incremental":
             before = self._smoother.getFactors().size()
         self._smoother.update(graph, values, stamps, remove)
-        self._latest_stamp = new_latest
-        for key in stamps:
-            i = gtsam.symbolIndex(key)
-            pos = bisect.bisect_left(list(self._window), i) if self._window and i < self._window[-1] else len(self._window)
-            self._window.insert(pos, i)
+        self._window.insert(stamps)
         if self.config.fixed_lag.method == "incremental":
             return list(self._smoother.getISAM2Result().getNewFactorsIndices())
         return self._batch_indices(graph, before)
@@ -81,7 +72,7 @@ class FixedLagSmoother(GraphSmoother):
         return out
 
     def _alive(self, k: int) -> bool:
-        return bool(self._window) and k >= self._window[0]
+        return self._window.alive(k)
 
     def _factor_index(self, a: int, b: int) -> int:
         if self.config.fixed_lag.method == "incremental":
@@ -93,13 +84,7 @@ class FixedLagSmoother(GraphSmoother):
         raise RuntimeError(f"between factor {a}-{b} not found in the batch smoother")
 
     def _oldest_index(self) -> int:
-        # a measurement needs its key, or the key before it, inside the window, and is
-        # late once captured more than lag_s before the newest odometry (keys come only
-        # with measurements: the window alone would trail the newest odometry in an outage)
-        n = self.times.n
-        t_old = self.times[n - 1] - self.config.fixed_lag.lag_s - 1e-9
-        by_time = int(np.searchsorted(self.times.view, t_old, side="left"))
-        return max(self._window[0] if self._window else 0, min(by_time, n - 1))
+        return self._window.oldest_index(self.times.view)
 
     def _estimate(self, k: int) -> np.ndarray:
         return self._smoother.calculateEstimatePose3(X(k)).matrix()
@@ -116,7 +101,7 @@ class FixedLagSmoother(GraphSmoother):
 
     def _key_estimates(self) -> dict[int, np.ndarray]:
         est = dict(self._lagged)
-        for k in self._window:
+        for k in self._window.keys:
             est[k] = self._estimate(k)
         return est
 
@@ -130,5 +115,5 @@ class FixedLagSmoother(GraphSmoother):
     def _extra_stats(self) -> dict:
         out = super()._extra_stats()
         out.update({"lag_s": self.config.fixed_lag.lag_s, "method": self.config.fixed_lag.method,
-                    "window_keys": len(self._window)})
+                    "window_keys": len(self._window.keys)})
         return out
