@@ -19,9 +19,9 @@ from tests.backend.helpers import pos_err, run
 ESTIMATORS = ["ekf", "fixed-lag", "isam2"]
 
 
-def _flight(duration_s: float, seed: int = 0):
+def _flight(duration_s: float, seed: int = 0, noise_model: str = "density"):
     gt = survey_flight(duration_s=duration_s, rate_hz=10.0, leg_m=300.0, turn_radius_m=40.0, seed=seed)
-    return gt, ref_odometry(gt, seed=seed + 1)
+    return gt, ref_odometry(gt, seed=seed + 1, noise_model=noise_model)
 
 
 def _measurements(gt, seed: int, rate_hz: float = 2.0):
@@ -66,8 +66,12 @@ def test_a_burst_of_outliers_moves_no_estimator_by_more_than_20_m(preset, seed):
 @pytest.mark.parametrize("name", ESTIMATORS)
 def test_a_long_burst_is_refused_however_long_it_lasts(name):
     # 40 s of outliers in random directions: the estimate counts as lost after 5 s, but
-    # no three of them agree through the odometry, so none is ever used
-    gt, steps = _flight(90.0, 3)
+    # no three of them agree through the odometry, so none is ever used.  The odometry's
+    # per-step noise (the model before ref-odom's default became a density) drifts 45 m
+    # in the burst, so that the first good fixes after it fail the gate and only the
+    # re-anchoring brings the estimate back (with the density model at 10 Hz the drift is
+    # 24 m and the EKF's first good fixes pass the gate directly: no re-anchoring to test)
+    gt, steps = _flight(90.0, 3, noise_model="per_step")
     meas = _measurements(gt, 5)
     bad = _burst(meas, 40, 80, 7)
     est, res = run(name, gt, steps, bad, load_backend_config("paper"))
