@@ -56,6 +56,13 @@ def adjoints_inv(T: np.ndarray) -> np.ndarray:
     return A
 
 
+def _inverse_of_adjoint(A: np.ndarray) -> np.ndarray:
+    """``Ad(T)^-1 = Ad(T^-1)`` from ``Ad(T)`` itself: each 3x3 block transposed in place
+    (``[[R, 0], [t^ R, R]]`` -> ``[[R^T, 0], [-R^T t^, R^T]]``)."""
+    shape = A.shape
+    return np.swapaxes(A.reshape(*shape[:-2], 2, 3, 2, 3), -3, -1).reshape(shape)
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     S = np.zeros((*v.shape[:-1], 3, 3))
     S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
@@ -80,7 +87,7 @@ def chain(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[n
         A = adjoints(Dl)
         S = np.cumsum(A @ Q[..., s:e, :, :] @ np.swapaxes(A, -1, -2), axis=-3)
         S += C_prev[..., None, :, :]
-        Ai = adjoints_inv(Dl)
+        Ai = _inverse_of_adjoint(A)
         Cb = Ai @ S @ np.swapaxes(Ai, -1, -2)
         C[..., s:e, :, :] = 0.5 * (Cb + np.swapaxes(Cb, -1, -2))
         D[..., s:e, :, :] = D_prev[..., None, :, :] @ Dl

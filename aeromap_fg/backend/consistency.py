@@ -23,8 +23,11 @@ def pose_errors(T_est: np.ndarray, T_ref: np.ndarray) -> np.ndarray:
 
 def nees(errors: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(6-DoF NEES, position NEES) per sample: ``e^T P^-1 e``."""
-    full = np.asarray([e @ np.linalg.solve(P, e) for e, P in zip(errors, covs)])
-    pos = np.asarray([e[3:] @ np.linalg.solve(P[3:, 3:], e[3:]) for e, P in zip(errors, covs)])
+    errors = np.asarray(errors, dtype=float).reshape(-1, 6)
+    covs = np.asarray(covs, dtype=float).reshape(-1, 6, 6)
+    full = np.einsum("ni,ni->n", errors, np.linalg.solve(covs, errors[:, :, None])[:, :, 0])
+    p = errors[:, 3:]
+    pos = np.einsum("ni,ni->n", p, np.linalg.solve(covs[:, 3:, 3:], p[:, :, None])[:, :, 0])
     return full, pos
 
 
