@@ -1,5 +1,5 @@
 """The fast paths of the matchers: sift's one-product ratio test, the UAV feature cache,
-keypoint budgets, the XFeat ONNX backbone against torch, the ``fast`` preset, the timing bench."""
+keypoint budgets, the XFeat ONNX detector against torch, the ``fast`` preset, the timing bench."""
 
 from __future__ import annotations
 
@@ -79,22 +79,28 @@ def test_uav_features_are_reused_only_for_the_same_image(naip_2015):
 
 
 @pytest.mark.learned
-def test_xfeat_onnx_backbone_matches_torch(naip_2015, tmp_path, monkeypatch):
+def test_xfeat_onnx_detector_matches_torch(naip_2015, tmp_path, monkeypatch):
     learned_or_skip()
     monkeypatch.setenv("AEROMAP_FG_CACHE", str(tmp_path))
-    from aeromap_fg.frontend.matchers.onnx_export import xfeat_backbone_onnx
+    from aeromap_fg.frontend.matchers.onnx_export import xfeat_detector_onnx
 
     torch_m = make_matcher("xfeat-lighterglue", top_k=512)
     onnx_m = make_matcher("xfeat-lighterglue", top_k=512, runtime="onnx")
-    path = xfeat_backbone_onnx()
+    path = xfeat_detector_onnx()
     assert path.parent == tmp_path / "onnx" and path.is_file()  # built at first use, in the cache
     view, tile, M = warped_pair(naip_2015, 20.0, 1.0, size=224)
     import torch
 
-    x = torch.rand(1, 3, 96, 128)
+    from aeromap_fg.frontend.matchers._torch import image_to_tensor
+
+    x = torch.nn.functional.interpolate(image_to_tensor(torch, tile), (224, 224), mode="bilinear", align_corners=False)
     with torch.inference_mode():
-        for a, b in zip(torch_m.backbone(x), onnx_m.backbone(x)):
+        dense_t, dense_o = torch_m.dense(x), onnx_m.dense(x)
+        for a, b in zip(dense_t[:3], dense_o[:3]):  # descriptors, heatmap, reliability
             assert a.shape == b.shape and float((a - b).abs().max()) < 1e-3
+        # the non-maximum suppression in the graph keeps the pixels that torch keeps
+        pt, po = dense_t[3][0].numpy(), dense_o[3][0].numpy()
+        assert len(pt) > 512 and len(np.intersect1d(pt @ [1, 1 << 16], po @ [1, 1 << 16])) >= 0.995 * len(pt)
         ft, fo = torch_m._features(tile), onnx_m._features(tile)
     # the same keypoints (their order may differ where scores tie), the same descriptors
     key = lambda k: [tuple(p) for p in np.round(k.numpy(), 3)]  # noqa: E731
