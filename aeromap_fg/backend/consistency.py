@@ -31,9 +31,22 @@ def nees(errors: np.ndarray, covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return full, pos
 
 
+def _reference_at(gt: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``gt`` at ``times`` and the mask of those inside it: its own samples when every time
+    is one of them (estimates at the odometry times: no SLERP over the whole reference,
+    half a second on a long flight), else SLERP-interpolated."""
+    t = gt.timestamps
+    times = np.asarray(times, dtype=float)
+    idx = np.clip(np.searchsorted(t, times), 0, len(t) - 1)
+    if len(t) and np.all(np.abs(t[idx] - times) <= 1e-9 * np.maximum(1.0, np.abs(times))):
+        return gt.poses[idx], np.ones(len(times), dtype=bool)
+    return lie.interpolate_poses(t, gt.poses, times)
+
+
 def nees_summary(times: np.ndarray, poses: np.ndarray, covs: np.ndarray, gt: Trajectory) -> dict | None:
-    """ANEES (mean NEES / dof) of estimates with covariances against ``gt`` (SLERP-interpolated)."""
-    ref, inside = lie.interpolate_poses(gt.timestamps, gt.poses, times)
+    """ANEES (mean NEES / dof) of estimates with covariances against ``gt`` (SLERP-interpolated
+    where the times are not the reference's own)."""
+    ref, inside = _reference_at(gt, times)
     if not np.any(inside):
         return None
     e = pose_errors(poses[inside], ref[inside])

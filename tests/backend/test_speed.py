@@ -133,3 +133,24 @@ def test_smoothed_poses_between_keys_are_the_conditional_mean_of_each_segment(ke
             ref = F[i - a] @ lie.exp_se3(xi)
             assert np.abs(out[i] - ref).max() < 1e-8, (a, b, i)
         assert np.abs(out[a] - est_k[a]).max() == 0.0
+
+
+def test_nees_at_the_references_own_times_equals_the_interpolated_one():
+    """NEES at the reference's own sample times reads them (no SLERP of the whole
+    reference): the same figures as interpolating; off-sample times are still interpolated."""
+    from aeromap_fg import lie
+    from aeromap_fg.backend.consistency import nees_summary
+
+    gt, steps, meas = scenario(duration_s=40.0, delay=(0.2, 1.0))
+    est, res = run("fixed-lag", gt, steps, meas)
+    t, P = est.causal_covariances()
+    idx = np.searchsorted(res.causal.timestamps, t)
+    fast = nees_summary(t, res.causal.poses[idx], P, gt)
+    ref, inside = lie.interpolate_poses(gt.timestamps, gt.poses, t)
+    assert inside.all()
+    off = t.copy()
+    off[:-1] += 1e-7  # off the samples (but inside the reference): SLERP
+    slow = nees_summary(off, res.causal.poses[idx], P, gt)
+    assert fast["n"] == slow["n"] == len(t)
+    for key in ("anees", "anees_position", "nees_median"):
+        assert abs(fast[key] - slow[key]) < 1e-4 * abs(slow[key]), key
