@@ -592,7 +592,9 @@ class Estimator:
         """Largest 1-sigma of the world-frame horizontal position under ``P`` (right errors)."""
         Rw = T[:3, :3]
         C = Rw @ P[3:, 3:] @ Rw.T  # position error in the world frame is R @ d_t
-        return float(math.sqrt(max(np.linalg.eigvalsh(C[:2, :2])[-1], 0.0)))
+        a, b, c = float(C[0, 0]), 0.5 * float(C[0, 1] + C[1, 0]), float(C[1, 1])
+        top = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)  # larger eigenvalue of the 2x2 block
+        return math.sqrt(max(top, 0.0))
 
     def _is_lost(self, t: float, T_k: np.ndarray, P_k: np.ndarray, passes: bool) -> bool:
         rc = self.config.reacquire

@@ -26,7 +26,8 @@ class MeasurementNoise:
 
     def floor(self) -> np.ndarray:
         """The 6x6 floor ``diag(rot^2 x3, pos^2 x3)`` (tangent order [rx, ry, rz, tx, ty, tz])."""
-        return np.diag(np.r_[[math.radians(self.floor_rot_deg) ** 2] * 3, [self.floor_pos_m**2] * 3])
+        r, p = math.radians(self.floor_rot_deg) ** 2, self.floor_pos_m**2
+        return np.diag([r, r, r, p, p, p])  # (called per measurement: no np.r_)
 
     def apply(self, cov: np.ndarray) -> np.ndarray:
         """``cov_scale * cov + floor`` for one 6x6 covariance or a stack (..., 6, 6)."""
