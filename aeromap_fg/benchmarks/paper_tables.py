@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
     parser.add_argument("--work", help="online: world, cache and runs directory (default: --out)")
     parser.add_argument("--world", help="online: use this already simulated world directory as it is (no simulation)")
+    parser.add_argument("--odometry-noise-model", choices=("density", "per_step"), default="density",
+                        help="ref-odom's constant terms per sqrt(s) (default) or per step (the figures published before "
+                             "December 2026)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s: %(message)s")
     if args.online:
@@ -65,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter)) if v}
     config = PaperConfig(sim=sim, every=args.every, single_frame_every=args.single_frame_every,
                          frontend_overrides=overrides, lags_s=tuple(float(x) for x in args.lags.split(",") if x),
-                         vo=not args.no_vo, max_flights=None if args.quick else args.flights)
+                         vo=not args.no_vo, max_flights=None if args.quick else args.flights,
+                         odometry_noise_model=args.odometry_noise_model)
     start = time.perf_counter()
     try:
         summary = run_paper_tables(config, args.out, scheduler=args.scheduler, workers=args.workers)
@@ -96,7 +100,8 @@ def main_online(args) -> int:
     overrides = {"matcher": args.matcher or "sift", **({"adapter": args.adapter} if args.adapter else {})}
     lags = tuple(float(x) for x in args.lags.split(",") if x) if args.lags != "1,5,20" else (5.0,)
     config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags,
-                               world=args.world, max_flights=args.flights if args.world else None)
+                               world=args.world, max_flights=args.flights if args.world else None,
+                               odometry_noise_model=args.odometry_noise_model)
     out = Path(args.out)
     start = time.perf_counter()
     try:

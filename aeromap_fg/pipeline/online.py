@@ -130,7 +130,8 @@ def flight_localize_fn(flight, localizer) -> LocalizeFn:
 def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf", label: str | None = None,
                       backend: str = "paper", backend_overrides: dict | None = None, frontend: str = "default",
                       frontend_overrides: dict | None = None, odometry: str = "ref-odom", odometry_seed: int = 0,
-                      odometry_rate: float | None = None, config: OnlineConfig = OnlineConfig(), evaluate: bool = True,
+                      odometry_rate: float | None = None, odometry_noise_model: str = "density",
+                      config: OnlineConfig = OnlineConfig(), evaluate: bool = True,
                       progress: bool = True, force: bool = True):
     """The paper's loop on a flight directory, written as a run directory (+ metrics if gt exists).
 
@@ -160,7 +161,8 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     site = load_site(site_path)
     reference = flight.prior_reference()  # gt.tum, else the GNSS track of gnss.csv: initial pose and ref-odom
     steps = odometry_steps(odometry, reference, flight=flight_path,
-                           **({"seed": odometry_seed, "rate": odometry_rate} if odometry == "ref-odom" else {}))
+                           **({"seed": odometry_seed, "rate": odometry_rate, "noise_model": odometry_noise_model}
+                              if odometry == "ref-odom" else {}))
     backend_config = load_backend_config(backend, backend_overrides)
     est = make_estimator(estimator, backend_config)
     localize = flight_localize_fn(flight, Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides)))
@@ -183,7 +185,8 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                         site=site_path, measurements=measurements,
                         config={"mode": "online", "estimator": estimator, "backend": backend_config, "frontend": frontend,
                                 "frontend_overrides": frontend_overrides or {}, "odometry": odometry,
-                                "odometry_seed": odometry_seed, "online": config},
+                                "odometry_seed": odometry_seed, "odometry_noise_model": odometry_noise_model,
+                                "online": config},
                         inputs={"gt": gt_path, "flight_frames": Path(flight_path) / "frames" / "frames.csv",
                                 "camera": Path(flight_path) / "camera.yaml", "site": site_path})
         if evaluate and flight.gt is not None:

@@ -65,6 +65,9 @@ class PaperConfig:
     single_frame_every: int = 5    # frames used by the single-frame rows
     latency: float | str = "measured"
     odometry_seed: int = 0
+    # ref-odom's constant terms: density (per sqrt(s), rate-consistent) or per_step (the
+    # published figures before December 2026); aeromap_fg.odometry.ref_odom
+    odometry_noise_model: str = "density"
     backend: str = "paper"
     lags_s: tuple = (1.0, 5.0, 20.0)
     vo: bool = True                # ORB-VO dead-reckoning row (needs the flights' vo/ stream)
@@ -111,10 +114,13 @@ def fuse_job(params: dict, out_dir: Path) -> dict:
 
     gt = read_tum(params["gt"])
     odo = params["odometry"]
-    steps = odometry_steps(odo, gt, flight=params["flight"], **({"seed": params["odometry_seed"]} if odo == "ref-odom" else {}))
+    noise_model = params.get("odometry_noise_model", "density")
+    steps = odometry_steps(odo, gt, flight=params["flight"],
+                           **({"seed": params["odometry_seed"], "noise_model": noise_model} if odo == "ref-odom" else {}))
     fuse.main(params["estimator"], params.get("measurements"), steps, out_dir / "run", label=params["label"],
               backend=params["backend"], gt_path=params["gt"], flight=params["flight_name"], site=params["site"],
-              overrides=params.get("overrides"), config_extra={"odometry": odo, "odometry_seed": params["odometry_seed"]})
+              overrides=params.get("overrides"), config_extra={"odometry": odo, "odometry_seed": params["odometry_seed"],
+                                                               "odometry_noise_model": noise_model})
     stats = json.loads((out_dir / "run" / "stats.json").read_text())
     return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"), "wall_s": stats.get("wall_s")}
 
@@ -185,7 +191,8 @@ def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | 
     stage2: list[Job] = []
     for name, flight, site in flights:
         base = {"gt": str(flight / "gt.tum"), "flight": str(flight), "flight_name": name, "site": str(site),
-                "backend": config.backend, "odometry_seed": config.odometry_seed}
+                "backend": config.backend, "odometry_seed": config.odometry_seed,
+                "odometry_noise_model": config.odometry_noise_model}
         ours, retrieval = (str(_trajectory_job(by_label, name, label).out_dir / "measurements.csv") for label in (OURS, RETRIEVAL))
         specs = [("Ref-Odom", "ekf", None, "ref-odom", None)]
         if config.vo:
@@ -282,6 +289,7 @@ class OnlinePaperConfig:
     every: int = 3                  # map updates: every N-th 1 Hz frame
     latency_s: float | None = 1.0
     odometry_seed: int = 0
+    odometry_noise_model: str = "density"  # as PaperConfig.odometry_noise_model
     backend: str = "paper"
     loop_estimator: str = "ekf"
     lags_s: tuple = (5.0,)
@@ -354,6 +362,7 @@ def online_job(params: dict, out_dir: Path) -> dict:
                             label=params["label"], backend=params["backend"], frontend=params["frontend"],
                             frontend_overrides=params["overrides"], odometry="ref-odom",
                             odometry_seed=params["odometry_seed"],
+                            odometry_noise_model=params.get("odometry_noise_model", "density"),
                             config=OnlineConfig(latency_s=params["latency_s"], every=params["every"]),
                             evaluate=False, progress=False)
     stats = json.loads((run / "stats.json").read_text())
@@ -390,7 +399,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
     stage1 = [Job("aeromap_fg.pipeline.paper:online_job",
                   {"site": str(site), "flight": str(flight), "estimator": config.loop_estimator, "label": loop_label,
                    "backend": config.backend, "frontend": config.frontend, "overrides": dict(config.frontend_overrides),
-                   "odometry_seed": config.odometry_seed, "latency_s": config.latency_s, "every": config.every},
+                   "odometry_seed": config.odometry_seed, "odometry_noise_model": config.odometry_noise_model,
+                   "latency_s": config.latency_s, "every": config.every},
                   inputs=("site", "flight"), label=f"{name}/{loop_label}")
               for name, flight, site in flights]
     s1 = run_sweep(stage1, cache, scheduler=scheduler, workers=workers, progress=progress)
@@ -400,7 +410,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
     for name, flight, site in flights:
         meas = str(by_flight[name].out_dir / "run" / "measurements.csv")
         base = {"gt": str(flight / "gt.tum"), "flight": str(flight), "flight_name": name, "site": str(site),
-                "backend": config.backend, "odometry_seed": config.odometry_seed, "odometry": "ref-odom"}
+                "backend": config.backend, "odometry_seed": config.odometry_seed, "odometry": "ref-odom",
+                "odometry_noise_model": config.odometry_noise_model}
         specs = [("Ref-Odom", "ekf", None, None)]
         specs += [(f"ours + fixed-lag {lag:g} s", "fixed-lag", meas, {"fixed_lag": {"lag_s": float(lag)}})
                   for lag in config.lags_s]

@@ -69,3 +69,25 @@ def test_the_online_tables_on_the_tiny_world_then_again_from_the_cache(tmp_path)
     jobs = sorted(p.name for p in (tmp_path / "cache").iterdir())
     again = run_paper_tables_online(config, tmp_path, workers=1, progress=False)
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == jobs and again["per_flight"] == summary["per_flight"]
+
+
+def test_the_odometry_noise_model_reaches_the_replays_and_their_record(tmp_path):
+    import yaml
+
+    from aeromap_fg.backend.simulate import survey_flight
+    from aeromap_fg.io.trajectory import read_tum, write_tum
+    from aeromap_fg.pipeline.paper import fuse_job
+
+    gt = survey_flight(duration_s=30.0, rate_hz=30.0)
+    write_tum(tmp_path / "gt.tum", gt.timestamps, gt.poses)
+    ends = {}
+    for model in ("density", "per_step"):
+        out = tmp_path / model
+        params = {"gt": str(tmp_path / "gt.tum"), "flight": None, "flight_name": "f", "site": None, "backend": "paper",
+                  "odometry_seed": 0, "odometry_noise_model": model, "label": "Ref-Odom", "estimator": "ekf",
+                  "measurements": None, "odometry": "ref-odom", "overrides": None}
+        fuse_job(params, out)
+        assert yaml.safe_load((out / "run" / "config.yaml").read_text())["odometry_noise_model"] == model
+        ends[model] = np.linalg.norm(read_tum(out / "run" / "causal.tum").positions[-1] - gt.positions[-1])
+    # 900 steps at 30 Hz: per step, beta drifts sqrt(30) times as far as the density model's
+    assert ends["per_step"] > ends["density"]
