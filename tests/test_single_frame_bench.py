@@ -26,3 +26,22 @@ def test_frontend_settings_parse_yaml_values_and_reject_a_missing_value():
     assert bench.frontend_setting("yaw_check_offsets_deg=[180]") == ("yaw_check_offsets_deg", [180])
     with pytest.raises(argparse.ArgumentTypeError):
         bench.frontend_setting("yaw_check_inliers")
+
+
+def test_the_matcher_config_of_the_settings_reaches_the_shared_matcher():
+    # the bench hands every Localizer one matcher, which then ignores its config's matcher_config
+    m = bench.shared_matcher("sift", 1, {"matcher_config": {"contrast_threshold": 0.005}, "antialias": "psf"})
+    assert m.sift.getContrastThreshold() == pytest.approx(0.005)
+    assert bench.shared_matcher("sift", 1, {}).sift.getContrastThreshold() == pytest.approx(0.02)
+
+
+def test_a_preset_gives_the_settings_and_matcher_and_set_overrides_it():
+    import argparse
+
+    args = argparse.Namespace(config="lowalt", set=[("map_feature_cache", "off")], matcher=None, adapter=None)
+    settings = bench.bench_settings(args)
+    assert args.matcher == "sift" and args.adapter == "none"
+    assert settings["antialias"] == "psf" and settings["matcher_config"]["contrast_threshold"] == pytest.approx(0.005)
+    assert settings["map_feature_cache"] == "off"
+    plain = argparse.Namespace(config=None, set=None, matcher=None, adapter=None)
+    assert bench.bench_settings(plain) == {} and plain.matcher == "sift"

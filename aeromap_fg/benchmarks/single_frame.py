@@ -83,14 +83,33 @@ def stats(errors: np.ndarray, n_frames: int, success_m: float) -> dict:
     }
 
 
+def shared_matcher(name: str, threads: int | None, settings: dict):
+    """The one matcher every method uses (its caches are shared), with the settings'
+    ``matcher_config`` (a Localizer handed a matcher ignores its own config's) and ``threads``."""
+    from aeromap_fg.frontend.matchers import make_matcher
+
+    return make_matcher(name, **{"num_threads": threads, **(settings.get("matcher_config") or {})})
+
+
+def bench_settings(args) -> dict:
+    """The front-end settings every method starts from: the ``--config`` preset's keys, then
+    ``--set``; fills ``args.matcher`` / ``args.adapter`` from them when not given (else sift / none)."""
+    from aeromap_fg.config import load_yaml, merge, resolve_preset
+
+    settings = merge(load_yaml(resolve_preset(args.config, "frontend")) if args.config else {}, dict(args.set or []))
+    args.matcher = args.matcher or settings.get("matcher", "sift")
+    args.adapter = args.adapter or settings.get("adapter", "none")
+    return settings
+
+
 def run_flights(args) -> dict:
     """Every method (one Localizer config each) over the same frames and seeded priors."""
     from aeromap_fg.frontend.localizer import Localizer
-    from aeromap_fg.frontend.matchers import make_matcher
 
     groups = load_frames(args.flight, args.every, args.limit, args.prior_sigma, args.heading_sigma, args.seed, args.site, args.offset,
                          args.metadata_heading)
-    matcher = make_matcher(args.matcher, num_threads=args.threads)  # sift: OpenCV's threads
+    settings = bench_settings(args)
+    matcher = shared_matcher(args.matcher, args.threads, settings)
     methods = {name: dict(cfg) for name, cfg in METHODS.items() if name in args.methods}
     for solver in args.solvers or []:
         methods[f"ours[{solver}]"] = {"osm_mask": True, "pnp_solver": solver}
@@ -105,7 +124,7 @@ def run_flights(args) -> dict:
                 veg = vegetation_from_truth(site)
                 if veg is not None:
                     site.vegetation = veg
-            base = {"matcher": args.matcher, "adapter": args.adapter, **dict(args.set or [])}
+            base = {**settings, "matcher": args.matcher, "adapter": args.adapter}
             if args.osm_dilate_m is not None:
                 base["osm_dilate_m"] = args.osm_dilate_m
             loc = Localizer(site, flight.camera, {**base, **cfg}, matcher=matcher)
@@ -136,7 +155,7 @@ def run_flights(args) -> dict:
         print(f"{name:22s} success {r['success_rate']:6.1%}  mean {r['mean_m'] or float('nan'):7.2f} m  p95 {r['p95_m'] or float('nan'):7.2f} m  "
               f"{r['ms_per_frame']:5.0f} ms/frame  {statuses}", flush=True)
     return {"dataset": "flights", "load_average": list(os.getloadavg()), "flights": [str(f) for f in args.flight], "every": args.every, "offset": args.offset, "limit": args.limit,
-            "matcher": args.matcher, "adapter": args.adapter, "settings": dict(args.set or []), "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
+            "matcher": args.matcher, "adapter": args.adapter, "config": args.config, "settings": settings, "osm_dilate_m": args.osm_dilate_m, "prior_sigma_m": args.prior_sigma,
             "heading_sigma_deg": args.heading_sigma, "prior_cov": args.prior_cov, "metadata_heading": args.metadata_heading,
             "vegetation_from_truth": args.vegetation_from_truth, "success_m": args.success_m, "seed": args.seed, "results": results}
 
@@ -258,8 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--site")
     f.add_argument("--methods", default=",".join(METHODS), type=lambda s: s.split(","))
     f.add_argument("--solvers", type=lambda s: s.split(","), help="also run 'ours' with each of these PnP solvers")
-    f.add_argument("--matcher", default="sift")
-    f.add_argument("--adapter", default="none")
+    f.add_argument("--config", default=None, help="a front-end preset (configs/frontend/NAME.yaml) or YAML the methods start from")
+    f.add_argument("--matcher", default=None, help="default: the preset's, else sift")
+    f.add_argument("--adapter", default=None, help="default: the preset's, else none")
     f.add_argument("--every", type=int, default=5)
     f.add_argument("--offset", type=int, default=0, help="start at this frame (held-out splits: tune on one offset, report another)")
     f.add_argument("--limit", type=int)

@@ -13,7 +13,8 @@ from aeromap_fg.frontend.pnp import DEFAULT_SOLVER, SOLVERS
 DEFAULT_POSE_SOLVER = "dem-pnp"
 #: keys whose value is one of a fixed set
 _CHOICES = {"antialias": ANTIALIAS, "normalise": NORMALISE, "pnp_solver": SOLVERS,
-            "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse")}
+            "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse"),
+            "map_feature_cache": ("off", "memory", "disk")}
 #: keys that must be finite and > 0
 _POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m", "clahe_clip")
 #: (low, high) key pairs of a range
@@ -94,6 +95,18 @@ class LocalizerConfig:
     normalise: str = "none"
     clahe_clip: float = 2.0  # > 0, clahe only
     clahe_cell_px: int = 64  # CLAHE cell side in matching pixels (equal ground in frame and tile)
+    # a rotation-invariant matcher that matches features apart from images (sift): the map's
+    # features are computed once per site in chunks of map_feature_chunk_px at fixed matching
+    # resolutions (the map GSD over powers of 2**(1/4), the matching GSD snapped to the finest
+    # not finer) and cropped per registration (frontend.map_features): memory = for the
+    # Localizer's life; disk = also kept in map_feature_dir (default $AEROMAP_FG_CACHE/map_features
+    # or ~/.cache/aeromap_fg/map_features), named by the map's pixels and the matcher's
+    # settings; off = a tile rendered and detected per registration
+    map_feature_cache: str = "memory"
+    map_feature_dir: str | None = None
+    # >= 64; a chunk (with its 64 px margins) no larger than a tile, so the matcher's keypoint
+    # cap per chunk keeps at least a tile's density of features (768: a third fewer matches)
+    map_feature_chunk_px: int = 512
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)
     # plausible heights above the DEM; a prior below min_agl_m is localized at a height its
@@ -154,6 +167,8 @@ class LocalizerConfig:
         if not (math.isfinite(self.map_psf_sigma_px) and self.map_psf_sigma_px >= 0) or self.clahe_cell_px < 8:
             raise ConfigError(f"frontend.map_psf_sigma_px must be >= 0 and clahe_cell_px >= 8, got "
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
+        if self.map_feature_chunk_px < 64:
+            raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
         if self.max_search_tiles < 1 or self.max_registrations < 1 or self.min_match_image_px < 16 \
                 or not (0 <= self.min_footprint_on_map <= 1):
             raise ConfigError("frontend: max_search_tiles >= 1, max_registrations >= 1, min_match_image_px >= 16, "

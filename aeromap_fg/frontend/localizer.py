@@ -25,7 +25,9 @@ import numpy as np
 from aeromap_fg.frontend.config import LocalizerConfig
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
 from aeromap_fg.frontend.lifting import BuildingMask, lean_px
+from aeromap_fg.frontend.map_features import MapFeatureCache, default_cache_dir
 from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
+from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.photometric import normalise_pair, psf_sigma_px, resize_for_matching
 from aeromap_fg.frontend.pnp import PnPSettings
 from aeromap_fg.frontend.rectification import (  # noqa: F401  (re-exported)
@@ -53,6 +55,7 @@ from aeromap_fg.frontend.search import (  # noqa: F401  (re-exported)
 from aeromap_fg.frontend.solvers import Correspondences, SolverScene
 from aeromap_fg.frontend.verification import verify
 from aeromap_fg.lie import inv_T
+from aeromap_fg.site.tile import tile_to_ground_matrix
 from aeromap_fg.plugins import POSE_SOLVERS
 from aeromap_fg.types import EXTRA_COLUMNS, FrontendExtras, PoseMeasurement  # noqa: F401  (EXTRA_COLUMNS re-exported)
 
@@ -112,6 +115,13 @@ class Localizer:
         self.pose_solver = POSE_SOLVERS.create(cfg.pose_solver, **cfg.pose_solver_config)
         pnp = PnPSettings(solver=cfg.pnp_solver, max_iters=cfg.pnp_max_iters, min_inliers=cfg.min_inliers,
                           min_sigma_px=cfg.min_sigma_px, seed=cfg.seed)
+        # map features once per site for a rotation-invariant matcher that can match features
+        # apart from images (frontend.map_features); a normalisation depends on each tile
+        use_cache = cfg.map_feature_cache != "off" and cfg.normalise == "none" \
+            and getattr(self.matcher, "supports_features", False) and getattr(self.matcher, "rotation_invariant", False)
+        cache_dir = (cfg.map_feature_dir or default_cache_dir()) if cfg.map_feature_cache == "disk" else None
+        self.map_features = MapFeatureCache(site, self.matcher, cfg.map_feature_chunk_px, cache_dir=cache_dir) if use_cache else None
+        self._uav_features = LastImageCache()
         self.scene = SolverScene(site, self.K, self.dist, image_wh, building_mask, vegetation_mask, self._dem_median,
                                  cfg.min_matches, pnp)
 
@@ -183,7 +193,10 @@ class Localizer:
         uav_gsd = width_m / int(self.camera.width)
         geo = tile_geometry(width_m, radius_m, int(self.camera.width), self.site.grid.gsd_m, cfg, gsd_m)
         side, px, gsd_m, match_scale = geo.side_m, geo.px, geo.gsd_m, geo.match_scale  # the UAV image is resampled to the tile's GSD
-        tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
+        cached = self.map_features is not None
+        # the cached map features need no tile image, only its geometry
+        tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw) if not cached else None
+        tile_to_map = self.site.grid.enu_to_pixel_matrix @ tile_to_ground_matrix((e0, n0), side, px, yaw) if cached else tile.tile_to_map
         thr_uav = cfg.pnp_threshold_px * gsd_m / uav_gsd  # matching pixels -> full-resolution UAV pixels
         extras.update(tile_size_m=side, tile_px=px, match_scale=match_scale, match_gsd_m=gsd_m, pnp_threshold_uav_px=thr_uav)
 
@@ -197,11 +210,15 @@ class Localizer:
         else:
             small, sx, sy = image, 1.0, 1.0
         resized = small is not image
-        small, tile_image = normalise_pair(small, tile.image, cfg.normalise, tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
-        matches = self.matcher.match(small, tile_image)
+        if cached:
+            tile_features = self.map_features.features_in((e0, n0), side, px, yaw, getattr(self.matcher, "max_keypoints", None))
+            matches = self.matcher.match_features(self._uav_features.get(small, self.matcher.features), tile_features)
+        else:
+            small, tile_image = normalise_pair(small, tile.image, cfg.normalise, tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
+            matches = self.matcher.match(small, tile_image)
         if resized:  # back to full-resolution pixel coordinates (pixel centres at integers)
             matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
-        if len(matches):
+        if len(matches) and not cached:  # (cached features lie on the map by construction)
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
             matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])
         extras.ms_matching = 1000 * (time.perf_counter() - tm)
@@ -217,8 +234,9 @@ class Localizer:
 
         tp = time.perf_counter()
         # one ground tolerance in both pixel units: UAV pixels for PnP, map pixels for a map homography
-        thr_map = cfg.pnp_threshold_px * tile.gsd_m / self.site.grid.gsd_m
-        corr = Correspondences(matches.kpts_uav, tile.tile_px_to_map_px(matches.kpts_tile), thr_uav, thr_map)
+        thr_map = cfg.pnp_threshold_px * gsd_m / self.site.grid.gsd_m
+        kpts_map = matches.kpts_tile @ tile_to_map[:2, :2].T + tile_to_map[:2, 2]
+        corr = Correspondences(matches.kpts_uav, kpts_map, thr_uav, thr_map)
         solved = self.pose_solver.solve(corr, self.scene)
         extras.n_masked = solved.n_masked
         if solved.n_vegetation is not None:
@@ -283,6 +301,8 @@ class Localizer:
         cov_en = None if prior_cov is None else prior_horizontal_cov(prior_T, prior_cov)
         extras.search_radius_m = self.search_radius_m(prior_T, prior_cov)
         gsd0 = match_gsd_m(uav_gsd, self.site.grid.gsd_m, width_m, cfg)
+        if self.map_features is not None:  # the nearest resolution the map's features are cached at
+            gsd0 = self.map_features.level(gsd0)
         enough = cfg.yaw_check_inliers or 2 * cfg.min_inliers
 
         tried: list[tuple[float, RegistrationAttempt]] = []

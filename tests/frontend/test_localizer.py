@@ -166,9 +166,9 @@ def test_yaw_check_is_skipped_for_a_rotation_invariant_matcher(relief_world, cam
     class CountingSift(SiftMatcher):
         calls = 0
 
-        def match(self, uav_rgb, tile_rgb):
+        def match_features(self, uav, tile):  # every registration, with or without the map feature cache
             self.calls += 1
-            return super().match(uav_rgb, tile_rgb)
+            return super().match_features(uav, tile)
 
     site = relief_world[0]
     T, g, prior, img = relief_frames[1]

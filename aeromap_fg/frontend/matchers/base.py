@@ -35,17 +35,53 @@ class Matches(NamedTuple):
         return Matches(self.kpts_uav[mask], self.kpts_tile[mask], self.confidence[mask])
 
 
+class Features(NamedTuple):
+    """One image's keypoints and descriptors (a matcher that can match them apart from detection)."""
+
+    points: np.ndarray  # (N, 2) float64, (u, v) pixels (or any 2-D coordinates a caller maps them to)
+    descriptors: np.ndarray  # (N, D)
+    scores: np.ndarray  # (N,) detection strength, higher is better (caps keep the best)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @staticmethod
+    def empty(descriptor_size: int) -> "Features":
+        return Features(np.zeros((0, 2)), np.zeros((0, descriptor_size), np.float32), np.zeros(0))
+
+    def subset(self, index: np.ndarray) -> "Features":
+        return Features(self.points[index], self.descriptors[index], self.scores[index])
+
+
 class Matcher(ABC):
-    """Base class: ``match(uav_rgb, tile_rgb) -> Matches`` on (H, W, 3) uint8 images."""
+    """Base class: ``match(uav_rgb, tile_rgb) -> Matches`` on (H, W, 3) uint8 images.
+
+    Optional: a matcher whose features of one image do not depend on the other sets
+    ``supports_features`` and implements ``features`` and ``match_features``; the localizer
+    then computes the map's features once per site (``frontend.map_features``) when the
+    matcher is also ``rotation_invariant``."""
 
     name: str = "matcher"
     #: True when the matches do not depend on how the two images are rotated relative to each
     #: other (the localizer then skips its yaw check: turning the tile would find the same)
     rotation_invariant: bool = False
+    #: True when ``features`` / ``match_features`` are implemented (``match`` is then their composition)
+    supports_features: bool = False
+    descriptor_size: int = 0
+    #: what the ``features`` of an image depend on besides the image (names cached map features)
+    features_key: str = ""
 
     @abstractmethod
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
         """Correspondences from the UAV image to the tile."""
+
+    def features(self, rgb: np.ndarray) -> Features:
+        """Keypoints and descriptors of one image (``supports_features`` matchers)."""
+        raise PluginError(f"matcher {self.name!r} does not compute features apart from matching")
+
+    def match_features(self, uav: Features, tile: Features) -> Matches:
+        """Correspondences between two images' ``features`` (``supports_features`` matchers)."""
+        raise PluginError(f"matcher {self.name!r} does not match features apart from images")
 
 
 def as_rgb(image: np.ndarray) -> np.ndarray:

@@ -7,13 +7,13 @@ import numpy as np
 
 from aeromap_fg.errors import PluginError
 from aeromap_fg.frontend.matchers._cache import LastImageCache
-from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
+from aeromap_fg.frontend.matchers.base import Features, Matcher, Matches, as_rgb, register_matcher
 
 
-def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None) -> Features:
     keypoints, desc = sift.detectAndCompute(gray, None)
     if desc is None or len(keypoints) == 0:
-        return np.zeros((0, 2)), np.zeros((0, 128), np.float32)
+        return Features.empty(128)
     if max_keypoints is not None and len(keypoints) > max_keypoints:
         # OpenCV's nfeatures keeps ties with the last response (and orientation copies): a hard cap
         keep = np.argsort([-kp.response for kp in keypoints], kind="stable")[:max_keypoints]
@@ -23,7 +23,7 @@ def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None
     desc = desc / (np.abs(desc).sum(axis=1, keepdims=True) + 1e-7)
     desc = np.sqrt(desc).astype(np.float32)
     points = np.array([kp.pt for kp in keypoints], dtype=np.float64)
-    return points, desc
+    return Features(points, desc, np.array([kp.response for kp in keypoints], dtype=np.float64))
 
 
 @register_matcher("sift")
@@ -32,6 +32,8 @@ class SiftMatcher(Matcher):
 
     name = "sift"
     rotation_invariant = True  # descriptors in the keypoint's dominant orientation
+    supports_features = True
+    descriptor_size = 128
 
     def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02, num_threads: int | None = 1):
         """``num_threads``: OpenCV's (process-wide) thread count, set here; None leaves it.  One by
@@ -45,19 +47,27 @@ class SiftMatcher(Matcher):
         self.ratio = float(ratio)
         self.max_keypoints = int(max_keypoints)
         self.sift = cv2.SIFT_create(nfeatures=self.max_keypoints, contrastThreshold=float(contrast_threshold))
+        self.features_key = f"rootsift:{self.max_keypoints}:{float(contrast_threshold)!r}:opencv-{cv2.__version__}"
         self.uav_cache = LastImageCache()
 
-    def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def features(self, rgb: np.ndarray) -> Features:
+        """RootSIFT keypoints (at most ``max_keypoints``, the strongest) with their responses."""
         return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints)
 
+    def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(points, descriptors): the former private form of ``features``, which tests still call."""
+        f = self.features(rgb)
+        return f.points, f.descriptors
+
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
-        p0, d0 = self.uav_cache.get(uav_rgb, self._features)
-        p1, d1 = self._features(tile_rgb)
-        if len(p0) < 2 or len(p1) < 2:
+        return self.match_features(self.uav_cache.get(uav_rgb, self.features), self.features(tile_rgb))
+
+    def match_features(self, uav: Features, tile: Features) -> Matches:
+        if len(uav) < 2 or len(tile) < 2:
             return Matches.empty()
-        i0, i1, r_fwd = mutual_ratio_matches(d0, d1, self.ratio)
+        i0, i1, r_fwd = mutual_ratio_matches(uav.descriptors, tile.descriptors, self.ratio)
         confidence = np.clip(1.0 - r_fwd, 0.0, 1.0)
-        return _unique_locations(Matches(p0[i0], p1[i1], confidence))
+        return _unique_locations(Matches(uav.points[i0], tile.points[i1], confidence))
 
 
 def _two_nearest(sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
