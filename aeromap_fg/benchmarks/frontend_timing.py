@@ -10,6 +10,9 @@ tile rendering, lifting, masks, covariance) (``time.perf_counter`` and ``time.pr
 a shared machine CPU time is the steadier figure), with the 1-minute load average before
 and after each row.
 
+The untimed warm-up frame that starts each row pays the first-use costs (lazy imports, thread
+pools, the cached map features around it); its own wall and CPU time are kept as ``warmup_frame``.
+
 Heading conditions: ``heading``: the prior carries a heading (N(0, 5 deg) error) and a 6x6
 covariance that says so; ``no-heading``: ``no_heading: true`` (every heading withheld, the
 prior heading drawn uniformly so that none could leak), the preset's adapter or else
@@ -126,8 +129,9 @@ def run_row(name: str, condition: str, site, flight, n_frames: int, seed: int) -
         w0, c0 = time.perf_counter(), time.process_time()
         m = localizer.localize(image, frame.t, frame.gimbal_rpy_deg, prior, prior_cov=cov)
         wall, cpu = 1000 * (time.perf_counter() - w0), 1000 * (time.process_time() - c0)
-        if i == 0:
-            continue  # warm-up: first-call allocations, lazy imports, thread pools
+        if i == 0:  # warm-up: first-call allocations, lazy imports, thread pools, the map features around it
+            warmup = {"wall_ms": wall, "cpu_ms": cpu}
+            continue
         err = float(np.linalg.norm(m.T_world_body[:2, 3] - T_ref[:2, 3])) if m.status == "ok" else float("nan")
         stages = {k: float(v) for k, v in m.extras.items() if k.startswith("ms_") and isinstance(v, (int, float))}
         if "ms_total" in stages:  # what no stage names: tile rendering, lifting, masks, covariance
@@ -141,7 +145,7 @@ def run_row(name: str, condition: str, site, flight, n_frames: int, seed: int) -
     return {
         "matcher": name, "condition": condition, "frame_px": [int(flight.camera.width), int(flight.camera.height)],
         "matcher_name": cfg.matcher, "matcher_config": dict(cfg.matcher_config), "adapter": cfg.adapter,
-        "n_frames": len(per_frame), "within_5m": len(ok5), "setup_ms": setup_ms,
+        "n_frames": len(per_frame), "within_5m": len(ok5), "setup_ms": setup_ms, "warmup_frame": warmup,
         "wall_ms_mean": float(np.mean([f["wall_ms"] for f in per_frame])),
         "cpu_ms_mean": float(np.mean([f["cpu_ms"] for f in per_frame])),
         "stages_ms_mean": {k: float(np.mean([f.get(k, 0.0) for f in per_frame])) for k in stage_keys},

@@ -101,8 +101,10 @@ class LocalizerConfig:
     # not finer) and cropped per registration (frontend.map_features): memory = for the
     # Localizer's life; disk = also kept in map_feature_dir (default $AEROMAP_FG_CACHE/map_features
     # or ~/.cache/aeromap_fg/map_features), named by the map's pixels and the matcher's
-    # settings; off = a tile rendered and detected per registration
-    map_feature_cache: str = "memory"
+    # settings; off = a tile rendered and detected per registration.  Off by default: it pays
+    # where frames revisit the map (lowalt every 2nd frame: 0.35-0.73 x the CPU) and costs
+    # where they do not (terra3d subset every 8th frame: 2.4 x); results/frontend/real_imagery.md
+    map_feature_cache: str = "off"
     map_feature_dir: str | None = None
     # >= 64; a chunk (with its 64 px margins) no larger than a tile, so the matcher's keypoint
     # cap per chunk keeps at least a tile's density of features (768: a third fewer matches)
@@ -132,6 +134,8 @@ class LocalizerConfig:
     seed: int = 0  # RANSAC's seed: runs are reproducible
 
     def __post_init__(self) -> None:
+        if isinstance(self.map_feature_cache, bool):  # YAML 1.1 reads an unquoted off / on as a boolean
+            self.map_feature_cache = "memory" if self.map_feature_cache else "off"
         for name, allowed in _CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"frontend.{name} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")

@@ -56,7 +56,8 @@ def test_the_localizer_with_cached_map_features_finds_the_poses_a_tile_per_frame
         assert np.linalg.norm(a.T_world_body[:3, 3] - T[:3, 3]) < 0.6 * gsd
         assert np.linalg.norm(b.T_world_body[:3, 3] - T[:3, 3]) < 0.6 * gsd
     # a normalisation depends on each tile: no cache then
-    assert Localizer(relief_world[0], camera, {"matcher": "sift", "normalise": "clahe"}).map_features is None
+    assert Localizer(relief_world[0], camera, {"matcher": "sift", "normalise": "clahe", "map_feature_cache": "memory"}).map_features is None
+    assert Localizer(relief_world[0], camera, {"matcher": "sift"}).map_features is None  # off by default
 
 
 def test_a_matcher_without_the_features_api_says_so():
@@ -84,3 +85,13 @@ def test_chunks_on_disk_are_reused_by_a_later_cache_and_named_by_the_matcher_set
     other = MapFeatureCache(site, make_matcher("sift", contrast_threshold=0.005), chunk_px=256, cache_dir=tmp_path)
     other.features_in(*args)
     assert other.chunks_loaded == 0 and other.chunks_computed == first.chunks_computed  # other settings, other files
+
+
+def test_the_presets_and_an_unquoted_yaml_off():
+    from aeromap_fg.frontend.config import LocalizerConfig
+    from aeromap_fg.stages.localize import frontend_config
+
+    assert frontend_config("default").map_feature_cache == "off" and frontend_config("lowalt").map_feature_cache == "memory"
+    assert LocalizerConfig.from_mapping({"map_feature_cache": False}).map_feature_cache == "off"  # YAML's off
+    with pytest.raises(Exception):
+        LocalizerConfig.from_mapping({"map_feature_cache": "sometimes"})

@@ -33,7 +33,7 @@ min_match_image_px: 512
 antialias: area            # area (box resize) | psf: the frame first blurred to the map's blur (frames much finer than the map: preset lowalt)
 map_psf_sigma_px: 0.65     # the map's blur in map pixels (optics + pixel box), used by antialias psf
 normalise: none            # grey-level normalisation of frame and tile: none | clahe | meanstd | histmatch (frontend.photometric)
-map_feature_cache: memory  # rotation-invariant matchers (sift): map features once per site, cropped per tile: off | memory | disk (map_feature_dir, default ~/.cache/aeromap_fg/map_features)
+map_feature_cache: "off"  # rotation-invariant matchers (sift): map features once per site, cropped per tile: off | memory | disk (map_feature_dir, default ~/.cache/aeromap_fg/map_features); pays where frames revisit the map
 map_feature_chunk_px: 512  # their chunks (with 64 px margins), at matching resolutions of the map GSD over powers of 2**(1/4)
 min_tile_px: 128
 max_tile_px: 1024
