@@ -14,7 +14,7 @@ DEFAULT_POSE_SOLVER = "dem-pnp"
 #: keys whose value is one of a fixed set
 _CHOICES = {"antialias": ANTIALIAS, "normalise": NORMALISE, "pnp_solver": SOLVERS,
             "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse"),
-            "map_feature_cache": ("off", "memory", "disk")}
+            "map_feature_cache": ("off", "memory", "disk"), "building_lift": ("drop", "dsm")}
 #: keys that must be finite and > 0
 _POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m", "clahe_clip")
 #: (low, high) key pairs of a range
@@ -53,6 +53,10 @@ class LocalizerConfig:
     # (why these: docs/experiments.md, "yaw check")
     yaw_check_offsets_deg: tuple = (90.0, 180.0, 270.0)
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
+    # what becomes of the matches inside the building mask: drop (the paper's rule: a bare-earth
+    # DEM lifts a roof to the ground) or dsm (lift them on the site's surface model, dsm.tif,
+    # along the orthophoto's line of sight; docs/online_frontend.md); dsm needs osm_mask
+    building_lift: str = "drop"
     vegetation_mask: bool = True  # also drop matches on the site's vegetation layer (tree crowns)
     vegetation_dilate_m: float = 1.0
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades)
@@ -139,6 +143,8 @@ class LocalizerConfig:
         for name, allowed in _CHOICES.items():
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"frontend.{name} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")
+        if self.building_lift == "dsm" and not self.osm_mask:
+            raise ConfigError("frontend.building_lift: dsm lifts the matches inside the building mask: it needs osm_mask: true")
         self._resolve_pose_solver()
         if not (0.05 <= self.match_scale <= 2.0):
             raise ConfigError(f"frontend.match_scale must be in [0.05, 2], got {self.match_scale}")

@@ -24,7 +24,7 @@ import numpy as np
 
 from aeromap_fg.frontend.config import LocalizerConfig
 from aeromap_fg.frontend.covariance import camera_to_body_covariance
-from aeromap_fg.frontend.lifting import BuildingMask, lean_px
+from aeromap_fg.frontend.lifting import BuildingMask, SurfaceLift, lean_px
 from aeromap_fg.frontend.map_features import MapFeatureCache, default_cache_dir
 from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
 from aeromap_fg.frontend.matchers._cache import LastImageCache
@@ -122,8 +122,10 @@ class Localizer:
         cache_dir = (cfg.map_feature_dir or default_cache_dir()) if cfg.map_feature_cache == "disk" else None
         self.map_features = MapFeatureCache(site, self.matcher, cfg.map_feature_chunk_px, cache_dir=cache_dir) if use_cache else None
         self._uav_features = LastImageCache()
+        # roofs lifted on the surface model instead of dropped (a site without dsm.tif: InputError)
+        surface = SurfaceLift(site) if cfg.building_lift == "dsm" else None
         self.scene = SolverScene(site, self.K, self.dist, image_wh, building_mask, vegetation_mask, self._dem_median,
-                                 cfg.min_matches, pnp)
+                                 cfg.min_matches, pnp, surface)
 
     @property
     def adapter(self):

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from aeromap_fg.frontend.baselines import footprint_pnp_pose, homography_pose
-from aeromap_fg.frontend.lifting import BuildingMask, lift_matches
+from aeromap_fg.frontend.lifting import BuildingMask, SurfaceLift, lift_matches
 from aeromap_fg.frontend.pnp import PnPResult, PnPSettings, solve_pnp
 from aeromap_fg.types import Status
 
@@ -56,6 +56,7 @@ class SolverScene:
     dem_median: float  # flat-ground height (m) where a tile has no DEM value
     min_matches: int  # fewer matches left after the masks: no attempt
     pnp: PnPSettings  # solver, RANSAC budget, min inliers, sigma floor; its threshold is replaced per call
+    surface: SurfaceLift | None = None  # lift the building matches on the DSM instead of dropping them
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,7 @@ class DemPnP(PoseSolver):
     """Dense DEM-PnP: mask buildings and vegetation, lift the rest on the DEM, RANSAC-PnP + LM."""
 
     def solve(self, matches: Correspondences, scene: SolverScene) -> SolverOutcome:
-        lifted = lift_matches(scene.site, matches.map_uv, scene.building_mask, scene.vegetation_mask)
+        lifted = lift_matches(scene.site, matches.map_uv, scene.building_mask, scene.vegetation_mask, scene.surface)
         n_kept = int(lifted.keep.sum())
         if n_kept < scene.min_matches:
             return SolverOutcome(Status.TOO_FEW_MATCHES_AFTER_MASK.value, None, n_kept, lifted.n_vegetation)
