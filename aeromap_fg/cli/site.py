@@ -13,6 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument("--satellite", required=True, metavar="S.tif", help="orthophoto GeoTIFF, RGB or RGBN, any CRS")
     b.add_argument("--dem", required=True, metavar="D.tif", help="bare-earth DEM GeoTIFF, any CRS, with nodata")
     b.add_argument("--buildings", metavar="B", help="footprints: .geojson, .osm or .osm.pbf (building=*)")
+    b.add_argument("--dsm", metavar="S.tif", help="surface model GeoTIFF (e.g. a lidar DSM), any CRS, the DEM's "
+                   "vertical datum: optional dsm layer (front end building_lift: dsm)")
     b.add_argument("--vegetation", metavar="V",
                    help="vegetation: .osm, .osm.pbf (natural=wood|scrub|tree_row, landuse=forest|orchard) or .geojson; "
                         "may be the --buildings file; gives the optional vegetation layer")  # fmt: skip
@@ -56,6 +58,7 @@ def run_build(args: argparse.Namespace) -> int:
         args.dem,
         args.out,
         buildings=args.buildings,
+        dsm=args.dsm,
         dem_vertical=args.dem_vertical,
         geoid_separation=args.geoid_separation,
         geoid_raster=args.geoid_raster,

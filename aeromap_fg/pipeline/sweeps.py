@@ -38,6 +38,8 @@ class SweepSpec:
     #: flight name -> measurements CSV already made for it (the front end is then skipped)
     measurements: dict = field(default_factory=dict)
     seeds: list[int] = field(default_factory=lambda: [0])
+    #: ref-odom's constant terms: density (per sqrt(s), the default) or per_step (the published figures)
+    odometry_noise_model: str = "density"
     configs: dict = field(default_factory=lambda: {"paper": {"preset": "paper"}})
     estimators: dict = field(default_factory=lambda: {"ekf": {"estimator": "ekf"}, "isam2": {"estimator": "isam2"}})
     evaluation: dict = field(default_factory=lambda: {"lengths": [100, 200, 500, 1000, 1500, 2000], "success_m": 50.0})
@@ -45,6 +47,8 @@ class SweepSpec:
     def validate(self, where: str) -> "SweepSpec":
         if not self.world and not self.flights:
             raise ConfigError(f"{where}: give a simulation preset under 'world' or flight directories under 'flights'")
+        if self.odometry_noise_model not in ("density", "per_step"):
+            raise ConfigError(f"{where}: odometry_noise_model must be density or per_step, got {self.odometry_noise_model!r}")
         if not self.seeds or not self.configs or not self.estimators:
             raise ConfigError(f"{where}: seeds, configs and estimators must not be empty")
         for label, spec in self.estimators.items():
@@ -114,6 +118,8 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                               "flight_name": f"{name} seed {seed}",
                               "backend": config.get("preset", "paper"), "overrides": overrides, "odometry": "ref-odom",
                               "odometry_seed": int(seed), "label": f"{label} [{config_label}]",
+                              # in the job's key: a cache made with the other noise model is never reused
+                              "odometry_noise_model": spec.odometry_noise_model,
                               "estimator": est["estimator"], "measurements": str(csv)}
                     fuse.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=("gt", "measurements"),
                                     label=f"{name}/{config_label}/seed{seed}/{label}"))

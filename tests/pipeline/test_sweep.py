@@ -276,3 +276,17 @@ def test_cached_measurements_for_a_flight_the_sweep_does_not_have_are_refused(tm
     with pytest.raises(ConfigError, match="no flight named tiny_flihgt; flights: tiny_flight"):
         run_sweep_spec(load_sweep_spec(spec), tmp_path / "out", workers=1, progress=False)
     assert not (tmp_path / "out" / "cache").exists()  # refused before any job ran
+
+
+def test_spec_odometry_noise_model_is_checked(tmp_path):
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.pipeline.sweeps import load_sweep_spec
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text("world: tiny\n")
+    assert load_sweep_spec(spec).odometry_noise_model == "density"
+    spec.write_text("world: tiny\nodometry_noise_model: per_step\n")
+    assert load_sweep_spec(spec).odometry_noise_model == "per_step"
+    spec.write_text("world: tiny\nodometry_noise_model: per-step\n")
+    with pytest.raises(ConfigError, match="odometry_noise_model must be density or per_step"):
+        load_sweep_spec(spec)

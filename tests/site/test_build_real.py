@@ -247,3 +247,17 @@ def test_geoid_raster_geographic_uint16_satellite_and_explicit_origin(alexandria
     assert a.shape == b.shape
     shift = _phase_shifts(a, b, [(ci, cj)], half=64)[0]
     assert shift < 0.6, shift  # nearest-neighbour resampling to EPSG:4326 and back costs a few tenths
+
+
+def test_site_build_cli_takes_a_dsm(alexandria, tmp_path):
+    from aeromap_fg.cli import main
+
+    site, _, _ = alexandria
+    sat = write_hillshade(shared_path("alexandria_va", "dsm.tif"), tmp_path / "hillshade.tif")
+    out = tmp_path / "site"
+    assert main(["site", "build", "--satellite", str(sat), "--dem", str(shared_path("alexandria_va", "dtm.tif")),
+                 "--dsm", str(shared_path("alexandria_va", "dsm.tif")), "--out", str(out)]) == 0
+    built = load_site(out)
+    assert built.has_dsm and np.array_equal(built.dsm, site.dsm, equal_nan=True)  # the same layer as build_site's
+    assert main(["site", "build", "--satellite", str(sat), "--dem", str(shared_path("alexandria_va", "dtm.tif")),
+                 "--dsm", str(tmp_path / "absent.tif"), "--out", str(tmp_path / "s2")]) != 0

@@ -8,6 +8,7 @@ frontend_overrides: {matcher: sift}
 prior_sigma_m: 20.0
 every: 1
 seeds: [0, 1]               # ref-odom noise seeds
+odometry_noise_model: density   # ref-odom's constant terms per sqrt(s); per_step: the published figures
 configs:                    # backend configurations: label -> preset name (configs/backend/) + overrides
   paper: {preset: paper}
   huber: {preset: paper, overrides: {robust: {kernel: huber, refused_to_smoother: true}}}
