@@ -38,7 +38,9 @@ def _reference_at(gt: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.nda
     t = gt.timestamps
     times = np.asarray(times, dtype=float)
     idx = np.clip(np.searchsorted(t, times), 0, len(t) - 1)
-    if len(t) and np.all(np.abs(t[idx] - times) <= 1e-9 * np.maximum(1.0, np.abs(times))):
+    # an absolute tolerance: a relative one is seconds wide at epoch times (1.7e9 s), and float64
+    # still resolves 0.3 microseconds there
+    if len(t) and np.all(np.abs(t[idx] - times) <= 1e-6):
         return gt.poses[idx], np.ones(len(times), dtype=bool)
     return lie.interpolate_poses(t, gt.poses, times)
 

@@ -149,8 +149,27 @@ def test_nees_at_the_references_own_times_equals_the_interpolated_one():
     ref, inside = lie.interpolate_poses(gt.timestamps, gt.poses, t)
     assert inside.all()
     off = t.copy()
-    off[:-1] += 1e-7  # off the samples (but inside the reference): SLERP
+    off[:-1] += 1e-5  # off the samples by more than the 1 us tolerance (but inside the reference): SLERP
     slow = nees_summary(off, res.causal.poses[idx], P, gt)
     assert fast["n"] == slow["n"] == len(t)
     for key in ("anees", "anees_position", "nees_median"):
         assert abs(fast[key] - slow[key]) < 1e-4 * abs(slow[key]), key
+
+
+def test_nees_at_epoch_times_interpolates_between_samples():
+    """At epoch times (1.7e9 s) a time between two reference samples is interpolated, not
+    read from the nearest sample (a relative tolerance once snapped it by up to 1.7 s)."""
+    from aeromap_fg.backend.consistency import nees_summary
+    from aeromap_fg.io.trajectory import Trajectory
+
+    gt, steps, meas = scenario(duration_s=40.0, delay=(0.2, 1.0))
+    est, res = run("fixed-lag", gt, steps, meas)
+    t, P = est.causal_covariances()
+    idx = np.searchsorted(res.causal.timestamps, t)
+    half = np.minimum(t + 0.5 * np.median(np.diff(gt.timestamps)), gt.timestamps[-1])
+    base = 1.7e9
+    shifted = Trajectory(gt.timestamps + base, gt.poses)
+    at_zero = nees_summary(half, res.causal.poses[idx], P, gt)
+    at_epoch = nees_summary(half + base, res.causal.poses[idx], P, shifted)
+    for key in ("anees", "anees_position", "nees_median"):
+        assert abs(at_epoch[key] - at_zero[key]) < 1e-3 * abs(at_zero[key]), key
