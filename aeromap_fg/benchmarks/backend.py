@@ -42,7 +42,9 @@ def _rss_mb(field: str) -> float:
 
 
 def _cache_path(args) -> Path:
-    return Path(args.cache) / (f"inputs_{args.minutes:g}min_{args.rate:g}hz_out{args.outliers:g}_seed{args.seed}.npz")
+    # per_step inputs keep their old name (the issue-17 figures were measured on them)
+    noise = "" if args.odometry_noise_model == "per_step" else f"_{args.odometry_noise_model}"
+    return Path(args.cache) / (f"inputs_{args.minutes:g}min_{args.rate:g}hz_out{args.outliers:g}_seed{args.seed}{noise}.npz")
 
 
 def make_inputs(args) -> Path:
@@ -54,7 +56,7 @@ def make_inputs(args) -> Path:
     if path.exists():
         return path
     gt = survey_flight(duration_s=args.minutes * 60.0, rate_hz=args.rate, seed=args.seed)
-    steps = ref_odometry(gt, seed=args.seed + 1)
+    steps = ref_odometry(gt, seed=args.seed + 1, noise_model=args.odometry_noise_model)
     meas = simulate_measurements(gt, rate_hz=1.0, sigma_pos_m=3.0, sigma_rot_deg=1.0, delay_s=(0.2, 1.0),
                                  outlier_fraction=args.outliers, seed=args.seed + 2, start_s=0.37)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -160,11 +162,12 @@ def lockout_demo(out_path: Path) -> None:
     for tname, load in trajs.items():
         gt = load()
         for odo_name, scale in (("consistent", 1.0), ("3x optimistic", 3.0)):
-            nominal = ref_odometry(gt, seed=1)
+            nominal = ref_odometry(gt, seed=1, noise_model="per_step")  # as results/backend/backend_lockout.md was made
             if scale == 1.0:
                 steps = nominal
             else:
-                noisy = ref_odometry(gt, seed=1, alpha=(0.15, 0.03, 0.15, 0.30), beta_p=0.15, beta_R_deg=1.5)
+                noisy = ref_odometry(gt, seed=1, alpha=(0.15, 0.03, 0.15, 0.30), beta_p=0.15, beta_R_deg=1.5,
+                                     noise_model="per_step")
                 steps = [OdometryStep(a.t_from, a.t_to, b.T_from_to, a.cov_xi) for a, b in zip(nominal, noisy)]
             meas = simulate_measurements(gt, rate_hz=1.0, sigma_pos_m=3.0, sigma_rot_deg=1.0, seed=3)
             t_gap = gt.timestamps[0] + 0.4 * (gt.timestamps[-1] - gt.timestamps[0])
@@ -270,6 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lag", type=float, default=5.0, help="fixed-lag window (s)")
     ap.add_argument("--outliers", type=float, default=0.05)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--odometry-noise-model", choices=("per_step", "density"), default="per_step",
+                    help="ref-odom's constant terms (default per_step: the inputs every figure of docs/backend_speed.md used)")
     ap.add_argument("--estimators", nargs="+", default=["ekf", "fixed-lag", "isam2"])
     ap.add_argument("--keyframe-interval", type=float, default=None,
                     help="keyframe_interval_s for the smoothers (default: the BackendConfig default)")
