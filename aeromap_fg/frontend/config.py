@@ -106,12 +106,12 @@ class LocalizerConfig:
     # Localizer's life; disk = also kept in map_feature_dir (default $AEROMAP_FG_CACHE/map_features
     # or ~/.cache/aeromap_fg/map_features), named by the map's pixels and the matcher's
     # settings; off = a tile rendered and detected per registration.  Off by default: it pays
-    # where frames revisit the map (lowalt every 2nd frame: 0.35-0.73 x the CPU) and costs
-    # where they do not (terra3d subset every 8th frame: 2.4 x); results/frontend/real_imagery.md
+    # where frames revisit the map and costs where they do not (measured in
+    # results/frontend/real_imagery.md, section 7)
     map_feature_cache: str = "off"
     map_feature_dir: str | None = None
     # >= 64; a chunk (with its 64 px margins) no larger than a tile, so the matcher's keypoint
-    # cap per chunk keeps at least a tile's density of features (768: a third fewer matches)
+    # cap per chunk keeps at least a tile's density of features (larger chunks lost matches)
     map_feature_chunk_px: int = 512
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)

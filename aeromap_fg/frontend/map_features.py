@@ -28,6 +28,11 @@ from aeromap_fg.frontend.matchers.base import Features, Matcher
 from aeromap_fg.site.tile import tile_to_ground_matrix
 
 
+
+#: part of the on-disk cache's name: raise it when the chunking, cropping or file layout
+#: changes, so that files written by older code are not read
+MAP_FEATURES_VERSION = 1
+
 def default_cache_dir() -> Path:
     """``$AEROMAP_FG_CACHE/map_features`` or ``~/.cache/aeromap_fg/map_features``."""
     root = os.environ.get("AEROMAP_FG_CACHE")
@@ -62,10 +67,12 @@ class MapFeatureCache:
             # matcher's feature settings and the chunking
             h = hashlib.blake2b(digest_size=12)
             h.update(np.ascontiguousarray(site.satellite).tobytes())
-            h.update(repr((site.grid.to_dict(), matcher.features_key, self.chunk_px, self.margin_px)).encode())
+            h.update(repr((MAP_FEATURES_VERSION, site.grid.to_dict(), matcher.features_key, self.chunk_px,
+                           self.margin_px)).encode())
             self._dir = Path(cache_dir) / h.hexdigest()
 
     def level(self, gsd_m: float) -> float:
+        """The cached matching GSD nearest ``gsd_m`` (the map GSD x 2^(-k/levels_per_octave))."""
         return snap_gsd(gsd_m, float(self.site.grid.gsd_m), self.levels_per_octave)
 
     def _path(self, gsd: float, i: int, j: int) -> Path:

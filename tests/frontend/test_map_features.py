@@ -95,3 +95,17 @@ def test_the_presets_and_an_unquoted_yaml_off():
     assert LocalizerConfig.from_mapping({"map_feature_cache": False}).map_feature_cache == "off"  # YAML's off
     with pytest.raises(Exception):
         LocalizerConfig.from_mapping({"map_feature_cache": "sometimes"})
+
+
+def test_sift_threads_are_set_for_the_detection_only():
+    """``num_threads`` applies around SIFT's detection; the process keeps its own OpenCV setting."""
+    import cv2
+
+    from aeromap_fg.frontend.matchers import make_matcher
+
+    before = cv2.getNumThreads()
+    m = make_matcher("sift", num_threads=1)
+    img = (np.random.default_rng(0).random((200, 200, 3)) * 255).astype(np.uint8)
+    f = m.features(img)
+    assert cv2.getNumThreads() == before
+    assert len(f) == len(make_matcher("sift", num_threads=None).features(img)) > 0

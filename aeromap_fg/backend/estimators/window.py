@@ -43,6 +43,7 @@ class KeyWindow:
             self.keys.insert(pos, i)
 
     def alive(self, k: int) -> bool:
+        """Whether key index ``k`` is still in the window (not marginalised)."""
         return bool(self.keys) and k >= self.keys[0]
 
     def oldest_index(self, times: np.ndarray) -> int:

@@ -6,7 +6,7 @@
 # the lowalt world's seed 0 and seed 1212's first half at the true pose, reported on held-out
 # seeds and on NAIP cross-year pairs: results/frontend/real_imagery.md.  The map's SIFT
 # features are computed once per site and cropped per frame (map_feature_cache; disk keeps
-# them for later runs): the same frames localized at 0.35-0.73 x the CPU (section 7).  On worlds whose
+# them for later runs): the same frames at a fraction of the CPU (section 7).  On worlds whose
 # frames hold no finer detail than the map the blur costs accuracy: keep the default there.
 matcher: sift
 matcher_config: {contrast_threshold: 0.005}

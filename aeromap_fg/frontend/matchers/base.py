@@ -47,9 +47,11 @@ class Features(NamedTuple):
 
     @staticmethod
     def empty(descriptor_size: int) -> "Features":
+        """No features, with descriptors of ``descriptor_size``."""
         return Features(np.zeros((0, 2)), np.zeros((0, descriptor_size), np.float32), np.zeros(0))
 
     def subset(self, index: np.ndarray) -> "Features":
+        """The features at ``index`` (integer indices or a boolean mask)."""
         return Features(self.points[index], self.descriptors[index], self.scores[index])
 
 

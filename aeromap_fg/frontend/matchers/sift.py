@@ -10,8 +10,21 @@ from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Features, Matcher, Matches, as_rgb, register_matcher
 
 
-def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None) -> Features:
-    keypoints, desc = sift.detectAndCompute(gray, None)
+def _detect(sift: cv2.SIFT, gray: np.ndarray, num_threads: int | None):
+    """``detectAndCompute`` with OpenCV's (process-wide) thread count set for this call only, so
+    that the rest of the process (remap, resize, PnP, ORB-VO) keeps its own setting."""
+    if num_threads is None:
+        return sift.detectAndCompute(gray, None)
+    before = cv2.getNumThreads()
+    cv2.setNumThreads(num_threads)
+    try:
+        return sift.detectAndCompute(gray, None)
+    finally:
+        cv2.setNumThreads(before)
+
+
+def _rootsift(gray: np.ndarray, sift: cv2.SIFT, max_keypoints: int | None = None, num_threads: int | None = None) -> Features:
+    keypoints, desc = _detect(sift, gray, num_threads)
     if desc is None or len(keypoints) == 0:
         return Features.empty(128)
     if max_keypoints is not None and len(keypoints) > max_keypoints:
@@ -36,14 +49,13 @@ class SiftMatcher(Matcher):
     descriptor_size = 128
 
     def __init__(self, max_keypoints: int = 4000, ratio: float = 0.85, contrast_threshold: float = 0.02, num_threads: int | None = 1):
-        """``num_threads``: OpenCV's (process-wide) thread count, set here; None leaves it.  One by
-        default: on a loaded machine OpenCV's pool waits for its busiest core, and a frame took
-        4-8 x its CPU time in wall time with two (results/frontend_timing/README.md)."""
+        """``num_threads``: OpenCV's threads for the detection, set around each call (None: OpenCV's
+        own setting).  One by default: on a loaded machine OpenCV's pool waits for its busiest
+        core (measured in results/frontend/real_imagery.md, section 7)."""
         if not (0.0 < ratio <= 1.0) or int(max_keypoints) < 2 or (num_threads is not None and int(num_threads) < 1):
             raise PluginError(f"sift: ratio must be in (0, 1], max_keypoints >= 2 and num_threads >= 1, got {ratio}, "
                               f"{max_keypoints}, {num_threads}")
-        if num_threads is not None:
-            cv2.setNumThreads(int(num_threads))
+        self.num_threads = None if num_threads is None else int(num_threads)
         self.ratio = float(ratio)
         self.max_keypoints = int(max_keypoints)
         self.sift = cv2.SIFT_create(nfeatures=self.max_keypoints, contrastThreshold=float(contrast_threshold))
@@ -52,7 +64,7 @@ class SiftMatcher(Matcher):
 
     def features(self, rgb: np.ndarray) -> Features:
         """RootSIFT keypoints (at most ``max_keypoints``, the strongest) with their responses."""
-        return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints)
+        return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints, self.num_threads)
 
     def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(points, descriptors): the former private form of ``features``, which tests still call."""
