@@ -4,7 +4,8 @@ The file is read by :mod:`aeromap_fg.io.trajectory`; increments are taken betwee
 consecutive poses.  Covariances: the sidecar ``<stem>.cov.csv`` when present (written
 by ``aeromap-fg odometry``), else the configured model: ``noise="ref-odom"`` (the
 paper's alpha/beta formula evaluated on each increment, no noise added: the file is
-already an estimate; ``noise_model`` density or per_step as in :mod:`~aeromap_fg.odometry.ref_odom`) or ``noise="fixed"`` with ``sigma_pos_m`` / ``sigma_rot_deg`` per
+already an estimate; ``noise_model`` per_step by default, the paper's per-increment formula as
+``orb-vo`` uses it, or density as in :mod:`~aeromap_fg.odometry.ref_odom`) or ``noise="fixed"`` with ``sigma_pos_m`` / ``sigma_rot_deg`` per
 step.  KITTI files have no times: give ``times`` (a file of one time per line) or ``rate``.
 """
 
@@ -56,7 +57,9 @@ class FileOdometry(OdometrySource):
     def __init__(self, path: str | Path, format: str = "auto", times: str | Path | None = None, rate: float | None = None,
                  noise: str | None = None, sigma_pos_m: float = 0.05, sigma_rot_deg: float = 0.5,
                  alpha=PAPER_ALPHA, beta_p: float = PAPER_BETA_P, beta_R_deg: float = PAPER_BETA_R_DEG,
-                 noise_model: str = "density"):
+                 noise_model: str = "per_step"):
+        # per_step: a real estimate's covariance as the paper (and orb-vo) assign it; density is
+        # ref-odom's simulated noise (its drift must not depend on the rate it is simulated at)
         self.path = Path(path)
         self.trajectory = read_trajectory_any(path, format, times, rate)
         side = sidecar_path(self.path)

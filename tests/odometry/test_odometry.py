@@ -149,7 +149,9 @@ def test_file_source_round_trips_increments_and_covariances(tmp_path):
     side.unlink()
     model = make_odometry("file", path=tum)
     assert model.noise == "ref-odom"
-    # the file's model: beta per sqrt(s) by default (1 s reference), per step on request
+    # the file's model: per step by default (a real estimate's covariance, as orb-vo's), beta per sqrt(s) on request
+    sp, sr = increment_sigmas(lie.inv_T(model.trajectory.poses[0]) @ model.trajectory.poses[1])
+    assert np.allclose(np.diag(model.steps()[0].cov_xi), [sr**2] * 3 + [sp**2] * 3, rtol=1e-3)
     dt = steps[0].t_to - steps[0].t_from
     dT = lie.inv_T(model.trajectory.poses[0]) @ model.trajectory.poses[1]  # the file's increment, not the truth's
     for name, dt_s in (("density", dt), ("per_step", None)):
