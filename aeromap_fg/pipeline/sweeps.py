@@ -21,6 +21,7 @@ from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.io.files import slug
 from aeromap_fg.io.outdir import atomic_output_dir
 from aeromap_fg.io.rundir import copy_run_dir
+from aeromap_fg.odometry.ref_odom import check_noise_model
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 
@@ -47,8 +48,10 @@ class SweepSpec:
     def validate(self, where: str) -> "SweepSpec":
         if not self.world and not self.flights:
             raise ConfigError(f"{where}: give a simulation preset under 'world' or flight directories under 'flights'")
-        if self.odometry_noise_model not in ("density", "per_step"):
-            raise ConfigError(f"{where}: odometry_noise_model must be density or per_step, got {self.odometry_noise_model!r}")
+        try:
+            check_noise_model(self.odometry_noise_model)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
         if not self.seeds or not self.configs or not self.estimators:
             raise ConfigError(f"{where}: seeds, configs and estimators must not be empty")
         for label, spec in self.estimators.items():

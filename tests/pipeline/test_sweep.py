@@ -288,5 +288,5 @@ def test_spec_odometry_noise_model_is_checked(tmp_path):
     spec.write_text("world: tiny\nodometry_noise_model: per_step\n")
     assert load_sweep_spec(spec).odometry_noise_model == "per_step"
     spec.write_text("world: tiny\nodometry_noise_model: per-step\n")
-    with pytest.raises(ConfigError, match="odometry_noise_model must be density or per_step"):
+    with pytest.raises(ConfigError, match="noise_model must be one of density, per_step"):
         load_sweep_spec(spec)
