@@ -24,6 +24,24 @@ from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 log = logging.getLogger(__name__)
 
+
+def resolved_configs(frontend: str | None = None, frontend_overrides: dict | None = None, backend: str | None = None,
+                     backend_overrides: dict | None = None) -> dict:
+    """Digests of the configurations a job resolves from its preset names and overrides.  A job's
+    cache key holds them, so that a changed preset file or config default (not only a changed
+    name or override) is a new key, never a stale cached result."""
+    from aeromap_fg.backend.config import load_backend_config
+    from aeromap_fg.config import to_dict
+    from aeromap_fg.io.hashing import sha256_json
+    from aeromap_fg.stages.localize import frontend_config
+
+    out = {}
+    if frontend is not None:
+        out["frontend"] = sha256_json(to_dict(frontend_config(frontend, frontend_overrides)))[:16]
+    if backend is not None:
+        out["backend"] = sha256_json(to_dict(load_backend_config(backend, backend_overrides)))[:16]
+    return out
+
 #: single-frame methods of the paper's table: label -> front-end overrides
 SINGLE_FRAME_METHODS = {
     "homography (2D map)": {"pose_solver": "homography"},
@@ -156,6 +174,7 @@ def _stage1_jobs(config: PaperConfig, common: dict, name: str, flight: Path, sit
         if label == RETRIEVAL:
             return Job("aeromap_fg.pipeline.paper:retrieval_job", params, inputs=("site", "flight"), label=f"{name}/{label}{suffix}")
         params["overrides"] = {**config.frontend_overrides, **SINGLE_FRAME_METHODS[label]}
+        params["resolved"] = resolved_configs(frontend=config.frontend, frontend_overrides=params["overrides"])
         return Job("aeromap_fg.pipeline.paper:localize_job", params, inputs=("site", "flight"), label=f"{name}/{label}{suffix}")
 
     jobs = [job(label, config.single_frame_every) for label in [*SINGLE_FRAME_METHODS, RETRIEVAL]]
@@ -203,7 +222,7 @@ def run_paper_tables(config: PaperConfig, out_dir: str | Path, scheduler: str | 
         specs.append(("ours + iSAM2", "isam2", ours, "ref-odom", None))
         for label, estimator, meas, odo, overrides in specs:
             params = {**base, "label": label, "estimator": estimator, "measurements": meas, "odometry": odo,
-                      "overrides": overrides}
+                      "overrides": overrides, "resolved": resolved_configs(backend=config.backend, backend_overrides=overrides)}
             inputs = ("gt", "measurements") + (("flight",) if odo == "orb-vo" else ())
             stage2.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=inputs, label=f"{name}/{label}"))
     s2 = run_sweep(stage2, cache, scheduler=scheduler, workers=workers, progress=progress)
@@ -400,7 +419,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
                   {"site": str(site), "flight": str(flight), "estimator": config.loop_estimator, "label": loop_label,
                    "backend": config.backend, "frontend": config.frontend, "overrides": dict(config.frontend_overrides),
                    "odometry_seed": config.odometry_seed, "odometry_noise_model": config.odometry_noise_model,
-                   "latency_s": config.latency_s, "every": config.every},
+                   "latency_s": config.latency_s, "every": config.every,
+                   "resolved": resolved_configs(config.frontend, config.frontend_overrides, config.backend)},
                   inputs=("site", "flight"), label=f"{name}/{loop_label}")
               for name, flight, site in flights]
     s1 = run_sweep(stage1, cache, scheduler=scheduler, workers=workers, progress=progress)
@@ -419,7 +439,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
             specs.append(("ours + iSAM2", "isam2", meas, None))
         for label, estimator, m, overrides in specs:
             stage2.append(Job("aeromap_fg.pipeline.paper:fuse_job",
-                              {**base, "label": label, "estimator": estimator, "measurements": m, "overrides": overrides},
+                              {**base, "label": label, "estimator": estimator, "measurements": m, "overrides": overrides,
+                               "resolved": resolved_configs(backend=config.backend, backend_overrides=overrides)},
                               inputs=("gt", "measurements"), label=f"{name}/{label}"))
     s2 = run_sweep(stage2, cache, scheduler=scheduler, workers=workers, progress=progress)
     _raise_failures(s2)

@@ -22,6 +22,7 @@ from aeromap_fg.io.files import slug
 from aeromap_fg.io.outdir import atomic_output_dir
 from aeromap_fg.io.rundir import copy_run_dir
 from aeromap_fg.odometry.ref_odom import check_noise_model
+from aeromap_fg.pipeline.paper import resolved_configs
 from aeromap_fg.pipeline.sweep import Job, run_sweep
 
 
@@ -103,7 +104,9 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
     localize = [Job("aeromap_fg.pipeline.paper:localize_job",
                     {"site": str(site), "flight": str(flight), "frontend": spec.frontend, "overrides": spec.frontend_overrides,
                      "prior_sigma_m": spec.prior_sigma_m, "heading_sigma_deg": spec.heading_sigma_deg, "seed": spec.world_seed,
-                     "every": spec.every, "latency": spec.latency}, inputs=("site", "flight"), label=name)
+                     "every": spec.every, "latency": spec.latency,
+                     "resolved": resolved_configs(frontend=spec.frontend, frontend_overrides=spec.frontend_overrides)},
+                    inputs=("site", "flight"), label=name)
                 for name, flight, site in flights if name not in spec.measurements]
     s1 = run_sweep(localize, cache, scheduler=scheduler, workers=workers, progress=progress)
     s1.raise_failures()
@@ -123,7 +126,8 @@ def run_sweep_spec(spec: SweepSpec, out_dir: str | Path, scheduler: str | None =
                               "odometry_seed": int(seed), "label": f"{label} [{config_label}]",
                               # in the job's key: a cache made with the other noise model is never reused
                               "odometry_noise_model": spec.odometry_noise_model,
-                              "estimator": est["estimator"], "measurements": str(csv)}
+                              "estimator": est["estimator"], "measurements": str(csv),
+                              "resolved": resolved_configs(backend=config.get("preset", "paper"), backend_overrides=overrides)}
                     fuse.append(Job("aeromap_fg.pipeline.paper:fuse_job", params, inputs=("gt", "measurements"),
                                     label=f"{name}/{config_label}/seed{seed}/{label}"))
     s2 = run_sweep(fuse, cache, scheduler=scheduler, workers=workers, progress=progress)

@@ -290,3 +290,22 @@ def test_spec_odometry_noise_model_is_checked(tmp_path):
     spec.write_text("world: tiny\nodometry_noise_model: per-step\n")
     with pytest.raises(ConfigError, match="noise_model must be one of density, per_step"):
         load_sweep_spec(spec)
+
+
+def test_job_keys_follow_the_resolved_configs_not_only_preset_names(tmp_path):
+    """The same preset name with other contents (an edited preset, a changed default) is another
+    cache key: the paper and sweep jobs carry digests of the resolved configurations."""
+    from aeromap_fg.pipeline.paper import resolved_configs
+
+    front, back = tmp_path / "front.yaml", tmp_path / "back.yaml"
+    front.write_text("matcher: sift\n")
+    back.write_text("isam2: {causal_window_s: 60.0}\n")
+    a = resolved_configs(frontend=str(front), backend=str(back))
+    assert a == resolved_configs(frontend=str(front), backend=str(back))  # deterministic
+    assert a == resolved_configs(frontend=str(front), frontend_overrides={"matcher": "sift"}, backend=str(back))
+    front.write_text("matcher: sift\nmin_matches: 20\n")
+    back.write_text("isam2: {causal_window_s: null}\n")
+    b = resolved_configs(frontend=str(front), backend=str(back))
+    assert a["frontend"] != b["frontend"] and a["backend"] != b["backend"]
+    job = lambda r: Job("aeromap_fg.pipeline.paper:localize_job", {"frontend": str(front), "resolved": r})
+    assert job(a).key() != job(b).key()
