@@ -53,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
     parser.add_argument("--work", help="online: world, cache and runs directory (default: --out)")
     parser.add_argument("--world", help="online: use this already simulated world directory as it is (no simulation)")
+    parser.add_argument("--building-lift", choices=("drop", "dsm"), default="drop",
+                        help="front end: matches on buildings dropped (the paper) or lifted on the site's dsm.tif")
     parser.add_argument("--odometry-noise-model", choices=("density", "per_step"), default="density",
                         help="ref-odom's constant terms per sqrt(s) (default) or per step (the figures published before "
                              "December 2026)")
@@ -66,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
     sim = subset_sim_config(args.sim, n_flights=args.flights or 2) if args.quick else args.sim
     overrides = {k: v for k, v in (("matcher", args.matcher), ("adapter", args.adapter)) if v}
+    overrides.update(_lift(args))
     config = PaperConfig(sim=sim, every=args.every, single_frame_every=args.single_frame_every,
                          frontend_overrides=overrides, lags_s=tuple(float(x) for x in args.lags.split(",") if x),
                          vo=not args.no_vo, max_flights=None if args.quick else args.flights,
@@ -86,6 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _lift(args) -> dict:
+    """The front-end override of ``--building-lift`` (none for the default, so that earlier job keys hold)."""
+    return {"building_lift": args.building_lift} if args.building_lift != "drop" else {}
+
+
 def main_online(args) -> int:
     """``--online``: the loop's rows, per-flight lost time, and the offline rows beside them."""
     from aeromap_fg.errors import AeromapError
@@ -97,7 +105,7 @@ def main_online(args) -> int:
         print(f"paper_tables: error: --latency must be seconds or 'measured', not {args.latency!r}", file=sys.stderr)
         return 1
     sim = subset_sim_config(args.sim, n_flights=args.flights, max_length_m=None) if args.flights else args.sim
-    overrides = {"matcher": args.matcher or "sift", **({"adapter": args.adapter} if args.adapter else {})}
+    overrides = {"matcher": args.matcher or "sift", **({"adapter": args.adapter} if args.adapter else {}), **_lift(args)}
     lags = tuple(float(x) for x in args.lags.split(",") if x) if args.lags != "1,5,20" else (5.0,)
     config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags,
                                world=args.world, max_flights=args.flights if args.world else None,
