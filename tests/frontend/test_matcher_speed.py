@@ -53,8 +53,8 @@ def test_sift_keypoint_budget_is_a_hard_cap(naip_2015):
     view, tile, M = warped_pair(naip_2015, 30.0, 1.0)
     for budget in (50, 300):
         m = make_matcher("sift", max_keypoints=budget)
-        points, desc = m._features(tile)
-        assert len(points) == len(desc) == budget  # the NAIP crop has far more than 300
+        f = m.features(tile)
+        assert len(f.points) == len(f.descriptors) == budget  # the NAIP crop has far more than 300
         assert len(m.match(view, tile)) <= budget
     matches = make_matcher("sift", max_keypoints=1000).match(view, tile)
     assert len(matches) >= 40 and correct_fraction(matches, M) > 0.8

@@ -66,11 +66,6 @@ class SiftMatcher(Matcher):
         """RootSIFT keypoints (at most ``max_keypoints``, the strongest) with their responses."""
         return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints, self.num_threads)
 
-    def _features(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(points, descriptors): the former private form of ``features``, which tests still call."""
-        f = self.features(rgb)
-        return f.points, f.descriptors
-
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
         return self.match_features(self.uav_cache.get(uav_rgb, self.features), self.features(tile_rgb))
 
