@@ -109,3 +109,9 @@ def test_after_finish_the_estimator_is_a_whole_tree_one():
     T, P = est._predict(k)  # splits the segment a-b of the final solver
     assert est._keys[3] == k and est.factor_graph()[0].size() == size + 1
     assert np.linalg.norm(T[:3, 3] - gt.poses[k][:3, 3]) < 10.0 and np.all(np.linalg.eigvalsh(P) > 0)
+
+
+def test_the_windowed_graph_before_finish_is_a_clear_error():
+    est = make_estimator("isam2", as_config(_window(10.0)))
+    with pytest.raises(RuntimeError, match="call it first"):
+        est.factor_graph()

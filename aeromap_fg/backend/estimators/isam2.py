@@ -156,6 +156,8 @@ class Isam2Smoother(GraphSmoother):
     def factor_graph(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         """The graph iSAM2 holds (removed factors left out) and its linearisation point
         (windowed: the whole flight's, after ``finish``)."""
+        if getattr(self, "_isam", None) is None:  # not yet started, or the window not yet handed over
+            raise RuntimeError("isam2: no graph yet (the windowed pass hands its whole graph to iSAM2 at finish(): call it first)")
         factors = self._isam.getFactorsUnsafe()
         g = gtsam.NonlinearFactorGraph()
         for i in range(factors.size()):

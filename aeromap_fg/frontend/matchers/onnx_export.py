@@ -12,9 +12,9 @@ Exported: XFeat's detector, its backbone and the dense steps after it (image, de
 threshold -> L2-normalised dense descriptors, the full-resolution keypoint heatmap, the
 reliability map and the 5 x 5 non-maximum-suppression mask), with dynamic height and width;
 only the selection of the surviving pixels, their top-k and the sampling stay outside.
-LighterGlue / LightGlue and ALIKED are not exported: an ONNX LighterGlue at fixed depth ran
-at about twice the CPU time of kornia's at fixed depth, and its pruning and early stopping
-halve that again (``results/frontend_timing/fast_learned/README.md``); ALIKED's
+LighterGlue / LightGlue and ALIKED are not exported: an ONNX LighterGlue was slower than
+kornia's, with or without its pruning and early stopping (measured in
+``results/frontend_timing/fast_learned/README.md``); ALIKED's
 ``deform_conv2d`` has no ONNX symbolic in torch's TorchScript exporter.
 """
 
