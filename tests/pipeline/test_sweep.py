@@ -148,7 +148,11 @@ def sleep_job(params: dict, out_dir: Path) -> dict:
     import os
     import time
 
-    (Path(params["dir"]) / f"started-{params['x']}").write_text(str(os.getpid()))
+    # written aside and renamed: the test polls for the name and must never read a half-written file
+    final = Path(params["dir"]) / f"started-{params['x']}"
+    partial = final.with_name(f".partial-{params['x']}")
+    partial.write_text(str(os.getpid()))
+    os.replace(partial, final)
     time.sleep(params["sleep"])
     return {}
 
