@@ -14,7 +14,8 @@ DEFAULT_POSE_SOLVER = "dem-pnp"
 #: keys whose value is one of a fixed set
 _CHOICES = {"antialias": ANTIALIAS, "normalise": NORMALISE, "pnp_solver": SOLVERS,
             "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse"),
-            "map_feature_cache": ("off", "memory", "disk"), "building_lift": ("drop", "dsm")}
+            "map_feature_cache": ("off", "memory", "disk"), "building_lift": ("drop", "dsm"),
+            "vegetation_lift": ("drop", "dsm")}
 #: keys that must be finite and > 0
 _POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m", "clahe_clip")
 #: (low, high) key pairs of a range
@@ -59,6 +60,10 @@ class LocalizerConfig:
     building_lift: str = "drop"
     vegetation_mask: bool = True  # also drop matches on the site's vegetation layer (tree crowns)
     vegetation_dilate_m: float = 1.0
+    # what becomes of the matches inside the vegetation mask: drop (a bare-earth DEM lifts a crown
+    # to the ground) or dsm (lift them on dsm.tif along the line of sight, as building_lift: dsm
+    # does roofs; docs/online_frontend.md); dsm needs vegetation_mask
+    vegetation_lift: str = "drop"
     osm_dilate_m: float = 2.0  # grow the mask by this much (OSM misregistration, facades)
     # sweep the mask along the orthophoto's building lean (site.yaml satellite_view) for roofs
     # up to this height (0 = footprints only; a site without satellite_view has no lean); off by
@@ -145,6 +150,9 @@ class LocalizerConfig:
                 raise ConfigError(f"frontend.{name} must be one of {', '.join(allowed)}; got {getattr(self, name)!r}")
         if self.building_lift == "dsm" and not self.osm_mask:
             raise ConfigError("frontend.building_lift: dsm lifts the matches inside the building mask: it needs osm_mask: true")
+        if self.vegetation_lift == "dsm" and not self.vegetation_mask:
+            raise ConfigError("frontend.vegetation_lift: dsm lifts the matches inside the vegetation mask: it needs "
+                              "vegetation_mask: true")
         self._resolve_pose_solver()
         if not (0.05 <= self.match_scale <= 2.0):
             raise ConfigError(f"frontend.match_scale must be in [0.05, 2], got {self.match_scale}")
