@@ -90,6 +90,13 @@ class LocalizerConfig:
     # weakly everywhere.  36 = max_search_tiles x (1 + 3 turns), i.e. no cap with the defaults;
     # a lower cap trades found frames for latency (measured: docs/architecture.md, front end)
     max_registrations: int = 36
+    # a matcher with features apart from images (xfeat-lighterglue, sift): when the prior's own
+    # hypothesis (centre tile, no turn) registers weakly, every other (search tile, yaw turn) is
+    # scored by a cheap match (the matchers' screen_matches: mutual nearest neighbours of the
+    # screen_keypoints strongest features, kept by one similarity) and only the best
+    # screen_registrations are registered in full; 0 = no screening, every hypothesis in turn
+    screen_registrations: int = 0
+    screen_keypoints: int = 512
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
@@ -187,6 +194,9 @@ class LocalizerConfig:
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
         if self.map_feature_chunk_px < 64:
             raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
+        if self.screen_registrations < 0 or self.screen_keypoints < 8:
+            raise ConfigError(f"frontend: screen_registrations >= 0 and screen_keypoints >= 8, got "
+                              f"{self.screen_registrations}, {self.screen_keypoints}")
         if self.max_search_tiles < 1 or self.max_registrations < 1 or self.min_match_image_px < 16 \
                 or not (0 <= self.min_footprint_on_map <= 1):
             raise ConfigError("frontend: max_search_tiles >= 1, max_registrations >= 1, min_match_image_px >= 16, "
