@@ -8,10 +8,11 @@ off-nadir orthophoto, whose roofs are displaced off their footprints away from t
 sensor), then the rest are lifted on the DEM and those on nodata are dropped.
 
 Where the site has a surface model (``dsm.tif``), :class:`SurfaceLift` can lift the
-building matches onto it instead of dropping them (an option; the drop rule stays the
-default).  In an off-nadir orthophoto a map pixel shows the first surface met by the
-satellite's line of sight through the pixel's bare-earth point, so the match is lifted
-to where that line meets the DSM, not to the DSM straight above the pixel.
+building matches, the vegetation matches, or both onto it instead of dropping them (options;
+the drop rule stays the default).  In an off-nadir orthophoto a map pixel shows the first
+surface met by the satellite's line of sight through the pixel's bare-earth point, so the
+match is lifted to where that line meets the DSM, not to the DSM straight above the pixel.
+A tree crown leans in the map as a roof does, and a first-return DSM holds its top.
 """
 
 from __future__ import annotations
@@ -35,7 +36,11 @@ class LiftResult:
     n_building: int  # dropped by the building mask
     n_nodata: int  # dropped on DEM nodata / outside the map
     n_vegetation: int = 0  # dropped by the vegetation mask (and not by the building mask)
-    n_surface: int = 0  # building matches lifted on the surface model instead of dropped
+    n_surface: int = 0  # building and vegetation matches lifted on the surface model instead of dropped
+
+
+#: the mask layers whose matches a surface model can lift (``lift_matches(surface_layers=...)``)
+SURFACE_LAYERS = ("buildings", "vegetation")
 
 
 def lean_px(satellite_view: dict | None, height_m: float, gsd_m: float) -> tuple[float, float]:
@@ -155,25 +160,32 @@ class SurfaceLift:
 
 
 def lift_matches(site, map_uv: np.ndarray, building_mask: BuildingMask | None, vegetation_mask: BuildingMask | None = None,
-                 surface: SurfaceLift | None = None) -> LiftResult:
+                 surface: SurfaceLift | None = None, surface_layers: tuple[str, ...] = ("buildings",)) -> LiftResult:
     """Drop matches in buildings and vegetation (when masks are given), lift the rest on the
     DEM, drop NaN.  Tree crowns are to a bare-earth DEM what roofs are: points metres above it.
 
-    ``surface``: lift the building matches on the surface model instead of dropping them
-    (vegetation is still dropped: crowns move and a DSM of them is not the crown in the map).
-    ``map_uv`` are full-map pixels (N, 2) of the tile side of the matches.
+    ``surface``: lift the matches of the mask layers named in ``surface_layers`` (of
+    :data:`SURFACE_LAYERS`) on the surface model instead of dropping them; a match in both
+    masks counts as a building match.  ``map_uv`` are full-map pixels (N, 2) of the tile side
+    of the matches.
     """
+    unknown = set(surface_layers) - set(SURFACE_LAYERS)
+    if unknown:
+        raise ValueError(f"surface_layers: unknown layer(s) {sorted(unknown)}; known: {', '.join(SURFACE_LAYERS)}")
     uv = np.asarray(map_uv, np.float64).reshape(-1, 2)
     n = len(uv)
     in_building = building_mask(uv) if building_mask is not None else np.zeros(n, bool)
     in_vegetation = (vegetation_mask(uv) & ~in_building) if vegetation_mask is not None else np.zeros(n, bool)
     points = site.lift_pixels(uv[:, 0], uv[:, 1]).reshape(-1, 3)
     on_surface = np.zeros(n, bool)
-    if surface is not None and in_building.any():
-        points[in_building] = surface(uv[in_building])
-        on_surface = in_building
+    if surface is not None:
+        for layer, inside in (("buildings", in_building), ("vegetation", in_vegetation)):
+            if layer in surface_layers:
+                on_surface |= inside
+        if on_surface.any():
+            points[on_surface] = surface(uv[on_surface])
     finite = np.all(np.isfinite(points), axis=1)
-    dropped = (in_building & ~on_surface) | in_vegetation
+    dropped = (in_building | in_vegetation) & ~on_surface
     keep = ~dropped & finite
     return LiftResult(
         points_world=points[keep],
@@ -181,6 +193,6 @@ def lift_matches(site, map_uv: np.ndarray, building_mask: BuildingMask | None, v
         n_in=n,
         n_building=int((in_building & ~on_surface).sum()),
         n_nodata=int((~dropped & ~finite).sum()),
-        n_vegetation=int(in_vegetation.sum()),
+        n_vegetation=int((in_vegetation & ~on_surface).sum()),
         n_surface=int((on_surface & finite).sum()),
     )

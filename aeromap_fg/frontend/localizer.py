@@ -20,6 +20,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from aeromap_fg.frontend.config import LocalizerConfig
@@ -27,7 +28,6 @@ from aeromap_fg.frontend.covariance import camera_to_body_covariance
 from aeromap_fg.frontend.lifting import BuildingMask, SurfaceLift, lean_px
 from aeromap_fg.frontend.map_features import MapFeatureCache, default_cache_dir
 from aeromap_fg.frontend.matchers import Matcher, Matches, make_matcher
-from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.photometric import normalise_pair, psf_sigma_px, resize_for_matching
 from aeromap_fg.frontend.pnp import PnPSettings
 from aeromap_fg.frontend.rectification import (  # noqa: F401  (re-exported)
@@ -88,6 +88,58 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
     return tried
 
 
+def split_turn(offset_deg: float) -> tuple[float, int]:
+    """A yaw-check offset as (the tile's extra yaw in rad, quarter turns of the UAV frame): a
+    multiple of 90 deg turns the frame (``np.rot90``, exact), so the square tile, which then
+    covers the same ground, is rendered and detected once per frame; any other turns the tile."""
+    q = float(offset_deg) / 90.0
+    if abs(q - round(q)) < 1e-9:
+        return 0.0, int(round(q)) % 4
+    return math.radians(float(offset_deg)), 0
+
+
+def turned(image: np.ndarray, turns: int) -> np.ndarray:
+    """``image`` turned clockwise by ``turns`` quarter turns: what a tile rendered at a heading
+    ``turns`` x 90 deg further clockwise shows turned back."""
+    return image if turns % 4 == 0 else np.ascontiguousarray(np.rot90(image, -turns))
+
+
+def unturn_points(points: np.ndarray, shape_hw: tuple, turns: int) -> np.ndarray:
+    """Pixel (u, v) in ``turned(image, turns)`` -> the same point in ``image`` of shape
+    ``shape_hw`` (pixel centres at integers)."""
+    p = np.asarray(points, np.float64).reshape(-1, 2)
+    heights = [shape_hw[0] if i % 2 == 0 else shape_hw[1] for i in range(turns % 4)]  # of each image before a turn
+    for h in reversed(heights):  # one clockwise turn maps (u, v) to (h - 1 - v, u)
+        p = np.stack([p[:, 1], (h - 1) - p[:, 0]], axis=1)
+    return p
+
+
+@dataclass(frozen=True)
+class MatchingFrame:
+    """A UAV frame at the matching resolution: the image, its factors back to full
+    resolution, the tile geometry and the registration extras that follow from them."""
+
+    image: np.ndarray
+    sx: float
+    sy: float
+    geometry: TileGeometry
+    extras: dict
+
+
+class SearchTile:
+    """One search tile of a frame: the rendered ``MapTile`` (None with cached map features),
+    its tile -> map pixel matrix, and its features, computed at the first request."""
+
+    def __init__(self, tile, tile_to_map: np.ndarray, compute_features) -> None:
+        self.tile, self.tile_to_map = tile, tile_to_map
+        self._compute, self._features = compute_features, None
+
+    def features(self):
+        if self._features is None:
+            self._features = self._compute()
+        return self._features
+
+
 class Localizer:
     """``localize(image, t_capture, gimbal_rpy_deg, prior_T_world_body, prior_cov=None) -> PoseMeasurement``."""
 
@@ -121,11 +173,12 @@ class Localizer:
             and getattr(self.matcher, "supports_features", False) and getattr(self.matcher, "rotation_invariant", False)
         cache_dir = (cfg.map_feature_dir or default_cache_dir()) if cfg.map_feature_cache == "disk" else None
         self.map_features = MapFeatureCache(site, self.matcher, cfg.map_feature_chunk_px, cache_dir=cache_dir) if use_cache else None
-        self._uav_features = LastImageCache()
-        # roofs lifted on the surface model instead of dropped (a site without dsm.tif: InputError)
-        surface = SurfaceLift(site) if cfg.building_lift == "dsm" else None
+        # roofs / crowns lifted on the surface model instead of dropped (a site without dsm.tif: InputError)
+        surface_layers = tuple(layer for layer, rule in (("buildings", cfg.building_lift), ("vegetation", cfg.vegetation_lift))
+                               if rule == "dsm")
+        surface = SurfaceLift(site) if surface_layers else None
         self.scene = SolverScene(site, self.K, self.dist, image_wh, building_mask, vegetation_mask, self._dem_median,
-                                 cfg.min_matches, pnp, surface)
+                                 cfg.min_matches, pnp, surface, surface_layers)
 
     @property
     def adapter(self):
@@ -179,72 +232,156 @@ class Localizer:
         """The tile's rectification (:meth:`Rectifier.rectify`)."""
         return self.rectifier.rectify(image, prior_T, agl_m, heading_rad, trust_heading)
 
-    # --- one registration: tile, matches, pose solver -----------------------------------------
-    def _register(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float,
-                  radius_m: float | None = None, gsd_m: float | None = None) -> "RegistrationAttempt":
-        """Match the tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` (footprint
-        ``width_m``, search half extent ``radius_m``) at ``gsd_m`` metres per pixel, and solve
-        the camera pose."""
+    # --- one registration: the frame at the matching resolution, a tile, matches, pose solver ----
+    def _matching_frame(self, image: np.ndarray, width_m: float, radius_m: float, gsd_m: float) -> "MatchingFrame":
+        """The UAV image resampled to the tiles' resolution (one per frame: every tile of a
+        layout has the same geometry), with the tile geometry and thresholds in ``extras``."""
+        cfg = self.config
+        uav_gsd = width_m / int(self.camera.width)
+        geo = tile_geometry(width_m, radius_m, int(self.camera.width), self.site.grid.gsd_m, cfg, gsd_m)
+        thr_uav = cfg.pnp_threshold_px * geo.gsd_m / uav_gsd  # matching pixels -> full-resolution UAV pixels
+        sigma = psf_sigma_px(uav_gsd, geo.gsd_m, self.site.grid.gsd_m, cfg.map_psf_sigma_px) if cfg.antialias == "psf" else 0.0
+        extras = dict(tile_size_m=geo.side_m, tile_px=geo.px, match_scale=geo.match_scale, match_gsd_m=geo.gsd_m,
+                      pnp_threshold_uav_px=thr_uav, psf_sigma_px=sigma)
+        if abs(geo.match_scale - 1.0) > 1e-3 or sigma > 0:
+            size = (max(16, round(image.shape[1] * geo.match_scale)), max(16, round(image.shape[0] * geo.match_scale)))
+            small = resize_for_matching(image, size, cfg.antialias, sigma)
+            return MatchingFrame(small, image.shape[1] / size[0], image.shape[0] / size[1], geo, extras)
+        return MatchingFrame(image, 1.0, 1.0, geo, extras)
+
+    def _tile(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float) -> "SearchTile":
+        """The tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` at the frame's
+        geometry; rendered (or, with cached map features, only placed) once per frame."""
+        side, px = frame.geometry.side_m, frame.geometry.px
+        if self.map_features is not None:  # the cached map features need no tile image, only its geometry
+            return SearchTile(None, self.site.grid.enu_to_pixel_matrix @ tile_to_ground_matrix((e0, n0), side, px, yaw),
+                              lambda: self.map_features.features_in((e0, n0), side, px, yaw, getattr(self.matcher, "max_keypoints", None)))
+        tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
+        return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image))
+
+    def _uses_features(self) -> bool:
+        """Match through ``features`` / ``match_features`` (a tile detected once per frame); a
+        normalisation depends on both images, so it needs ``match`` on the pair."""
+        return getattr(self.matcher, "supports_features", False) and self.config.normalise == "none"
+
+    def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turns: int) -> Matches:
+        """Matches of the frame turned by ``turns`` quarter turns against ``tile``, in
+        full-resolution UAV pixels and tile pixels."""
+        cfg = self.config
+        small = turned(frame.image, turns)
+        if self._uses_features():
+            matches = self.matcher.match_features(self.matcher.uav_features(small), tile.features())
+        else:
+            small, tile_image = normalise_pair(small, tile.tile.image, cfg.normalise, tile.tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
+            matches = self.matcher.match(small, tile_image)
+        kpts_uav = unturn_points(matches.kpts_uav, frame.image.shape[:2], turns)
+        # back to full-resolution pixel coordinates (pixel centres at integers)
+        matches = Matches((kpts_uav + 0.5) * [frame.sx, frame.sy] - 0.5, matches.kpts_tile, matches.confidence)
+        if len(matches) and tile.tile is not None:  # (cached features lie on the map by construction)
+            px = frame.geometry.px
+            kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
+            matches = matches.subset(tile.tile.valid_mask[kt[:, 1], kt[:, 0]])
+        return matches
+
+    def _register(self, frame: "MatchingFrame", tile: "SearchTile", turns: int = 0) -> "RegistrationAttempt":
+        """Match the frame (turned by ``turns`` quarter turns) against ``tile`` and solve the camera pose."""
         cfg = self.config
         extras = FrontendExtras(n_raw=0, n_masked=0)
+        extras.update(**frame.extras)
 
         def failed(reason: str) -> RegistrationAttempt:
             return RegistrationAttempt(reason, None, extras)
 
-        radius_m = cfg.prior_radius_m if radius_m is None else radius_m
-        uav_gsd = width_m / int(self.camera.width)
-        geo = tile_geometry(width_m, radius_m, int(self.camera.width), self.site.grid.gsd_m, cfg, gsd_m)
-        side, px, gsd_m, match_scale = geo.side_m, geo.px, geo.gsd_m, geo.match_scale  # the UAV image is resampled to the tile's GSD
-        cached = self.map_features is not None
-        # the cached map features need no tile image, only its geometry
-        tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw) if not cached else None
-        tile_to_map = self.site.grid.enu_to_pixel_matrix @ tile_to_ground_matrix((e0, n0), side, px, yaw) if cached else tile.tile_to_map
-        thr_uav = cfg.pnp_threshold_px * gsd_m / uav_gsd  # matching pixels -> full-resolution UAV pixels
-        extras.update(tile_size_m=side, tile_px=px, match_scale=match_scale, match_gsd_m=gsd_m, pnp_threshold_uav_px=thr_uav)
-
         tm = time.perf_counter()
-        sigma = psf_sigma_px(uav_gsd, gsd_m, self.site.grid.gsd_m, cfg.map_psf_sigma_px) if cfg.antialias == "psf" else 0.0
-        extras.psf_sigma_px = sigma
-        if abs(match_scale - 1.0) > 1e-3 or sigma > 0:
-            size = (max(16, round(image.shape[1] * match_scale)), max(16, round(image.shape[0] * match_scale)))
-            small = resize_for_matching(image, size, cfg.antialias, sigma)
-            sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
-        else:
-            small, sx, sy = image, 1.0, 1.0
-        resized = small is not image
-        if cached:
-            tile_features = self.map_features.features_in((e0, n0), side, px, yaw, getattr(self.matcher, "max_keypoints", None))
-            matches = self.matcher.match_features(self._uav_features.get(small, self.matcher.features), tile_features)
-        else:
-            small, tile_image = normalise_pair(small, tile.image, cfg.normalise, tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
-            matches = self.matcher.match(small, tile_image)
-        if resized:  # back to full-resolution pixel coordinates (pixel centres at integers)
-            matches = Matches((matches.kpts_uav + 0.5) * [sx, sy] - 0.5, matches.kpts_tile, matches.confidence)
-        if len(matches) and not cached:  # (cached features lie on the map by construction)
-            kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
-            matches = matches.subset(tile.valid_mask[kt[:, 1], kt[:, 0]])
+        matches = self._matches(frame, tile, turns)
         extras.ms_matching = 1000 * (time.perf_counter() - tm)
         extras.n_raw = len(matches)
         if len(matches) < cfg.min_matches:
             return failed("too_few_matches")
         if cfg.prefilter != "none":
             # in matching pixels, where the threshold is defined
-            v = verify((matches.kpts_uav + 0.5) / [sx, sy] - 0.5, matches.kpts_tile, cfg.prefilter, cfg.prefilter_threshold_px)
+            v = verify((matches.kpts_uav + 0.5) / [frame.sx, frame.sy] - 0.5, matches.kpts_tile, cfg.prefilter, cfg.prefilter_threshold_px)
             if not v.ok:
                 return failed("verification_failed")
             matches = matches.subset(v.inliers)
 
         tp = time.perf_counter()
         # one ground tolerance in both pixel units: UAV pixels for PnP, map pixels for a map homography
-        thr_map = cfg.pnp_threshold_px * gsd_m / self.site.grid.gsd_m
-        kpts_map = matches.kpts_tile @ tile_to_map[:2, :2].T + tile_to_map[:2, 2]
-        corr = Correspondences(matches.kpts_uav, kpts_map, thr_uav, thr_map)
+        thr_map = cfg.pnp_threshold_px * frame.geometry.gsd_m / self.site.grid.gsd_m
+        kpts_map = matches.kpts_tile @ tile.tile_to_map[:2, :2].T + tile.tile_to_map[:2, 2]
+        corr = Correspondences(matches.kpts_uav, kpts_map, frame.extras["pnp_threshold_uav_px"], thr_map)
         solved = self.pose_solver.solve(corr, self.scene)
         extras.n_masked = solved.n_masked
         if solved.n_vegetation is not None:
             extras.n_vegetation = solved.n_vegetation
         extras.ms_pnp = 1000 * (time.perf_counter() - tp)
         return RegistrationAttempt(solved.status, solved.result, extras)
+
+    def _screen_score(self, frame: "MatchingFrame", tile: "SearchTile", turns: int) -> int:
+        """A hypothesis's screening score: the matcher's cheap matches (``screen_matches``) that
+        one similarity transform explains within twice the PnP threshold (both images are at the
+        matching resolution and, for the right hypothesis, turned alike)."""
+        cfg = self.config
+        m = self.matcher.screen_matches(self.matcher.uav_features(turned(frame.image, turns)), tile.features(), cfg.screen_keypoints)
+        if len(m) < 3:
+            return 0
+        cv2.setRNGSeed(cfg.seed)
+        _, inliers = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC,
+                                                 ransacReprojThreshold=2.0 * cfg.pnp_threshold_px)
+        return 0 if inliers is None else int(inliers.sum())
+
+    def _search(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float, layout: "SearchLayout",
+                offsets: tuple, enough: int) -> tuple[list[tuple[float, "RegistrationAttempt"]], int, float]:
+        """The registrations of one frame over the layout's tiles and the yaw check's turns:
+        (every (offset, attempt) registered, tiles used, milliseconds spent screening).
+
+        Sequential (``screen_registrations`` 0): tile by tile, nearest first, each tried as it
+        is and turned until one is strong.  Screened: the prior's own hypothesis (centre tile,
+        no turn) is registered first; when weak, every other (tile, turn) is scored by
+        ``_screen_score`` and the best ``screen_registrations`` registered, until one is strong."""
+        cfg = self.config
+        frame = self._matching_frame(image, width_m, layout.half_extent_m, layout.gsd_m)
+        c, s = math.cos(yaw), math.sin(yaw)
+        centres = [(e0 + dx * c + dy * s, n0 - dx * s + dy * c) for dx, dy in layout.offsets_m]
+        tiles: dict[tuple, SearchTile] = {}
+
+        def register(i: int, offset: float) -> RegistrationAttempt:
+            tile_turn, turns = split_turn(offset)
+            key = (i, tile_turn)
+            if key not in tiles:
+                tiles[key] = self._tile(frame, *centres[i], yaw + tile_turn)
+            return self._register(frame, tiles[key], turns)
+
+        tried: list[tuple[float, RegistrationAttempt]] = []
+        screen = cfg.screen_registrations > 0 and self._uses_features()
+        if not screen:
+            for i in range(len(centres)):
+                if len(tried) >= cfg.max_registrations:
+                    break
+                turns = offsets[: cfg.max_registrations - len(tried) - 1]  # the tile itself is one registration
+                tried += yaw_check_attempts(lambda offset, i=i: register(i, offset), turns, lambda a: a.n_inliers, cfg.yaw_check_inliers)
+                if max(a.n_inliers for _, a in tried) >= enough:
+                    break
+            return tried, len({i for i, _ in tiles}), 0.0
+        tried.append((0.0, register(0, 0.0)))
+        if tried[0][1].n_inliers >= enough:
+            return tried, 1, 0.0
+        ts = time.perf_counter()
+        scored = []
+        for i in range(len(centres)):
+            for offset in (0.0, *offsets):
+                if (i, offset) == (0, 0.0):
+                    continue
+                tile_turn, turns = split_turn(offset)
+                if (i, tile_turn) not in tiles:
+                    tiles[(i, tile_turn)] = self._tile(frame, *centres[i], yaw + tile_turn)
+                scored.append((self._screen_score(frame, tiles[(i, tile_turn)], turns), -len(scored), i, offset))
+        ms_screen = 1000 * (time.perf_counter() - ts)
+        for _, _, i, offset in sorted(scored, reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - 1)]:
+            tried.append((offset, register(i, offset)))
+            if tried[-1][1].n_inliers >= enough:
+                break
+        return tried, len({i for i, _ in tiles}), ms_screen
 
     # --- the measurement ----------------------------------------------------------------------
     def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray,
@@ -307,26 +444,13 @@ class Localizer:
             gsd0 = self.map_features.level(gsd0)
         enough = cfg.yaw_check_inliers or 2 * cfg.min_inliers
 
-        tried: list[tuple[float, RegistrationAttempt]] = []
         # a square tile turned by a quarter turn covers the same ground, so one layout serves
         # every hypothesis; the prior's centre is tried first, then the other tiles nearest first
         layout = search_layout(width_m, search_extents_m(cov_en, yaw, cfg, width_m), gsd0, cfg)
-        c, s = math.cos(yaw), math.sin(yaw)
-        tiles_tried = 0
-        for dx, dy in layout.offsets_m:
-            if len(tried) >= cfg.max_registrations:
-                break
-            e, n = e0 + dx * c + dy * s, n0 - dx * s + dy * c
-            tiles_tried += 1
-            turns = offsets[: cfg.max_registrations - len(tried) - 1]  # the tile itself is one registration
-            tried += yaw_check_attempts(
-                lambda offset, e=e, n=n: self._register(image, e, n, width_m, yaw + math.radians(offset), layout.half_extent_m, layout.gsd_m),
-                turns, lambda a: a.n_inliers, cfg.yaw_check_inliers)
-            if max(a.n_inliers for _, a in tried) >= enough:
-                break
+        tried, tiles_tried, ms_screen = self._search(image, e0, n0, width_m, yaw, layout, offsets, enough)
         offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))
         # the stages' milliseconds over every attempt; the rest is the winner's
-        extras.ms_matching = sum(a.extras.ms_matching or 0.0 for _, a in tried)
+        extras.ms_matching = ms_screen + sum(a.extras.ms_matching or 0.0 for _, a in tried)
         extras.ms_pnp = sum(a.extras.ms_pnp or 0.0 for _, a in tried)
         extras.merge(best.extras, exclude=("ms_matching", "ms_pnp"))
         extras.update(yaw_hypotheses=len(tried), yaw_offset_deg=offset_used, search_mode=layout.mode, search_tiles=tiles_tried)

@@ -8,8 +8,9 @@ ground distance) and what the site and camera fix (:class:`SolverScene`), and re
 :class:`SolverOutcome`: a status, a :class:`~aeromap_fg.frontend.pnp.PnPResult` or None, and
 how many matches it kept.  Built-ins:
 
-* ``dem-pnp`` (default): matches on OSM buildings / vegetation dropped, the rest lifted on
-  the DEM, RANSAC-PnP + LM (the paper's method);
+* ``dem-pnp`` (default): matches on OSM buildings / vegetation dropped (or lifted on the
+  site's DSM: ``building_lift`` / ``vegetation_lift``), the rest lifted on the DEM,
+  RANSAC-PnP + LM (the paper's method);
 * ``homography``: the flat-map baseline (relief ignored), ``frontend.baselines.homography_pose``;
 * ``footprint-pnp``: the sparse DEM-PnP baseline on the four lifted footprint corners.
 
@@ -56,7 +57,8 @@ class SolverScene:
     dem_median: float  # flat-ground height (m) where a tile has no DEM value
     min_matches: int  # fewer matches left after the masks: no attempt
     pnp: PnPSettings  # solver, RANSAC budget, min inliers, sigma floor; its threshold is replaced per call
-    surface: SurfaceLift | None = None  # lift the building matches on the DSM instead of dropping them
+    surface: SurfaceLift | None = None  # lift the matches of surface_layers on the DSM instead of dropping them
+    surface_layers: tuple[str, ...] = ("buildings",)  # of frontend.lifting.SURFACE_LAYERS
 
 
 @dataclass(frozen=True)
@@ -88,7 +90,8 @@ class DemPnP(PoseSolver):
     """Dense DEM-PnP: mask buildings and vegetation, lift the rest on the DEM, RANSAC-PnP + LM."""
 
     def solve(self, matches: Correspondences, scene: SolverScene) -> SolverOutcome:
-        lifted = lift_matches(scene.site, matches.map_uv, scene.building_mask, scene.vegetation_mask, scene.surface)
+        lifted = lift_matches(scene.site, matches.map_uv, scene.building_mask, scene.vegetation_mask, scene.surface,
+                              scene.surface_layers)
         n_kept = int(lifted.keep.sum())
         if n_kept < scene.min_matches:
             return SolverOutcome(Status.TOO_FEW_MATCHES_AFTER_MASK.value, None, n_kept, lifted.n_vegetation)
