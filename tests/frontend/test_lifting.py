@@ -152,3 +152,55 @@ def test_surface_lift_needs_a_dsm_and_drops_its_nodata():
     res = lift_matches(site, np.array([map_uv_of(site, [-45.0, 0.0, 100.0]), map_uv_of(site, [0.0, 0.0, 120.0])]),
                        BuildingMask(np.ones((200, 200), bool)), surface=SurfaceLift(site))
     assert res.keep.tolist() == [False, True] and res.n_nodata == 1 and res.n_surface == 1
+
+
+# --- tree crowns on a surface model (vegetation_lift: dsm) -----------------------------------------
+def crown_site(view=VIEW):
+    """The box site plus a 15 m domed crown (radius 8 m, centre E, N = 30, -25) on the vegetation layer."""
+    site = box_site(view)
+    e, n = site.grid.pixel_to_enu(*np.meshgrid(np.arange(200), np.arange(200)))
+    d = np.hypot(e - 30.0, n + 25.0) / 8.0
+    crown = d < 1.0
+    site.dsm = np.where(crown, 100.0 + 5.0 + 10.0 * np.sqrt(np.clip(1.0 - d ** 2, 0.0, 1.0)), site.dsm).astype(np.float32)
+    site.vegetation = crown
+    return site
+
+
+def test_crown_matches_are_lifted_on_the_dsm_where_the_leaning_map_shows_them():
+    site = crown_site()
+    # the top, and a point on the sensor's side (south-south-west) of the crown
+    crown = np.array([[30.0, -25.0, 115.0], [29.0, -29.0, 105.0 + 10.0 * np.sqrt(1.0 - 17.0 / 64.0)]])
+    roof, ground = np.array([[5.0, 9.0, 120.0]]), np.array([[-30.0, -30.0, 100.0]])
+    uv = np.array([map_uv_of(site, X) for X in np.r_[crown, roof, ground]])
+    assert BuildingMask(site.vegetation)(uv[:2]).all()  # both lean 4.4-4.9 m, still within the crown's footprint
+    buildings = BuildingMask(site.buildings, lean_px=lean_px(site.satellite_view, 25.0, 0.5))
+    vegetation = BuildingMask(site.vegetation)
+    dropped = lift_matches(site, uv, buildings, vegetation, SurfaceLift(site))  # building_lift: dsm only
+    assert dropped.keep.tolist() == [False, False, True, True] and dropped.n_vegetation == 2 and dropped.n_surface == 1
+    both = lift_matches(site, uv, buildings, vegetation, SurfaceLift(site), ("buildings", "vegetation"))
+    assert both.keep.all() and both.n_vegetation == 0 and both.n_building == 0 and both.n_surface == 3
+    assert np.allclose(both.points_world, np.r_[crown, roof, ground], atol=0.3)
+    only = lift_matches(site, uv, buildings, vegetation, SurfaceLift(site), ("vegetation",))
+    assert only.keep.tolist() == [True, True, False, True] and only.n_building == 1 and only.n_vegetation == 0
+    # on the DEM, the crown's top would land 15 m low and 4.9 m off: the error the mask exists for
+    dem_point = site.lift_pixels(*uv[0])
+    assert abs(dem_point[2] - 100.0) < 1e-6 and np.hypot(*(dem_point[:2] - crown[0, :2])) > 4.5
+    with pytest.raises(ValueError, match="surface_layers"):
+        lift_matches(site, uv, buildings, vegetation, SurfaceLift(site), ("trees",))
+
+
+def test_localizer_lifts_crowns_on_the_dsm_only_when_asked(camera):
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.frontend.localizer import Localizer, LocalizerConfig
+
+    site = crown_site()
+    assert Localizer(site, camera, {"matcher": "sift"}).scene.surface is None
+    for config, layers in (({"vegetation_lift": "dsm"}, ("vegetation",)),
+                           ({"vegetation_lift": "dsm", "building_lift": "dsm"}, ("buildings", "vegetation")),
+                           ({"building_lift": "dsm"}, ("buildings",))):
+        scene = Localizer(site, camera, {"matcher": "sift", **config}).scene
+        assert isinstance(scene.surface, SurfaceLift) and scene.surface_layers == layers
+    with pytest.raises(InputError, match="dsm.tif"):
+        Localizer(box_site(with_dsm=False), camera, {"matcher": "sift", "vegetation_lift": "dsm"})
+    with pytest.raises(ConfigError, match="vegetation_mask"):
+        LocalizerConfig.from_mapping({"vegetation_lift": "dsm", "vegetation_mask": False})
