@@ -55,6 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--world", help="online: use this already simulated world directory as it is (no simulation)")
     parser.add_argument("--building-lift", choices=("drop", "dsm"), default="drop",
                         help="front end: matches on buildings dropped (the paper) or lifted on the site's dsm.tif")
+    parser.add_argument("--vegetation-lift", choices=("drop", "dsm"), default="drop",
+                        help="front end: matches on the vegetation layer (tree crowns) dropped (the paper) or lifted on "
+                             "the site's dsm.tif")
     parser.add_argument("--odometry-noise-model", choices=("density", "per_step"), default="density",
                         help="ref-odom's constant terms per sqrt(s) (default) or per step (the figures published before "
                              "December 2026)")
@@ -90,8 +93,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _lift(args) -> dict:
-    """The front-end override of ``--building-lift`` (none for the default, so that earlier job keys hold)."""
-    return {"building_lift": args.building_lift} if args.building_lift != "drop" else {}
+    """The front-end overrides of ``--building-lift`` / ``--vegetation-lift`` (none for the defaults, so that
+    earlier job keys hold)."""
+    return {k: v for k, v in (("building_lift", args.building_lift), ("vegetation_lift", args.vegetation_lift)) if v != "drop"}
 
 
 def main_online(args) -> int:

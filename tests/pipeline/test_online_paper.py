@@ -91,3 +91,16 @@ def test_the_odometry_noise_model_reaches_the_replays_and_their_record(tmp_path)
         ends[model] = np.linalg.norm(read_tum(out / "run" / "causal.tum").positions[-1] - gt.positions[-1])
     # 900 steps at 30 Hz: per step, beta drifts sqrt(30) times as far as the density model's
     assert ends["per_step"] > ends["density"]
+
+
+def test_the_lift_flags_become_front_end_overrides_only_off_their_default():
+    import argparse
+
+    from aeromap_fg.benchmarks.paper_tables import _lift
+    from aeromap_fg.frontend.config import LocalizerConfig
+
+    assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="drop")) == {}  # earlier job keys hold
+    both = _lift(argparse.Namespace(building_lift="dsm", vegetation_lift="dsm"))
+    assert both == {"building_lift": "dsm", "vegetation_lift": "dsm"}
+    assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="dsm")) == {"vegetation_lift": "dsm"}
+    assert LocalizerConfig.from_mapping(both).vegetation_lift == "dsm"
