@@ -97,6 +97,9 @@ class LocalizerConfig:
     # screen_registrations are registered in full; 0 = no screening, every hypothesis in turn
     screen_registrations: int = 0
     screen_keypoints: int = 512
+    # the screening's tiles and frame at this many times the matching GSD (>= 1): a tile's
+    # detection costs about its pixels, and a ranking needs less detail than a pose
+    screen_gsd_factor: float = 2.0
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
@@ -194,9 +197,10 @@ class LocalizerConfig:
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
         if self.map_feature_chunk_px < 64:
             raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
-        if self.screen_registrations < 0 or self.screen_keypoints < 8:
-            raise ConfigError(f"frontend: screen_registrations >= 0 and screen_keypoints >= 8, got "
-                              f"{self.screen_registrations}, {self.screen_keypoints}")
+        if self.screen_registrations < 0 or self.screen_keypoints < 8 or not (math.isfinite(self.screen_gsd_factor)
+                                                                              and self.screen_gsd_factor >= 1):
+            raise ConfigError(f"frontend: screen_registrations >= 0, screen_keypoints >= 8 and screen_gsd_factor >= 1, got "
+                              f"{self.screen_registrations}, {self.screen_keypoints}, {self.screen_gsd_factor}")
         if self.max_search_tiles < 1 or self.max_registrations < 1 or self.min_match_image_px < 16 \
                 or not (0 <= self.min_footprint_on_map <= 1):
             raise ConfigError("frontend: max_search_tiles >= 1, max_registrations >= 1, min_match_image_px >= 16, "
