@@ -171,6 +171,47 @@ class OdometryBlock:
         return True
 
 
+def _is_float_array(a) -> bool:
+    return isinstance(a, np.ndarray) and a.dtype == np.float64
+
+
+def valid_as_given(measurements: list[PoseMeasurement]) -> np.ndarray:
+    """Which measurements ``add_pose`` would accept unchanged, checked as arrays: status
+    ``ok``, finite capture time, a rotation within 1e-12 of orthonormal (det > 0, last row
+    [0 0 0 1]) and an exactly symmetric positive definite covariance.  The others are
+    for ``add_pose`` itself (it normalises them, or names what is wrong)."""
+    n = len(measurements)
+    ok = np.zeros(n, dtype=bool)
+    if n == 0:
+        return ok
+    try:
+        T = np.asarray([m.T_world_body for m in measurements], dtype=float)
+        C = np.asarray([m.cov_xi for m in measurements], dtype=float)
+    except (ValueError, TypeError):  # ragged or not numeric: one by one
+        return ok
+    if T.shape != (n, 4, 4) or C.shape != (n, 6, 6):
+        return ok
+    t = np.fromiter((m.t_capture for m in measurements), float, n)
+    ok = np.fromiter((m.status == "ok" and _is_float_array(m.T_world_body) and _is_float_array(m.cov_xi)
+                      for m in measurements), bool, n) & np.isfinite(t)
+    ok &= np.isfinite(T).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
+    T, C = np.where(ok[:, None, None], T, np.eye(4)), np.where(ok[:, None, None], C, np.eye(6))
+    R = T[:, :3, :3]
+    ok &= np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2)) < 1e-12
+    ok &= (np.abs(T[:, 3] - _LAST_ROW).max(axis=1) <= 1e-9) & (np.linalg.det(R) > 0)
+    ok &= (C == np.swapaxes(C, 1, 2)).all(axis=(1, 2))
+    # positive definite: Cholesky of the lot, or where that fails, one by one
+    try:
+        np.linalg.cholesky(np.where(ok[:, None, None], C, np.eye(6)))
+    except np.linalg.LinAlgError:
+        for i in np.flatnonzero(ok):
+            try:
+                np.linalg.cholesky(C[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
+    return ok
+
+
 class _Grow:
     """Append-only array with amortised O(1) growth (the odometry timeline is long)."""
 
@@ -392,7 +433,11 @@ class Estimator:
             raise InputError(f"{where}: non-finite capture time")
         T = _validate_pose(m.T_world_body, where)
         cov = _validate_cov(m.cov_xi, where)
-        m = PoseMeasurement(m.t_capture, T, cov, m.t_arrival, m.status, m.extras)
+        return self._add_valid_pose(PoseMeasurement(m.t_capture, T, cov, m.t_arrival, m.status, m.extras))
+
+    def _add_valid_pose(self, m: PoseMeasurement) -> bool:
+        """``add_pose`` of a measurement already checked (by ``add_pose``, or by
+        ``valid_as_given`` for one the checks would leave unchanged)."""
         self.counts["received"] += 1
         if m.t_capture > self.times[self.times.n - 1] + TIME_TOL:
             self.counts["deferred"] += 1

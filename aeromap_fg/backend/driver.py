@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
-from aeromap_fg.backend.base import TIME_TOL, Estimator, OdometryBlock
+from aeromap_fg.backend.base import TIME_TOL, Estimator, OdometryBlock, valid_as_given
 from aeromap_fg.backend.consistency import nees_summary
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.trajectory import Trajectory
@@ -126,6 +126,8 @@ def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) 
             else:
                 estimator.add_pose(measurements[i], where=f"measurement {i} (t_capture={measurements[i].t_capture})")
         return
+    # the measurements' checks as arrays too: those add_pose would take unchanged skip them
+    as_given = valid_as_given(measurements)
     t_from, t_to = block.t_from, block.t_to
     # validate the whole run once (as arrays); each block then only checks that it continues
     checked = block.valid(float(t_from[0]))
@@ -151,7 +153,10 @@ def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) 
             continue
         i = int(idx[e])
         m = measurements[i]
-        estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
+        if as_given[i]:
+            estimator._add_valid_pose(m)
+        else:
+            estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
         e += 1
         bar.update(1)
     bar.close()

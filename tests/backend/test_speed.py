@@ -173,3 +173,43 @@ def test_nees_at_epoch_times_interpolates_between_samples():
     at_epoch = nees_summary(half + base, res.causal.poses[idx], P, shifted)
     for key in ("anees", "anees_position", "nees_median"):
         assert abs(at_epoch[key] - at_zero[key]) < 1e-3 * abs(at_zero[key]), key
+
+
+def test_measurements_checked_as_arrays_give_what_add_pose_one_by_one_gives():
+    """The driver's array check lets through only what ``add_pose`` would take unchanged;
+    the rest (a rotation 1e-9 off orthonormal, a covariance asymmetric by rounding, a
+    non-finite one) still goes through ``add_pose``, which normalises or refuses it."""
+    import dataclasses
+
+    from aeromap_fg.backend.base import valid_as_given
+    from aeromap_fg.errors import InputError
+    from aeromap_fg.lie import exp_se3
+
+    gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0), outliers=0.1)
+    meas = list(meas)
+    bent = meas[3].T_world_body.copy()
+    bent[:3, :3] = bent[:3, :3] @ (np.eye(3) + 1e-9 * np.array([[0, 1, 0], [0, 0, 0], [0, 0, 0]]))
+    asym = meas[5].cov_xi.copy()
+    asym[3, 4] += 1e-12 * asym.max()  # within add_pose's tolerance: symmetrised there
+    meas[3] = dataclasses.replace(meas[3], T_world_body=bent)
+    meas[5] = dataclasses.replace(meas[5], cov_xi=asym)
+    meas[7] = dataclasses.replace(meas[7], T_world_body=meas[7].T_world_body @ exp_se3(np.r_[0.1, 0, 0, 0, 0, 0]))
+    ok = valid_as_given(meas)
+    assert not ok[3] and not ok[5] and ok[7] and ok.sum() == len(meas) - 2
+    est = make_estimator("fixed-lag")
+    est.initialize(Estimate(gt.timestamps[0], gt.poses[0]))
+    one_by_one = make_estimator("fixed-lag")
+    one_by_one.initialize(Estimate(gt.timestamps[0], gt.poses[0]))
+    for kind, i in [(k, i) for _, k, i in event_order(meas, steps)]:
+        if kind == 0:
+            one_by_one.add_odometry(steps[i])
+        else:
+            one_by_one.add_pose(meas[i])
+    res = fuse(meas, steps, make_estimator("fixed-lag"), Estimate(gt.timestamps[0], gt.poses[0]))
+    assert np.abs(res.causal.poses - one_by_one.trajectory("causal").poses).max() < 1e-9
+    keys = ("received", "accepted", "rejected", "deferred")
+    assert {k: res.stats[k] for k in keys} == {k: one_by_one.stats()[k] for k in keys}
+    bad = dataclasses.replace(meas[9], cov_xi=np.full((6, 6), np.nan))
+    assert not valid_as_given([bad])[0]
+    with pytest.raises(InputError, match="measurement 9 .*covariance must be a finite"):
+        fuse([*meas[:9], bad, *meas[10:]], steps, make_estimator("fixed-lag"), Estimate(gt.timestamps[0], gt.poses[0]))
