@@ -35,39 +35,44 @@ def prefix_products(U: np.ndarray) -> np.ndarray:
     return out
 
 
-def adjoints(T: np.ndarray) -> np.ndarray:
-    """Batched ``lie.adjoint``: (..., 4,4) -> (..., 6,6) for the [rot, trans] tangent."""
-    R, t = T[..., :3, :3], T[..., :3, 3]
-    A = np.zeros((*T.shape[:-2], 6, 6))
-    A[..., :3, :3] = R
-    A[..., 3:, 3:] = R
-    A[..., 3:, :3] = _skew(t) @ R
-    return A
-
-
 def adjoints_inv(T: np.ndarray) -> np.ndarray:
-    """Batched ``lie.adjoint_inv``: Ad(T^-1) for each pose of (..., 4,4)."""
-    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
-    t = T[..., :3, 3]
-    A = np.zeros((*T.shape[:-2], 6, 6))
-    A[..., :3, :3] = Rt
-    A[..., 3:, 3:] = Rt
-    A[..., 3:, :3] = -Rt @ _skew(t)
-    return A
+    """Batched ``lie.adjoint_inv``: Ad(T^-1) for each pose of (..., 4,4), [rot, trans] tangent."""
+    R = T[..., :3, :3]
+    B = _skew(T[..., :3, 3]) @ R
+    return _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), True)
 
 
-def _inverse_of_adjoint(A: np.ndarray) -> np.ndarray:
-    """``Ad(T)^-1 = Ad(T^-1)`` from ``Ad(T)`` itself: each 3x3 block transposed in place
-    (``[[R, 0], [t^ R, R]]`` -> ``[[R^T, 0], [-R^T t^, R^T]]``)."""
-    shape = A.shape
-    return np.swapaxes(A.reshape(*shape[:-2], 2, 3, 2, 3), -3, -1).reshape(shape)
+_SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
-    S = np.zeros((*v.shape[:-1], 3, 3))
-    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return S
+    """(..., 3) -> (..., 3, 3) cross-product matrices, in two array operations."""
+    return v[..., _SKEW_INDEX] * _SKEW_SIGN
+
+
+def _blocks(diag: np.ndarray, off: np.ndarray, lower: bool) -> np.ndarray:
+    """(..., 6, 6) ``[[d, 0], [o, d]]`` (``lower``) or ``[[d, o], [0, d]]``, contiguous."""
+    out = np.zeros((*diag.shape[:-2], 6, 6))
+    out[..., :3, :3] = diag
+    out[..., 3:, 3:] = diag
+    if lower:
+        out[..., 3:, :3] = off
+    else:
+        out[..., :3, 3:] = off
+    return out
+
+
+def _adjoint_set(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``Ad(T)``, ``Ad(T)^T``, ``Ad(T^-1)``, ``Ad(T^-1)^T`` of (..., 4,4), each contiguous.
+
+    With ``B = t^ R``: ``Ad(T) = [[R, 0], [B, R]]`` and ``Ad(T^-1) = [[R^T, 0], [B^T, R^T]]``
+    (since ``(R^T t)^ = R^T t^ R``), so all four are blocks of ``R`` and ``B``; built
+    contiguous because numpy's batched matmul is several times slower on a transposed view."""
+    R = T[..., :3, :3]
+    B = _skew(T[..., :3, 3]) @ R
+    Rt, Bt = np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2)
+    return _blocks(R, B, True), _blocks(Rt, Bt, False), _blocks(Rt, Bt, True), _blocks(R, B, False)
 
 
 def chain(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -79,20 +84,26 @@ def chain(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[n
     batch, m = U.shape[:-3], U.shape[-3]
     D = np.empty((*batch, m, 4, 4))
     C = np.empty((*batch, m, 6, 6))
-    D_prev = np.broadcast_to(np.eye(4), (*batch, 4, 4))
-    C_prev = np.zeros((*batch, 6, 6)) if C0 is None else np.asarray(C0, dtype=float)
+    D_prev = None  # identity
+    C_prev = None if C0 is None else np.asarray(C0, dtype=float)
     for s in range(0, m, BLOCK):
         e = min(m, s + BLOCK)
         Dl = prefix_products(U[..., s:e, :, :])  # local to the block's start
-        A = adjoints(Dl)
-        S = np.cumsum(A @ Q[..., s:e, :, :] @ np.swapaxes(A, -1, -2), axis=-3)
-        S += C_prev[..., None, :, :]
-        Ai = _inverse_of_adjoint(A)
-        Cb = Ai @ S @ np.swapaxes(Ai, -1, -2)
+        A, At, Ai, Ait = _adjoint_set(Dl)
+        S = _cumsum(A @ Q[..., s:e, :, :] @ At)
+        if C_prev is not None:
+            S += C_prev[..., None, :, :]
+        Cb = Ai @ S @ Ait
         C[..., s:e, :, :] = 0.5 * (Cb + np.swapaxes(Cb, -1, -2))
-        D[..., s:e, :, :] = D_prev[..., None, :, :] @ Dl
+        D[..., s:e, :, :] = Dl if D_prev is None else D_prev[..., None, :, :] @ Dl
         D_prev, C_prev = D[..., e - 1, :, :], C[..., e - 1, :, :]
     return D, C
+
+
+def _cumsum(G: np.ndarray) -> np.ndarray:
+    """Cumulative sum along the chain axis of (..., m, 6, 6) (flattened: faster in numpy)."""
+    shape = G.shape
+    return np.cumsum(G.reshape(*shape[:-2], 36), axis=-2).reshape(shape)
 
 
 def compose(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
