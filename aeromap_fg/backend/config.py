@@ -120,6 +120,10 @@ class FixedLagConfig:
     method: str = "incremental"
     relinearize_threshold: float = 0.01
     relinearize_skip: int = 1
+    #: how often (s of flight) a key's marginal is kept as it leaves the window, for the
+    #: smoothed output's covariances (NEES, ``smoothed_cov.csv``); each is a GTSAM marginal
+    #: (docs/backend_speed.md).  0 = every key
+    smoothed_cov_record_s: float = 10.0
 
 
 @dataclass
@@ -208,8 +212,10 @@ class BackendConfig:
                               "window_s > min_span_s, agree_chi2 > 0, agree_odometry_scale >= 1 and agree_max_sigma_m > 0 required")
         if self.measurement.cov_scale <= 0 or self.measurement.floor_pos_m < 0 or self.measurement.floor_rot_deg < 0:
             raise ConfigError("measurement: cov_scale > 0 and non-negative floors required")
-        if self.fixed_lag.lag_s < 0 or self.keyframe_interval_s < 0 or self.ekf.buffer_s <= 0:
-            raise ConfigError("lag_s >= 0, keyframe_interval_s >= 0 and ekf.buffer_s > 0 required")
+        if self.fixed_lag.lag_s < 0 or self.keyframe_interval_s < 0 or self.ekf.buffer_s <= 0 \
+                or self.fixed_lag.smoothed_cov_record_s < 0:
+            raise ConfigError("lag_s >= 0, keyframe_interval_s >= 0, fixed_lag.smoothed_cov_record_s >= 0 "
+                              "and ekf.buffer_s > 0 required")
         return self
 
 

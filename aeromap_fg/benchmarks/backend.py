@@ -5,7 +5,8 @@ pose measurements at 1 Hz (3 m / 1 deg, 5% gross outliers) arriving 0.2-1.0 s la
 The simulated inputs are made once and cached as arrays (``--cache``); each estimator
 then runs in its own process that reads them (the "inputs" time), replays them
 (per-update times are CPU time, ``time.process_time``; the totals both wall and CPU)
-and writes its outputs (the "outputs" time).  Reports per-update p50 / p95 / max (pose
+and writes its outputs as ``aeromap-fg fuse`` does, a run directory (the "outputs"
+time; into a scratch directory).  Reports per-update p50 / p95 / max (pose
 updates) and odometry-step means, the cost of the last tenth of the flight against the
 first tenth, peak memory, the error and consistency (ANEES) of the outputs, and with
 ``--compare-dir`` the position difference to an earlier run's outputs.
@@ -25,6 +26,7 @@ import os
 import platform
 import queue
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -95,6 +97,7 @@ def _tenths(samples: np.ndarray) -> dict:
 def _worker(name: str, args, inputs: Path, out: queue.Queue) -> None:
     from aeromap_fg.backend import fuse, make_estimator
     from aeromap_fg.config import merge
+    from aeromap_fg.io.rundir import write_run_files
     from aeromap_fg.types import Estimate
 
     t_in, c_in = time.perf_counter(), time.process_time()
@@ -114,12 +117,17 @@ def _worker(name: str, args, inputs: Path, out: queue.Queue) -> None:
     ec = np.linalg.norm(res.causal.positions - gt.positions, axis=1)
     es = np.linalg.norm(res.smoothed.positions - gt.positions, axis=1)
     s = res.stats
-    t_out, c_out = time.perf_counter(), time.process_time()
-    if args.save_dir:
+    # the outputs as ``aeromap-fg fuse`` writes them (a run directory: both TUM trajectories,
+    # stats.json, config.yaml, the covariance CSVs, run.json), into a scratch directory
+    with tempfile.TemporaryDirectory(prefix=f"backend_bench_{name}_") as run_dir:
+        t_out, c_out = time.perf_counter(), time.process_time()
+        write_run_files(run_dir, label=name, result=res, config=est.config, inputs={}, estimator=est)
+        output_s, output_cpu = time.perf_counter() - t_out, time.process_time() - c_out
+        output_files = {p.name: p.stat().st_size for p in Path(run_dir).iterdir()}
+    if args.save_dir:  # the poses for --compare-dir of a later run (not part of the timed outputs)
         d = Path(args.save_dir)
         d.mkdir(parents=True, exist_ok=True)
         np.savez(d / f"{name}.npz", t=res.causal.timestamps, causal=res.causal.poses, smoothed=res.smoothed.poses)
-    output_s, output_cpu = time.perf_counter() - t_out, time.process_time() - c_out
     diff = None
     if args.compare_dir and (Path(args.compare_dir) / f"{name}.npz").exists():
         ref = np.load(Path(args.compare_dir) / f"{name}.npz")
@@ -129,7 +137,7 @@ def _worker(name: str, args, inputs: Path, out: queue.Queue) -> None:
             diff[k] = {"mean_m": float(dd.mean()), "max_m": float(dd.max())}
     out.put({
         "estimator": name, "total_s": wall, "cpu_s": cpu, "inputs_s": inputs_s, "inputs_cpu_s": inputs_cpu,
-        "output_s": output_s, "output_cpu_s": output_cpu,
+        "output_s": output_s, "output_cpu_s": output_cpu, "output_files": output_files,
         "diff_to_reference": diff, "n_odometry": len(steps), "n_measurements": len(meas),
         "accepted": s["accepted"], "rejected": s["rejected"], "dropped_late": s["dropped_late"],
         "reanchors": s["reanchors"], "keys": s.get("keys"), "solver_updates": s.get("solver_updates"),

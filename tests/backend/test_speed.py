@@ -213,3 +213,14 @@ def test_measurements_checked_as_arrays_give_what_add_pose_one_by_one_gives():
     assert not valid_as_given([bad])[0]
     with pytest.raises(InputError, match="measurement 9 .*covariance must be a finite"):
         fuse([*meas[:9], bad, *meas[10:]], steps, make_estimator("fixed-lag"), Estimate(gt.timestamps[0], gt.poses[0]))
+
+
+def test_fixed_lag_keeps_a_leaving_keys_marginal_every_smoothed_cov_record_s():
+    gt, steps, meas = scenario(duration_s=60.0, delay=(0.2, 1.0))
+    every, _ = run("fixed-lag", gt, steps, meas, {"fixed_lag": {"smoothed_cov_record_s": 0.0}})
+    sampled, _ = run("fixed-lag", gt, steps, meas, {"fixed_lag": {"smoothed_cov_record_s": 10.0}})
+    (t_all, P_all), (t, P) = every.smoothed_covariances(), sampled.smoothed_covariances()
+    assert len(t_all) > 40 and 4 <= len(t) <= 6  # a key a second leaves the 5 s window; one kept per 10 s
+    assert np.diff(t).min() >= 10.0 - 1e-6
+    i = np.searchsorted(t_all, t)
+    assert np.array_equal(t_all[i], t) and np.abs(P_all[i] - P).max() <= 1e-12 * np.abs(P).max()

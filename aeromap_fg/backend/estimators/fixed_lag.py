@@ -43,7 +43,7 @@ class FixedLagSmoother(GraphSmoother):
         # snapshot the keys this update marginalises: their lagged (final) estimate
         for k in self._window.leaving(self.times.view, stamps):
             self._lagged[k] = self._estimate(k)
-            if self.times[k] - self._last_lagged_cov_t >= self.config.covariance_record_s:
+            if self.times[k] - self._last_lagged_cov_t >= self.config.fixed_lag.smoothed_cov_record_s - 1e-9:
                 self._lagged_cov.append((k, self._marginal(k)))
                 self._last_lagged_cov_t = self.times[k]
         if not self.config.fixed_lag.method == "incremental":
@@ -106,7 +106,8 @@ class FixedLagSmoother(GraphSmoother):
         return est
 
     def smoothed_covariances(self):
-        """Marginals of the lagged output: each sampled key's when it left the window."""
+        """Marginals of the lagged output: a key's as it left the window, one every
+        ``fixed_lag.smoothed_cov_record_s`` seconds."""
         if not self._lagged_cov:
             return None
         idx = [k for k, _ in self._lagged_cov]
