@@ -37,9 +37,14 @@ def prefix_products(U: np.ndarray) -> np.ndarray:
 
 def adjoints_inv(T: np.ndarray) -> np.ndarray:
     """Batched ``lie.adjoint_inv``: Ad(T^-1) for each pose of (..., 4,4), [rot, trans] tangent."""
-    R = T[..., :3, :3]
-    B = _skew(T[..., :3, 3]) @ R
-    return _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), True)
+    return _adjoint_set(T)[2]
+
+
+def transport(C: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``Ad(T^-1) C Ad(T^-1)^T`` for each pose of (..., 4,4): a covariance at the start of
+    ``T`` carried to its end (``C`` broadcasts: one (6,6) for all poses, or one each)."""
+    _, _, Ai, Ait = _adjoint_set(T)
+    return Ai @ C @ Ait
 
 
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])

@@ -33,7 +33,7 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, _Grow, _rigid
-from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products
+from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products, transport
 from aeromap_fg.backend.compose import exp_se3 as batch_exp
 from aeromap_fg.backend.compose import inv as batch_inv
 
@@ -93,8 +93,7 @@ class PendingChain:
         # the exact inverse, not the rigid one (transpose): the products' tiny departure
         # from orthonormal then cancels instead of doubling at every restart
         D = np.linalg.inv(self._D[i]) @ self._D.view[i + 1:]
-        A = adjoints_inv(D)
-        C = self._C.view[i + 1:] - A @ C_k @ np.swapaxes(A, 1, 2)
+        C = self._C.view[i + 1:] - transport(C_k, D)
         self.start = k
         self._D.n = self._C.n = 0
         self.extend(D, 0.5 * (C + np.swapaxes(C, 1, 2)))
