@@ -87,6 +87,7 @@ def _validate_cov(cov: np.ndarray, where: str, allow_psd: bool = False) -> np.nd
 
 
 _I3 = np.eye(3)
+_UPPER = np.triu_indices(6, 1)
 _LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
@@ -152,10 +153,14 @@ class OdometryBlock:
         C = self.cov
         if not np.isfinite(C).all():
             return False
-        scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
-        if (np.abs(C - np.swapaxes(C, 1, 2)).max(axis=(1, 2)) > 1e-6 * scale).any():
-            return False
-        C = 0.5 * (C + np.swapaxes(C, 1, 2))
+        # symmetric: compared above against below the diagonal (a transposed view of the
+        # whole array costs half a second on a long flight); exactly symmetric needs no averaging
+        up, low = C[:, _UPPER[0], _UPPER[1]], C[:, _UPPER[1], _UPPER[0]]
+        if not np.array_equal(up, low):
+            scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
+            if (np.abs(up - low).max(axis=1) > 1e-6 * scale).any():
+                return False
+            C = 0.5 * (C + np.swapaxes(C, 1, 2))
         try:
             np.linalg.cholesky(C)
         except np.linalg.LinAlgError:  # some only semi-definite: the one check decides each
