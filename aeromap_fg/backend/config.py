@@ -135,6 +135,13 @@ class Isam2Config:
     iSAM2 frees a slot only when a late measurement splits a segment, so it is off."""
 
     relinearize_threshold: float = 0.01
+    #: the windowed causal pass's threshold for the translation components (m),
+    #: ``relinearize_threshold`` then being the rotation's (rad); ``None``:
+    #: ``relinearize_threshold`` for all six.  0.1 m against 3 m measurements: a
+    #: measurement's correction no longer relinearises the whole window (half the
+    #: solver's work on the bench, the same gate decisions: docs/backend_speed.md).  The
+    #: final solve (and the whole-tree pass) keep ``relinearize_threshold`` for all six
+    causal_relinearize_threshold_pos_m: float | None = 0.1
     relinearize_skip: int = 1
     factorization: str = "CHOLESKY"
     partial_relinearization_check: bool = True
@@ -200,6 +207,9 @@ class BackendConfig:
         w = self.isam2.causal_window_s
         if w is not None and not (isinstance(w, (int, float)) and math.isfinite(w) and w > 0):
             raise ConfigError(f"isam2.causal_window_s must be a number of seconds > 0 or null, not {w!r}")
+        tp = self.isam2.causal_relinearize_threshold_pos_m
+        if tp is not None and not (isinstance(tp, (int, float)) and math.isfinite(tp) and tp >= 0):
+            raise ConfigError(f"isam2.causal_relinearize_threshold_pos_m must be a number of metres >= 0 or null, not {tp!r}")
         if self.isam2.factorization not in ("CHOLESKY", "QR"):
             raise ConfigError("isam2.factorization must be CHOLESKY or QR")
         if self.gate.chi2 < 0:

@@ -115,3 +115,33 @@ def test_the_windowed_graph_before_finish_is_a_clear_error():
     est = make_estimator("isam2", as_config(_window(10.0)))
     with pytest.raises(RuntimeError, match="call it first"):
         est.factor_graph()
+
+
+def test_translation_threshold_relinearises_less_with_the_same_decisions():
+    """``causal_relinearize_threshold_pos_m``: fewer variables relinearised in the causal window,
+    the same gate decisions and the causal output within centimetres of the uniform 0.01."""
+    from aeromap_fg.backend import fuse
+
+    gt, steps, meas = scenario(duration_s=60.0, delay=(0.2, 1.0), outliers=0.1)
+    runs = {}
+    for tp in (None, 0.1):
+        est = make_estimator("isam2", {"isam2": {"causal_relinearize_threshold_pos_m": tp}})
+        relinearized = []
+        solver_update = est._solver_update
+
+        def counting(*args, est=est, out=relinearized, f=solver_update):
+            idx = f(*args)
+            out.append(est._causal.getISAM2Result().getVariablesRelinearized())
+            return idx
+
+        est._solver_update = counting
+        res = fuse(meas, steps, est, Estimate(gt.timestamps[0], gt.poses[0]))
+        runs[tp] = (est, res, sum(relinearized))
+    (e0, r0, n0), (e1, r1, n1) = runs[None], runs[0.1]
+    assert n1 < 0.8 * n0
+    assert [ev.outcome for ev in e0.events] == [ev.outcome for ev in e1.events]
+    d = np.linalg.norm(r0.causal.positions - r1.causal.positions, axis=1)
+    assert d.mean() < 0.05 and d.max() < 0.5
+    assert np.linalg.norm(r0.smoothed.positions - r1.smoothed.positions, axis=1).max() < 0.01
+    with pytest.raises(ConfigError, match="causal_relinearize_threshold_pos_m"):
+        make_estimator("isam2", {"isam2": {"causal_relinearize_threshold_pos_m": -1.0}})

@@ -29,10 +29,19 @@ from aeromap_fg.backend.estimators.window import KeyWindow
 class Isam2Smoother(GraphSmoother):
     """``gtsam.ISAM2`` over the whole flight: causal (when newest) and final smoothed poses."""
 
-    def _params(self) -> gtsam.ISAM2Params:
+    def _params(self, causal_window: bool = False) -> gtsam.ISAM2Params:
+        """The solver's settings; ``causal_window``: those of the windowed causal pass (its
+        own translation threshold).  The final solve relinearises at ``relinearize_threshold``
+        throughout: GTSAM's forced relinearisation still skips a variable whose update is
+        below the threshold, so the final estimate is the batch optimum only to within it."""
         c = self.config.isam2
         params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(c.relinearize_threshold)
+        if causal_window and c.causal_relinearize_threshold_pos_m is not None:
+            per_dim = gtsam.ISAM2ThresholdMap()  # per component of the Pose3 tangent [rot, trans]
+            per_dim.insert(("x", np.r_[[c.relinearize_threshold] * 3, [c.causal_relinearize_threshold_pos_m] * 3]))
+            params.setRelinearizeThreshold(per_dim)
+        else:
+            params.setRelinearizeThreshold(c.relinearize_threshold)
         params.relinearizeSkip = c.relinearize_skip
         params.setFactorization(c.factorization)
         # check for relinearisation only where the update touched the Bayes tree: the
@@ -48,7 +57,7 @@ class Isam2Smoother(GraphSmoother):
         if w is None:
             self._isam = gtsam.ISAM2(self._params())
         else:
-            params = self._params()
+            params = self._params(causal_window=True)
             # the window marginalises factors continually: reuse their slots
             params.findUnusedFactorSlots = True
             self._causal = gtsam.IncrementalFixedLagSmoother(w, params)
