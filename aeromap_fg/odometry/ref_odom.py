@@ -20,6 +20,12 @@ sqrt(30) times further in rotation at 30 Hz than at 1 Hz.  ``noise_model`` choos
   value, and the drift of a flight does not depend on the rate;
 * ``per_step``: beta is a sigma per step at any rate (the code before December 2026),
   kept to reproduce published figures bit for bit.
+
+A reference with a repeated (or decreasing) timestamp is refused under either model, with
+the pose and time named, as the TUM reader refuses such a file: a zero-interval step has
+no noise under ``density``, and a zero covariance is a hard constraint the back ends'
+factors cannot take (a singular noise model); the two poses of one time may also differ,
+and which motion the step should carry is then a guess.
 """
 
 from __future__ import annotations
@@ -90,6 +96,11 @@ def ref_odometry(reference: Trajectory, seed: int = 0, alpha=PAPER_ALPHA, beta_p
     traj = resample(reference, rate_hz) if rate_hz else reference
     if len(traj) < 2:
         raise InputError("reference trajectory needs at least 2 poses")
+    bad = np.flatnonzero(~(np.diff(traj.timestamps) > 0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise InputError(f"reference trajectory: timestamps not strictly increasing at pose {i} "
+                         f"(t={float(traj.timestamps[i])!r} after {float(traj.timestamps[i - 1])!r}); remove the repeated pose")
     rng = np.random.default_rng(seed)
     steps = []
     t, P = traj.timestamps, traj.poses

@@ -202,3 +202,26 @@ def test_registry_accepts_a_plug_in():
         make_odometry("nope")
     with pytest.raises(ConfigError):
         make_odometry("test-still", m=1)
+
+
+@pytest.mark.parametrize("noise_model", ["density", "per_step"])
+@pytest.mark.parametrize("times", [[0.0, 1.0, 1.0, 2.0], [0.0, 1.0, 0.5, 2.0]])
+def test_a_repeated_or_backward_reference_time_is_refused_naming_it(noise_model, times):
+    # refused, not a zero-interval step: its zero covariance would be a singular factor downstream
+    poses = np.tile(np.eye(4), (4, 1, 1))
+    poses[:, 0, 3] = [0.0, 8.0, 8.0, 16.0]
+    gt = Trajectory(np.array(times), poses)
+    with pytest.raises(InputError, match=rf"not strictly increasing at pose 2 \(t={times[2]} after 1.0\)"):
+        make_odometry("ref-odom", gt=gt, noise_model=noise_model).steps()
+    # at 2 Hz the resampled reference has distinct times again: the check is on what is used
+    assert len(ref_odometry(Trajectory(np.array([0.0, 1.0, 2.0]), poses[[0, 1, 3]]), rate_hz=2.0,
+                            noise_model=noise_model)) == 4
+
+
+def test_the_cli_refuses_a_repeated_time_in_one_line(tmp_path, capsys):
+    from aeromap_fg.cli import main
+
+    (tmp_path / "gt.tum").write_text("0 0 0 100 0 0 0 1\n1 8 0 100 0 0 0 1\n1 8 0 100 0 0 0 1\n2 16 0 100 0 0 0 1\n")
+    assert main(["odometry", "ref-odom", "--gt", str(tmp_path / "gt.tum"), "--out", str(tmp_path / "o.tum")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not strictly increasing at pose 2" in err
