@@ -18,7 +18,15 @@ each frame: ``T_b1_b2 = T_b1_c1 T_c1_c2 T_c2_b2``.
 
 Covariance per step: the paper's increment model (alpha/beta, as ``ref-odom``) evaluated
 on the estimated increment, inflated by ``sqrt(good_inliers / inliers)`` when tracking
-is weak.  A frame pair with fewer than ``min_inliers`` inliers repeats the previous
+is weak.  The beta terms stay a sigma per frame pair, not a density per sqrt(second) as
+ref-odom's default, on purpose: ref-odom's noise is a model chosen for a sensor, so its
+drift should not follow the rate the reference is resampled to; orb-vo's covariance
+describes an estimator whose errors arise per frame pair.  Each pair's motion comes from
+its own matches (pixel noise, the RANSAC fit); with the scale fixed by the distance to
+the ground, its error is set by that noise times ``d / f``, not by the time between the
+frames.  Frame-to-frame VO does drift more per metre at a higher frame rate (the reason
+keyframe VO skips frames), and a density would understate that drift at high rates and
+overstate it at low ones.  The same frames at other times give the same covariances (test).  A frame pair with fewer than ``min_inliers`` inliers repeats the previous
 increment (constant velocity) with ``failure_inflation`` times its covariance; the
 count is in ``stats``.
 """

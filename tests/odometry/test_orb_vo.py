@@ -15,7 +15,7 @@ from tests.conftest import shared_path
 cv2 = pytest.importorskip("cv2")
 
 
-def _make_world(tmp_path, n_frames=25, step_m=90.0, yaw_step_deg=1.5, agl_m=900.0, ground_m=250.0):
+def _make_world(tmp_path, n_frames=25, step_m=90.0, yaw_step_deg=1.5, agl_m=900.0, ground_m=250.0, frame_dt_s=1.0):
     import rasterio
 
     from aeromap_fg.flight import Camera, write_frames_csv
@@ -52,9 +52,9 @@ def _make_world(tmp_path, n_frames=25, step_m=90.0, yaw_step_deg=1.5, agl_m=900.
         img = cv2.remap(sat, mu.astype(np.float32), mv.astype(np.float32), cv2.INTER_LINEAR)
         name = f"{i:04d}.png"
         cv2.imwrite(str(flight / "frames" / name), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        times.append(10.0 + i)
+        times.append(10.0 + frame_dt_s * i)
         poses.append(T_wb)
-        rows.append((10.0 + i, name, rpy, None))
+        rows.append((10.0 + frame_dt_s * i, name, rpy, None))
     write_frames_csv(flight / "frames" / "frames.csv", rows)
     (flight / "camera.yaml").write_text(yaml.safe_dump(cam.to_dict()))
     (flight / "flight.yaml").write_text(yaml.safe_dump({"name": "naip-line", "site": "../site"}))
@@ -97,6 +97,23 @@ def test_orb_vo_recovers_metric_increments(tmp_path):
     for s_hi, s_lo in zip(steps, low):
         ratio = np.linalg.norm(s_lo.T_from_to[:3, 3]) / np.linalg.norm(s_hi.T_from_to[:3, 3])
         assert abs(ratio - 600.0 / 900.0) < 0.05, ratio
+
+
+def test_orb_vo_covariance_is_per_frame_pair_whatever_the_time_between_frames(tmp_path):
+    """The same frames 1 s and 4 s apart: the same increments and covariances (the module
+    docstring says why VO's error is per frame pair, unlike ref-odom's density)."""
+    from aeromap_fg.odometry import make_odometry
+
+    runs = {}
+    for dt in (1.0, 4.0):
+        flight, _, _ = _make_world(tmp_path / f"dt{dt:g}", n_frames=5, frame_dt_s=dt)
+        runs[dt] = make_odometry("orb-vo", flight=flight, method="homography").steps()
+    assert len(runs[1.0]) == len(runs[4.0]) == 4
+    for a, b in zip(runs[1.0], runs[4.0]):
+        assert b.t_to - b.t_from == pytest.approx(4.0 * (a.t_to - a.t_from))
+        assert np.allclose(a.T_from_to, b.T_from_to, atol=1e-9)
+        # a density beta would make the 4 s pairs' beta terms twice as large
+        assert np.allclose(a.cov_xi, b.cov_xi, rtol=1e-9, atol=0)
 
 
 def test_orb_vo_feeds_the_fuse_cli(tmp_path):
