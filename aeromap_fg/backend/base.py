@@ -102,13 +102,16 @@ class OdometryBlock:
     the input of ``Estimator.add_odometry_block``, validated in a few array operations."""
 
     def __init__(self, t_from: np.ndarray, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray,
-                 names: Callable[[int], str] | None = None, checked_after: float | None = None):
+                 names: Callable[[int], str] | None = None, checked_after: float | None = None,
+                 copy: bool = True):
         self.t_from = np.asarray(t_from, dtype=float)
         self.t_to = np.asarray(t_to, dtype=float)
         # a slice of a block already validated (``checked_after``: the time it continues) is
-        # used as it is; anything else is copied, since validation normalises in place
-        self.T = np.asarray(T, dtype=float) if checked_after is not None else np.array(T, dtype=float)
-        self.cov = np.asarray(cov, dtype=float) if checked_after is not None else np.array(cov, dtype=float)
+        # used as it is; anything else is copied, since validation normalises in place,
+        # unless the caller gives its arrays away (``copy=False``: 100 MB on a long flight)
+        keep = checked_after is not None or not copy
+        self.T = np.asarray(T, dtype=float) if keep else np.array(T, dtype=float)
+        self.cov = np.asarray(cov, dtype=float) if keep else np.array(cov, dtype=float)
         self._names = names
         self._checked_after = checked_after
 

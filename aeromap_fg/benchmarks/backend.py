@@ -72,15 +72,35 @@ def make_inputs(args) -> Path:
     return path
 
 
+def _array_dir(path: Path) -> Path:
+    """The cache's arrays as one ``.npy`` file each (memory-mapped by ``read_inputs``), made
+    from the ``.npz`` once: reading an npz decompresses nothing but checks every member's
+    CRC and copies it, half a second a process for the 134-min inputs."""
+    d = Path(path).with_suffix(".arrays")
+    if not (d / "done").exists():
+        tmp = d.with_suffix(".arrays.tmp")
+        tmp.mkdir(parents=True, exist_ok=True)
+        with np.load(path) as z:
+            for k in z.files:
+                np.save(tmp / f"{k}.npy", z[k])
+        (tmp / "done").write_text("")
+        os.replace(tmp, d)
+    return d
+
+
 def read_inputs(path: Path):
-    """(reference trajectory, odometry as one OdometryBlock, measurements) from the cache."""
+    """(reference trajectory, odometry as one OdometryBlock, measurements) from the cache.
+
+    The arrays are memory-mapped copy-on-write: pages are read as the replay first touches
+    them (in its checks), and the odometry block takes them without a copy."""
     from aeromap_fg.backend.base import OdometryBlock
     from aeromap_fg.io.trajectory import Trajectory
     from aeromap_fg.types import PoseMeasurement
 
-    z = np.load(path)
+    d = _array_dir(path)
+    z = {f.stem: np.asarray(np.load(f, mmap_mode="c")) for f in d.glob("*.npy")}  # plain ndarrays on the map
     gt = Trajectory(z["gt_t"], z["gt_T"])
-    odo = OdometryBlock(z["odo_t_from"], z["odo_t_to"], z["odo_T"], z["odo_cov"])
+    odo = OdometryBlock(z["odo_t_from"], z["odo_t_to"], z["odo_T"], z["odo_cov"], copy=False)
     meas = [PoseMeasurement(float(t), T, C, float(a)) for t, a, T, C in zip(z["m_t"], z["m_arrival"], z["m_T"], z["m_cov"])]
     return gt, odo, meas
 
@@ -319,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     t_sim = time.perf_counter()
     fresh = not _cache_path(args).exists()
     inputs = make_inputs(args)
+    _array_dir(inputs)  # made once with the cache, not in a worker's "inputs" time
     sim_s = time.perf_counter() - t_sim
     ctx = mp.get_context("spawn")
     rows = []
