@@ -16,8 +16,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, default=None, help="resample the reference to this rate (Hz) first")
     p.add_argument("--alpha", type=float, nargs=4, default=None, metavar=("A1", "A2", "A3", "A4"),
                    help="noise coefficients a1 rad/rad, a2 rad/m, a3 m/m, a4 m/rad (default: the paper's)")
-    p.add_argument("--beta-p", type=float, default=None, help="position noise floor per step, m (default 0.05)")
-    p.add_argument("--beta-r-deg", type=float, default=None, help="rotation noise floor per step, deg (default 0.5)")
+    p.add_argument("--beta-p", type=float, default=None,
+                   help="position noise floor, m (default 0.05; per sqrt(s) under ref-odom's density model, else per step)")
+    p.add_argument("--beta-r-deg", type=float, default=None,
+                   help="rotation noise floor, deg (default 0.5; per sqrt(s) or per step, as --beta-p)")
     p.add_argument("--flight", help="flight directory (orb-vo)")
     p.add_argument("--out", required=True, help="output TUM file; covariances go to <stem>.cov.csv beside it")
     p.set_defaults(handler=run)
