@@ -26,7 +26,8 @@ its own matches (pixel noise, the RANSAC fit); with the scale fixed by the dista
 the ground, its error is set by that noise times ``d / f``, not by the time between the
 frames.  Frame-to-frame VO does drift more per metre at a higher frame rate (the reason
 keyframe VO skips frames), and a density would understate that drift at high rates and
-overstate it at low ones.  The same frames at other times give the same covariances (test).  A frame pair with fewer than ``min_inliers`` inliers repeats the previous
+overstate it at low ones.  The same frames at other times give the same covariances (test).
+A frame pair with fewer than ``min_inliers`` inliers repeats the previous
 increment (constant velocity) with ``failure_inflation`` times its covariance; the
 count is in ``stats``.
 """
