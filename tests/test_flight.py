@@ -138,7 +138,6 @@ def test_simulated_flight_round_trip(tiny_flight_dir):
 
 
 @pytest.fixture(scope="module")
-def tiny_flight_dir(tmp_path_factory):
-    from aeromap_fg.sim import simulate
-
-    return simulate("tiny", tmp_path_factory.mktemp("tiny_flight"), progress=False).flights["tiny_flight"]
+def tiny_flight_dir(tiny_simulation):
+    # the session's tiny simulation (the preset's own seed), read only
+    return tiny_simulation / "flights" / "tiny_flight"
