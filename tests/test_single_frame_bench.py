@@ -45,3 +45,16 @@ def test_a_preset_gives_the_settings_and_matcher_and_set_overrides_it():
     assert settings["map_feature_cache"] == "off"
     plain = argparse.Namespace(config=None, set=None, matcher=None, adapter=None)
     assert bench.bench_settings(plain) == {} and plain.matcher == "sift"
+
+
+def test_another_matcher_than_the_presets_does_not_get_the_presets_matcher_config():
+    """``--config lowalt --matcher xfeat-lighterglue`` once handed SIFT's contrast threshold to XFeat."""
+    import argparse
+
+    args = argparse.Namespace(config="lowalt", set=None, matcher="aliked-lightglue", adapter=None)
+    settings = bench.bench_settings(args)
+    assert "matcher_config" not in settings and settings["antialias"] == "psf" and args.matcher == "aliked-lightglue"
+    given = argparse.Namespace(config="lowalt", set=[("matcher_config", {"max_keypoints": 512})], matcher="aliked-lightglue", adapter=None)
+    assert bench.bench_settings(given)["matcher_config"] == {"max_keypoints": 512}
+    same = argparse.Namespace(config="lowalt", set=None, matcher="sift", adapter=None)
+    assert bench.bench_settings(same)["matcher_config"]["contrast_threshold"] == pytest.approx(0.005)

@@ -96,7 +96,15 @@ def bench_settings(args) -> dict:
     ``--set``; fills ``args.matcher`` / ``args.adapter`` from them when not given (else sift / none)."""
     from aeromap_fg.config import load_yaml, merge, resolve_preset
 
-    settings = merge(load_yaml(resolve_preset(args.config, "frontend")) if args.config else {}, dict(args.set or []))
+    preset = load_yaml(resolve_preset(args.config, "frontend")) if args.config else {}
+    overrides = dict(args.set or [])
+    if args.matcher and "matcher_config" in preset and args.matcher != preset.get("matcher"):
+        # the preset's matcher_config holds its own matcher's options (SIFT's contrast threshold
+        # is no XFeat option): another --matcher starts from its own defaults
+        print(f"single_frame: --matcher {args.matcher} is not the preset's {preset.get('matcher')!r}: its matcher_config "
+              f"is not used (--set matcher_config={{...}} gives its options)", flush=True)
+        preset = {k: v for k, v in preset.items() if k != "matcher_config"}
+    settings = merge(preset, overrides)
     args.matcher = args.matcher or settings.get("matcher", "sift")
     args.adapter = args.adapter or settings.get("adapter", "none")
     return settings
@@ -144,7 +152,9 @@ def run_flights(args) -> dict:
                 per_frame.append({"flight": flight.name, "t": float(frame.t), "status": m.status,
                                   "error_m": float(errors[-1]) if np.isfinite(errors[-1]) else None,
                                   **{k: int(m.extras.get(k, 0) or 0) for k in ("n_raw", "n_masked", "n_inliers")},
-                                  **{k: m.extras.get(k) for k in ("match_gsd_m", "search_mode", "rectification", "yaw_offset_deg", "n_vegetation") if k in m.extras}})
+                                  **{k: m.extras.get(k) for k in ("match_gsd_m", "search_mode", "search_tiles", "yaw_hypotheses", "rectification",
+                                                                   "yaw_offset_deg", "n_vegetation", "ms_matching", "ms_total") if k in m.extras},
+                                  "cpu_ms": cpu[-1]})
                 if m.status == "ok":
                     nees_values.append(nees(m.T_world_body, T_true, m.cov_xi))
         r = stats(np.array(errors), len(errors), args.success_m)

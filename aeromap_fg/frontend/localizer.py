@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -88,30 +88,30 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
     return tried
 
 
-def split_turn(offset_deg: float) -> tuple[float, int]:
-    """A yaw-check offset as (the tile's extra yaw in rad, quarter turns of the UAV frame): a
-    multiple of 90 deg turns the frame (``np.rot90``, exact), so the square tile, which then
-    covers the same ground, is rendered and detected once per frame; any other turns the tile."""
-    q = float(offset_deg) / 90.0
-    if abs(q - round(q)) < 1e-9:
-        return 0.0, int(round(q)) % 4
-    return math.radians(float(offset_deg)), 0
+#: matches within this many pixels of the frame's edge are dropped after a turn that is not a
+#: quarter turn (its canvas adds a black border, whose edge the detector finds)
+TURN_BORDER_PX = 8
 
 
-def turned(image: np.ndarray, turns: int) -> np.ndarray:
-    """``image`` turned clockwise by ``turns`` quarter turns: what a tile rendered at a heading
-    ``turns`` x 90 deg further clockwise shows turned back."""
-    return image if turns % 4 == 0 else np.ascontiguousarray(np.rot90(image, -turns))
-
-
-def unturn_points(points: np.ndarray, shape_hw: tuple, turns: int) -> np.ndarray:
-    """Pixel (u, v) in ``turned(image, turns)`` -> the same point in ``image`` of shape
-    ``shape_hw`` (pixel centres at integers)."""
-    p = np.asarray(points, np.float64).reshape(-1, 2)
-    heights = [shape_hw[0] if i % 2 == 0 else shape_hw[1] for i in range(turns % 4)]  # of each image before a turn
-    for h in reversed(heights):  # one clockwise turn maps (u, v) to (h - 1 - v, u)
-        p = np.stack([p[:, 1], (h - 1) - p[:, 0]], axis=1)
-    return p
+def turn_frame(image: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """``image`` turned clockwise by ``deg`` on a canvas that holds all of it (what a tile rendered
+    ``deg`` further clockwise shows, turned back), and the 2x3 affine from its pixels back to
+    ``image``'s (pixel centres at integers).  Quarter turns are exact (``np.rot90``), others bilinear."""
+    h, w = image.shape[:2]
+    q = float(deg) / 90.0
+    quarter = abs(q - round(q)) < 1e-9
+    if quarter:
+        size = (h, w) if round(q) % 2 else (w, h)
+    else:
+        c, s = abs(math.cos(math.radians(deg))), abs(math.sin(math.radians(deg)))
+        size = (int(math.ceil(w * c + h * s)), int(math.ceil(w * s + h * c)))
+    M = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), -float(deg), 1.0)  # image -> turned (OpenCV: + is counter-clockwise)
+    M[:, 2] += [(size[0] - 1) / 2 - (w - 1) / 2, (size[1] - 1) / 2 - (h - 1) / 2]
+    if not quarter:
+        out = cv2.warpAffine(image, M, size, flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    else:
+        out = image if round(q) % 4 == 0 else np.ascontiguousarray(np.rot90(image, -int(round(q))))
+    return out, cv2.invertAffineTransform(M)
 
 
 @dataclass(frozen=True)
@@ -124,20 +124,32 @@ class MatchingFrame:
     sy: float
     geometry: TileGeometry
     extras: dict
+    screen_image: np.ndarray  # the image at the screening resolution (``screen_gsd_factor`` coarser)
+    screen_px: int  # the tile's pixels at the screening resolution
+    _turns: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def turned(self, deg: float, level: str = "full") -> tuple[np.ndarray, np.ndarray]:
+        """:func:`turn_frame` of the image (``full``) or the screening image (``screen``), once each."""
+        key = (level, float(deg) % 360.0)
+        if key not in self._turns:
+            self._turns[key] = turn_frame(self.image if level == "full" else self.screen_image, key[1])
+        return self._turns[key]
 
 
 class SearchTile:
     """One search tile of a frame: the rendered ``MapTile`` (None with cached map features),
-    its tile -> map pixel matrix, and its features, computed at the first request."""
+    its tile -> map pixel matrix, and its features at the matching resolution and at the
+    screening one, each computed at the first request."""
 
-    def __init__(self, tile, tile_to_map: np.ndarray, compute_features) -> None:
+    def __init__(self, tile, tile_to_map: np.ndarray, compute_features, compute_screen_features) -> None:
         self.tile, self.tile_to_map = tile, tile_to_map
-        self._compute, self._features = compute_features, None
+        self._compute = {"full": compute_features, "screen": compute_screen_features}
+        self._features: dict = {}
 
-    def features(self):
-        if self._features is None:
-            self._features = self._compute()
-        return self._features
+    def features(self, level: str = "full"):
+        if level not in self._features:
+            self._features[level] = self._compute[level]()
+        return self._features[level]
 
 
 class Localizer:
@@ -243,38 +255,52 @@ class Localizer:
         sigma = psf_sigma_px(uav_gsd, geo.gsd_m, self.site.grid.gsd_m, cfg.map_psf_sigma_px) if cfg.antialias == "psf" else 0.0
         extras = dict(tile_size_m=geo.side_m, tile_px=geo.px, match_scale=geo.match_scale, match_gsd_m=geo.gsd_m,
                       pnp_threshold_uav_px=thr_uav, psf_sigma_px=sigma)
+        small, sx, sy = image, 1.0, 1.0
         if abs(geo.match_scale - 1.0) > 1e-3 or sigma > 0:
             size = (max(16, round(image.shape[1] * geo.match_scale)), max(16, round(image.shape[0] * geo.match_scale)))
             small = resize_for_matching(image, size, cfg.antialias, sigma)
-            return MatchingFrame(small, image.shape[1] / size[0], image.shape[0] / size[1], geo, extras)
-        return MatchingFrame(image, 1.0, 1.0, geo, extras)
+            sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
+        # screening: the same ground at screen_gsd_factor x the matching GSD (area resize: small is already antialiased)
+        f = cfg.screen_gsd_factor
+        screen_px = max(32, round(geo.px / f))
+        screen = small if f == 1 else resize_for_matching(small, (max(16, round(small.shape[1] / f)), max(16, round(small.shape[0] / f))), "area", 0.0)
+        return MatchingFrame(small, sx, sy, geo, extras, screen, screen_px)
 
     def _tile(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float) -> "SearchTile":
         """The tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` at the frame's
-        geometry; rendered (or, with cached map features, only placed) once per frame."""
-        side, px = frame.geometry.side_m, frame.geometry.px
+        geometry; rendered (or, with cached map features, only placed) once per frame, and at
+        the screening resolution (the same ground in ``frame.screen_px`` pixels) when screened."""
+        side, px, spx = frame.geometry.side_m, frame.geometry.px, frame.screen_px
         if self.map_features is not None:  # the cached map features need no tile image, only its geometry
+            cap = getattr(self.matcher, "max_keypoints", None)
             return SearchTile(None, self.site.grid.enu_to_pixel_matrix @ tile_to_ground_matrix((e0, n0), side, px, yaw),
-                              lambda: self.map_features.features_in((e0, n0), side, px, yaw, getattr(self.matcher, "max_keypoints", None)))
+                              lambda: self.map_features.features_in((e0, n0), side, px, yaw, cap),
+                              lambda: self.map_features.features_in((e0, n0), side, spx, yaw, cap))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
-        return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image))
+        return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image),
+                          lambda: self.matcher.tile_features(self.site.tile((e0, n0), side, spx, yaw_rad=yaw).image))
 
     def _uses_features(self) -> bool:
         """Match through ``features`` / ``match_features`` (a tile detected once per frame); a
         normalisation depends on both images, so it needs ``match`` on the pair."""
         return getattr(self.matcher, "supports_features", False) and self.config.normalise == "none"
 
-    def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turns: int) -> Matches:
-        """Matches of the frame turned by ``turns`` quarter turns against ``tile``, in
+    def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float) -> Matches:
+        """Matches of the frame turned clockwise by ``turn_deg`` against ``tile``, in
         full-resolution UAV pixels and tile pixels."""
         cfg = self.config
-        small = turned(frame.image, turns)
+        small, back = frame.turned(turn_deg)
         if self._uses_features():
             matches = self.matcher.match_features(self.matcher.uav_features(small), tile.features())
         else:
             small, tile_image = normalise_pair(small, tile.tile.image, cfg.normalise, tile.tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
             matches = self.matcher.match(small, tile_image)
-        kpts_uav = unturn_points(matches.kpts_uav, frame.image.shape[:2], turns)
+        kpts_uav = matches.kpts_uav @ back[:, :2].T + back[:, 2]
+        if (float(turn_deg) / 90.0) % 1.0 > 1e-9:  # the turned canvas's border is no ground
+            h, w = frame.image.shape[:2]
+            b = TURN_BORDER_PX
+            keep = np.all((kpts_uav >= b - 0.5) & (kpts_uav <= [w - 0.5 - b, h - 0.5 - b]), axis=1)
+            matches, kpts_uav = matches.subset(keep), kpts_uav[keep]
         # back to full-resolution pixel coordinates (pixel centres at integers)
         matches = Matches((kpts_uav + 0.5) * [frame.sx, frame.sy] - 0.5, matches.kpts_tile, matches.confidence)
         if len(matches) and tile.tile is not None:  # (cached features lie on the map by construction)
@@ -283,8 +309,8 @@ class Localizer:
             matches = matches.subset(tile.tile.valid_mask[kt[:, 1], kt[:, 0]])
         return matches
 
-    def _register(self, frame: "MatchingFrame", tile: "SearchTile", turns: int = 0) -> "RegistrationAttempt":
-        """Match the frame (turned by ``turns`` quarter turns) against ``tile`` and solve the camera pose."""
+    def _register(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float = 0.0) -> "RegistrationAttempt":
+        """Match the frame (turned clockwise by ``turn_deg``) against ``tile`` and solve the camera pose."""
         cfg = self.config
         extras = FrontendExtras(n_raw=0, n_masked=0)
         extras.update(**frame.extras)
@@ -293,7 +319,7 @@ class Localizer:
             return RegistrationAttempt(reason, None, extras)
 
         tm = time.perf_counter()
-        matches = self._matches(frame, tile, turns)
+        matches = self._matches(frame, tile, turn_deg)
         extras.ms_matching = 1000 * (time.perf_counter() - tm)
         extras.n_raw = len(matches)
         if len(matches) < cfg.min_matches:
@@ -317,12 +343,13 @@ class Localizer:
         extras.ms_pnp = 1000 * (time.perf_counter() - tp)
         return RegistrationAttempt(solved.status, solved.result, extras)
 
-    def _screen_score(self, frame: "MatchingFrame", tile: "SearchTile", turns: int) -> int:
+    def _screen_score(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float) -> int:
         """A hypothesis's screening score: the matcher's cheap matches (``screen_matches``) that
-        one similarity transform explains within twice the PnP threshold (both images are at the
-        matching resolution and, for the right hypothesis, turned alike)."""
+        one similarity transform explains within twice the PnP threshold, at the screening
+        resolution (both images at it and, for the right hypothesis, turned alike)."""
         cfg = self.config
-        m = self.matcher.screen_matches(self.matcher.uav_features(turned(frame.image, turns)), tile.features(), cfg.screen_keypoints)
+        m = self.matcher.screen_matches(self.matcher.uav_features(frame.turned(turn_deg, "screen")[0]), tile.features("screen"),
+                                        cfg.screen_keypoints)
         if len(m) < 3:
             return 0
         cv2.setRNGSeed(cfg.seed)
@@ -331,26 +358,28 @@ class Localizer:
         return 0 if inliers is None else int(inliers.sum())
 
     def _search(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float, layout: "SearchLayout",
-                offsets: tuple, enough: int) -> tuple[list[tuple[float, "RegistrationAttempt"]], int, float]:
+                offsets: tuple, enough: int, headed: bool = True) -> tuple[list[tuple[float, "RegistrationAttempt"]], int, float]:
         """The registrations of one frame over the layout's tiles and the yaw check's turns:
         (every (offset, attempt) registered, tiles used, milliseconds spent screening).
 
         Sequential (``screen_registrations`` 0): tile by tile, nearest first, each tried as it
         is and turned until one is strong.  Screened: the prior's own hypothesis (centre tile,
-        no turn) is registered first; when weak, every other (tile, turn) is scored by
+        no turn) is registered first when a heading rectified the tile (``headed``: without one
+        it is no likelier than a turn); when weak, every (tile, turn) left is scored by
         ``_screen_score`` and the best ``screen_registrations`` registered, until one is strong."""
         cfg = self.config
         frame = self._matching_frame(image, width_m, layout.half_extent_m, layout.gsd_m)
         c, s = math.cos(yaw), math.sin(yaw)
         centres = [(e0 + dx * c + dy * s, n0 - dx * s + dy * c) for dx, dy in layout.offsets_m]
-        tiles: dict[tuple, SearchTile] = {}
+        tiles: dict[int, SearchTile] = {}  # the yaw check turns the frame: one tile per centre
+
+        def tile(i: int) -> SearchTile:
+            if i not in tiles:
+                tiles[i] = self._tile(frame, *centres[i], yaw)
+            return tiles[i]
 
         def register(i: int, offset: float) -> RegistrationAttempt:
-            tile_turn, turns = split_turn(offset)
-            key = (i, tile_turn)
-            if key not in tiles:
-                tiles[key] = self._tile(frame, *centres[i], yaw + tile_turn)
-            return self._register(frame, tiles[key], turns)
+            return self._register(frame, tile(i), offset)
 
         tried: list[tuple[float, RegistrationAttempt]] = []
         screen = cfg.screen_registrations > 0 and self._uses_features()
@@ -362,26 +391,24 @@ class Localizer:
                 tried += yaw_check_attempts(lambda offset, i=i: register(i, offset), turns, lambda a: a.n_inliers, cfg.yaw_check_inliers)
                 if max(a.n_inliers for _, a in tried) >= enough:
                     break
-            return tried, len({i for i, _ in tiles}), 0.0
-        tried.append((0.0, register(0, 0.0)))
-        if tried[0][1].n_inliers >= enough:
-            return tried, 1, 0.0
+            return tried, len(tiles), 0.0
+        if headed:
+            tried.append((0.0, register(0, 0.0)))
+            if tried[0][1].n_inliers >= enough:
+                return tried, 1, 0.0
         ts = time.perf_counter()
         scored = []
         for i in range(len(centres)):
             for offset in (0.0, *offsets):
-                if (i, offset) == (0, 0.0):
+                if headed and (i, offset) == (0, 0.0):
                     continue
-                tile_turn, turns = split_turn(offset)
-                if (i, tile_turn) not in tiles:
-                    tiles[(i, tile_turn)] = self._tile(frame, *centres[i], yaw + tile_turn)
-                scored.append((self._screen_score(frame, tiles[(i, tile_turn)], turns), -len(scored), i, offset))
+                scored.append((self._screen_score(frame, tile(i), offset), -len(scored), i, offset))
         ms_screen = 1000 * (time.perf_counter() - ts)
-        for _, _, i, offset in sorted(scored, reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - 1)]:
+        for _, _, i, offset in sorted(scored, reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - len(tried))]:
             tried.append((offset, register(i, offset)))
             if tried[-1][1].n_inliers >= enough:
                 break
-        return tried, len({i for i, _ in tiles}), ms_screen
+        return tried, len(tiles), ms_screen
 
     # --- the measurement ----------------------------------------------------------------------
     def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray,
@@ -447,7 +474,8 @@ class Localizer:
         # a square tile turned by a quarter turn covers the same ground, so one layout serves
         # every hypothesis; the prior's centre is tried first, then the other tiles nearest first
         layout = search_layout(width_m, search_extents_m(cov_en, yaw, cfg, width_m), gsd0, cfg)
-        tried, tiles_tried, ms_screen = self._search(image, e0, n0, width_m, yaw, layout, offsets, enough)
+        tried, tiles_tried, ms_screen = self._search(image, e0, n0, width_m, yaw, layout, offsets, enough,
+                                                     headed=not rect.source.startswith("north"))
         offset_used, best = max(tried, key=lambda t: (t[1].result is not None, t[1].n_inliers))
         # the stages' milliseconds over every attempt; the rest is the winner's
         extras.ms_matching = ms_screen + sum(a.extras.ms_matching or 0.0 for _, a in tried)

@@ -265,7 +265,8 @@ def test_an_adapter_scale_outside_the_altitude_band_is_refused(relief_world, cam
     matcher = RecordingMatcher()
     loc = Localizer(site, camera, {"adapter": "fixed", "adapter_scale_band": [0.001, 1000]}, matcher=matcher, adapter=FixedAdapter(0.016, 0.3))
     m = loc.localize(img, 0.0, g, prior)
-    assert m.extras["rectification"] == "adapter/adapter" and min(s[0] for s in matcher.sizes) >= min(camera.width, 512)
+    # (the yaw check's quarter turns hand the matcher the frame turned: its long side is its width)
+    assert m.extras["rectification"] == "adapter/adapter" and min(max(s[:2]) for s in matcher.sizes) >= min(camera.width, 512)
     with pytest.raises(ConfigError, match="adapter_scale_band"):
         LocalizerConfig(adapter_scale_band=(1.5, 2.0))
 
@@ -541,3 +542,81 @@ def test_every_packaged_frontend_preset_is_a_valid_config():
     configs = {name: frontend_config(name) for name in names}
     assert configs["lowalt"].antialias == "psf" and configs["lowalt"].matcher_config == {"contrast_threshold": 0.005}
     assert configs["default"].antialias == "area" and configs["default"].normalise == "none"
+
+
+def test_a_turned_frame_maps_its_points_back_exactly():
+    """The yaw check turns the UAV frame, not the tile: a point found in the turned image is the
+    same pixel of the original, exactly for quarter turns (a non-square image) and to within
+    interpolation for 45 deg."""
+    import cv2
+
+    from aeromap_fg.frontend.localizer import turn_frame
+
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 255, (5, 8, 3), dtype=np.uint8)
+    for deg in (0.0, 90.0, 180.0, 270.0, -90.0):
+        t, back = turn_frame(image, deg)
+        assert t.shape[:2] == ((5, 8) if deg % 180 == 0 else (8, 5))
+        vv, uu = np.mgrid[: t.shape[0], : t.shape[1]]
+        pts = np.stack([uu.ravel(), vv.ravel()], 1) @ back[:, :2].T + back[:, 2]
+        idx = np.round(pts).astype(int)
+        assert np.allclose(pts, idx, atol=1e-9) and np.array_equal(image[idx[:, 1], idx[:, 0]], t.reshape(-1, 3))
+    assert np.array_equal(turn_frame(image, 90.0)[0], np.rot90(image, -1))  # clockwise
+    smooth = cv2.GaussianBlur(rng.integers(0, 255, (60, 90), dtype=np.uint8), (0, 0), 4)
+    t, back = turn_frame(smooth, 45.0)
+    assert t.shape == (107, 107)  # the whole frame on the canvas (ceil of 150 / sqrt 2)
+    p = np.array([[53.0, 53.0], [40.0, 60.0]])
+    q = p @ back[:, :2].T + back[:, 2]
+    assert np.allclose(q[0], [44.5, 29.5])  # centre to centre
+    assert abs(float(t[60, 40]) - float(cv2.getRectSubPix(smooth, (1, 1), tuple(q[1]))[0, 0])) <= 2
+
+
+def test_screening_registers_only_the_best_hypotheses_and_detects_each_tile_once(relief_world, camera, relief_frames):
+    """``screen_registrations``: after a weak first registration every (tile, turn) is scored by the
+    matcher's cheap matches and only the best is registered in full; the tile is detected once per
+    resolution (the yaw check turns the frame).  Without a heading the first registration is skipped."""
+    import cv2
+
+    from aeromap_fg.frontend.matchers import Matches
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+
+    def upright(m):
+        if len(m) < 3:
+            return m
+        A, _ = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC, ransacReprojThreshold=8.0)
+        return m if A is not None and abs(math.atan2(A[1, 0], A[0, 0])) < math.pi / 4 else Matches.empty()
+
+    class UprightFeatures(SiftMatcher):  # a yaw-sensitive matcher with features apart from images
+        rotation_invariant = False
+
+        def __init__(self):
+            super().__init__()
+            self.full, self.tiles = 0, 0
+
+        def tile_features(self, rgb):
+            self.tiles += 1
+            return super().tile_features(rgb)
+
+        def match_features(self, uav, tile):
+            self.full += 1
+            return upright(super().match_features(uav, tile))
+
+        def screen_matches(self, uav, tile, budget):
+            return upright(super().screen_matches(uav, tile, budget))
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
+    truth = heading_of(T[:3, :3])
+    matcher = UprightFeatures()
+    adapter = OracleAdapter(truth - math.radians(95.0), agl / camera.K[0, 0] * camera.width)
+    loc = Localizer(site, camera, {"adapter": "oracle", "screen_registrations": 2, "screen_keypoints": 2000}, matcher=matcher, adapter=adapter)
+    m = loc.localize(img, 0.0, g, prior)
+    assert m.status == "ok" and m.extras["yaw_offset_deg"] == 90.0 and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+    assert m.extras["yaw_hypotheses"] == 2 and matcher.full == 2  # the prior's hypothesis, then the best screened
+    assert matcher.tiles == 2  # one tile, detected at the matching and at the screening resolution
+    north = Localizer(site, camera, {"screen_registrations": 2, "screen_keypoints": 2000, "no_heading": True}, matcher=UprightFeatures())
+    m = north.localize(img, 0.0, g, prior)
+    # this frame heads -66 deg: north-up turned by 270 deg leaves 24 deg, the one hypothesis registered
+    assert m.extras["rectification"].startswith("north") and m.status == "ok" and m.extras["yaw_offset_deg"] == 270.0
+    assert m.extras["yaw_hypotheses"] == 1 and north.matcher.full == 1  # no registration of the unturned north-up tile first

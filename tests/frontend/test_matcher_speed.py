@@ -101,14 +101,17 @@ def test_xfeat_onnx_detector_matches_torch(naip_2015, tmp_path, monkeypatch):
         # the non-maximum suppression in the graph keeps the pixels that torch keeps
         pt, po = dense_t[3][0].numpy(), dense_o[3][0].numpy()
         assert len(pt) > 512 and len(np.intersect1d(pt @ [1, 1 << 16], po @ [1, 1 << 16])) >= 0.995 * len(pt)
-        ft, fo = torch_m._features(tile), onnx_m._features(tile)
+        ft, fo = torch_m.features(tile), onnx_m.features(tile)
     # the same keypoints (their order may differ where scores tie), the same descriptors
-    key = lambda k: [tuple(p) for p in np.round(k.numpy(), 3)]  # noqa: E731
-    index = {p: i for i, p in enumerate(key(ft["keypoints"]))}
-    assert set(index) == set(key(fo["keypoints"])) and len(index) == 512
-    order = [index[p] for p in key(fo["keypoints"])]
-    assert float((fo["descriptors"] - ft["descriptors"][order]).abs().max()) < 1e-4
+    key = lambda k: [tuple(p) for p in np.round(k, 3)]  # noqa: E731
+    index = {p: i for i, p in enumerate(key(ft.points))}
+    assert set(index) == set(key(fo.points)) and len(index) == 512
+    order = [index[p] for p in key(fo.points)]
+    assert float(np.abs(fo.descriptors - ft.descriptors[order]).max()) < 1e-4
     mt, mo = torch_m.match(view, tile), onnx_m.match(view, tile)
+    # match is the composition of the features path the localizer takes
+    again = onnx_m.match_features(onnx_m.uav_features(view), onnx_m.tile_features(tile))
+    assert np.array_equal(again.kpts_uav, mo.kpts_uav) and np.array_equal(again.kpts_tile, mo.kpts_tile)
     st = {tuple(np.r_[u, t].round(2)) for u, t in zip(mt.kpts_uav, mt.kpts_tile)}
     so = {tuple(np.r_[u, t].round(2)) for u, t in zip(mo.kpts_uav, mo.kpts_tile)}
     assert len(st) >= 30 and len(st & so) / len(st | so) > 0.9
@@ -124,11 +127,11 @@ def test_learned_keypoint_budgets_are_respected(naip_2015):
     with torch.inference_mode():
         for budget in (64, 256):
             xf = make_matcher("xfeat-lighterglue", top_k=budget, depth_confidence=0.95)
-            assert len(xf._features(tile)["keypoints"]) == budget
+            assert len(xf.features(tile)) == budget
             assert len(xf.match(view, tile)) <= budget
         xf = make_matcher("xfeat-lighterglue", top_k=64, tile_top_k=128)
-        assert len(xf._features(view)["keypoints"]) == 64
-        assert len(xf._features(tile, xf.tile_top_k)["keypoints"]) == 128
+        assert len(xf.features(view)) == 64
+        assert len(xf.tile_features(tile)) == 128
         al = make_matcher("aliked-lightglue", max_keypoints=128, depth_confidence=0.95, width_confidence=0.99)
         assert al._features(tile)["keypoints"].shape[1] == 128
     with pytest.raises(PluginError, match="runtime"):

@@ -1,23 +1,25 @@
-"""The UAV image's features kept between ``match`` calls on the same frame.
+"""A UAV frame's features kept between ``match`` calls on the same frame.
 
-The localizer matches one UAV frame against several tiles (search tiles, yaw-check turns);
-only the tile changes, so a matcher recomputes nothing for the frame it has just seen.
+The localizer matches one UAV frame against several tiles (search tiles) and turns it by
+quarter turns (the yaw check): only the tile changes between most calls, so a matcher
+recomputes nothing for an image among the last few it has seen (one per turn).
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from typing import Any, Callable
 
 import numpy as np
 
 
 class LastImageCache:
-    """Features of the last image seen, keyed by its shape, dtype and a hash of its bytes."""
+    """Features of the last ``capacity`` images seen, keyed by shape, dtype and a hash of the bytes."""
 
-    def __init__(self) -> None:
-        self._key: tuple | None = None
-        self._value: Any = None
+    def __init__(self, capacity: int = 1) -> None:
+        self.capacity = max(1, int(capacity))
+        self._values: OrderedDict = OrderedDict()
         self.hits = 0
         self.misses = 0
 
@@ -29,11 +31,13 @@ class LastImageCache:
 
     def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any]) -> Any:
         key = self.key(image)
-        if key == self._key:
+        if key in self._values:
             self.hits += 1
-            return self._value
+            self._values.move_to_end(key)
+            return self._values[key]
         self.misses += 1
-        self._key, self._value = None, None  # never keep a stale value if compute raises
-        value = compute(image)
-        self._key, self._value = key, value
+        value = compute(image)  # nothing is stored if compute raises
+        self._values[key] = value
+        while len(self._values) > self.capacity:
+            self._values.popitem(last=False)
         return value

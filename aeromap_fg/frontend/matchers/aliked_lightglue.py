@@ -6,7 +6,6 @@ import numpy as np
 
 from aeromap_fg.errors import PluginError
 from aeromap_fg.frontend.matchers._torch import image_to_tensor, import_torch
-from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
 
 
@@ -41,7 +40,6 @@ class AlikedLightGlueMatcher(Matcher):
         # own defaults, -1 turns either off
         self.glue = LightGlue(features="aliked", filter_threshold=float(filter_threshold), flash=False,
                               depth_confidence=float(depth_confidence), width_confidence=float(width_confidence)).eval().to(self.device)
-        self.uav_cache = LastImageCache()
 
     def _features(self, rgb: np.ndarray) -> dict:
         # resize=None: the tile is already rendered at the UAV image's ground resolution.

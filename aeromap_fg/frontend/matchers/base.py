@@ -9,6 +9,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from aeromap_fg.errors import PluginError
+from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.plugins import MATCHERS
 
 log = logging.getLogger(__name__)
@@ -41,26 +42,33 @@ class Features(NamedTuple):
     points: np.ndarray  # (N, 2) float64, (u, v) pixels (or any 2-D coordinates a caller maps them to)
     descriptors: np.ndarray  # (N, D)
     scores: np.ndarray  # (N,) detection strength, higher is better (caps keep the best)
+    image_size: tuple | None = None  # (W, H) of the image they were detected in (None: not recorded)
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
 
     @staticmethod
-    def empty(descriptor_size: int) -> "Features":
+    def empty(descriptor_size: int, image_size: tuple | None = None) -> "Features":
         """No features, with descriptors of ``descriptor_size``."""
-        return Features(np.zeros((0, 2)), np.zeros((0, descriptor_size), np.float32), np.zeros(0))
+        return Features(np.zeros((0, 2)), np.zeros((0, descriptor_size), np.float32), np.zeros(0), image_size)
 
     def subset(self, index: np.ndarray) -> "Features":
         """The features at ``index`` (integer indices or a boolean mask)."""
-        return Features(self.points[index], self.descriptors[index], self.scores[index])
+        return Features(self.points[index], self.descriptors[index], self.scores[index], self.image_size)
+
+    def strongest(self, n: int) -> "Features":
+        """The ``n`` best scored (all when there are fewer)."""
+        return self if len(self) <= n else self.subset(np.argsort(-self.scores, kind="stable")[:n])
 
 
 class Matcher(ABC):
     """Base class: ``match(uav_rgb, tile_rgb) -> Matches`` on (H, W, 3) uint8 images.
 
     Optional: a matcher whose features of one image do not depend on the other sets
-    ``supports_features`` and implements ``features`` and ``match_features``; the localizer
-    then computes the map's features once per site (``frontend.map_features``) when the
+    ``supports_features`` and implements ``features`` and ``match_features`` (and
+    ``tile_features`` where the tile has its own budget); the localizer then detects each
+    search tile once per frame, screens its (tile, turn) hypotheses with ``screen_matches``,
+    and computes the map's features once per site (``frontend.map_features``) when the
     matcher is also ``rotation_invariant``."""
 
     name: str = "matcher"
@@ -80,6 +88,40 @@ class Matcher(ABC):
     def features(self, rgb: np.ndarray) -> Features:
         """Keypoints and descriptors of one image (``supports_features`` matchers)."""
         raise PluginError(f"matcher {self.name!r} does not compute features apart from matching")
+
+    def tile_features(self, rgb: np.ndarray) -> Features:
+        """``features`` of a map tile (a matcher with a separate tile budget overrides it)."""
+        return self.features(rgb)
+
+    @property
+    def uav_cache(self) -> LastImageCache:
+        """The features of the last few UAV images (a frame and its yaw-check turns, at the
+        matching and the screening resolution)."""
+        cache = self.__dict__.get("_uav_cache")
+        if cache is None:
+            cache = self.__dict__["_uav_cache"] = LastImageCache(capacity=16)
+        return cache
+
+    def uav_features(self, rgb: np.ndarray) -> Features:
+        """``features`` of a UAV image, reused while the image is among the last few seen."""
+        return self.uav_cache.get(as_rgb(rgb), self.features)
+
+    def similarity(self, d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+        """``d0 @ d1.T`` (a torch matcher overrides it: its one thread beats OpenBLAS's pool
+        on a loaded CPU, results/frontend_timing/fast_learned/README.md)."""
+        return d0 @ d1.T
+
+    def screen_matches(self, uav: Features, tile: Features, budget: int) -> Matches:
+        """A cheap stand-in for ``match_features`` that ranks hypotheses: mutual nearest
+        neighbours of the ``budget`` strongest features of each image by descriptor dot
+        product (unit descriptors), no learned matching."""
+        uav, tile = uav.strongest(budget), tile.strongest(budget)
+        if len(uav) < 2 or len(tile) < 2:
+            return Matches.empty()
+        sim = self.similarity(np.asarray(uav.descriptors, np.float32), np.asarray(tile.descriptors, np.float32))
+        fwd, bwd = np.argmax(sim, axis=1), np.argmax(sim, axis=0)
+        i0 = np.flatnonzero(bwd[fwd] == np.arange(len(uav)))
+        return Matches(uav.points[i0], tile.points[fwd[i0]], np.clip(sim[i0, fwd[i0]].astype(np.float64), 0.0, 1.0))
 
     def match_features(self, uav: Features, tile: Features) -> Matches:
         """Correspondences between two images' ``features`` (``supports_features`` matchers)."""

@@ -6,7 +6,6 @@ import cv2
 import numpy as np
 
 from aeromap_fg.errors import PluginError
-from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers.base import Features, Matcher, Matches, as_rgb, register_matcher
 
 
@@ -60,14 +59,13 @@ class SiftMatcher(Matcher):
         self.max_keypoints = int(max_keypoints)
         self.sift = cv2.SIFT_create(nfeatures=self.max_keypoints, contrastThreshold=float(contrast_threshold))
         self.features_key = f"rootsift:{self.max_keypoints}:{float(contrast_threshold)!r}:opencv-{cv2.__version__}"
-        self.uav_cache = LastImageCache()
 
     def features(self, rgb: np.ndarray) -> Features:
         """RootSIFT keypoints (at most ``max_keypoints``, the strongest) with their responses."""
         return _rootsift(cv2.cvtColor(as_rgb(rgb), cv2.COLOR_RGB2GRAY), self.sift, self.max_keypoints, self.num_threads)
 
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
-        return self.match_features(self.uav_cache.get(uav_rgb, self.features), self.features(tile_rgb))
+        return self.match_features(self.uav_features(uav_rgb), self.features(tile_rgb))
 
     def match_features(self, uav: Features, tile: Features) -> Matches:
         if len(uav) < 2 or len(tile) < 2:

@@ -15,9 +15,8 @@ import io
 import numpy as np
 
 from aeromap_fg.errors import PluginError
-from aeromap_fg.frontend.matchers._cache import LastImageCache
 from aeromap_fg.frontend.matchers._torch import image_to_tensor, import_torch
-from aeromap_fg.frontend.matchers.base import Matcher, Matches, as_rgb, register_matcher
+from aeromap_fg.frontend.matchers.base import Features, Matcher, Matches, as_rgb, register_matcher
 
 RUNTIMES = ("torch", "onnx")
 
@@ -32,6 +31,8 @@ class XFeatLighterGlueMatcher(Matcher):
     """
 
     name = "xfeat-lighterglue"
+    supports_features = True  # a tile's keypoints do not depend on the UAV image: detected once per tile
+    descriptor_size = 64
 
     def __init__(self, top_k: int = 2048, detection_threshold: float = 0.05, min_conf: float = 0.1, num_threads: int | None = None,
                  depth_confidence: float = -1.0, width_confidence: float = 0.95, runtime: str = "torch",
@@ -70,7 +71,6 @@ class XFeatLighterGlueMatcher(Matcher):
             from aeromap_fg.frontend.matchers.onnx_export import ort_session, xfeat_detector_onnx
 
             self._session = ort_session(xfeat_detector_onnx(), num_threads)
-        self.uav_cache = LastImageCache()
 
     def dense(self, x):
         """XFeat's dense outputs for a (1, C, H, W) gray or RGB tensor in [0, 1], H and W
@@ -92,55 +92,67 @@ class XFeatLighterGlueMatcher(Matcher):
         pos = torch.from_numpy(np.stack([cols, rows], axis=-1).astype(np.int64))[None]
         return torch.from_numpy(feats), torch.from_numpy(heatmap), torch.from_numpy(reliability), pos
 
-    def _features(self, rgb: np.ndarray, top_k: int | None = None) -> dict:
+    def features(self, rgb: np.ndarray) -> Features:
+        """XFeat keypoints of a UAV image (at most ``top_k``, the strongest first)."""
+        return self._features(as_rgb(rgb), self.top_k)
+
+    def tile_features(self, rgb: np.ndarray) -> Features:
+        """XFeat keypoints of a map tile (at most ``tile_top_k``)."""
+        return self._features(as_rgb(rgb), self.tile_top_k)
+
+    def _features(self, rgb: np.ndarray, top_k: int) -> Features:
         torch = self.torch
-        top_k = self.top_k if top_k is None else int(top_k)
         F = torch.nn.functional
         xf = self.xfeat
-        x = image_to_tensor(torch, rgb)
-        # as XFeat.detectAndCompute: sides cut to multiples of 32, keypoints scaled back
-        H, W = x.shape[-2:]
-        H32, W32 = (H // 32) * 32, (W // 32) * 32
-        none = {"keypoints": torch.zeros(0, 2), "descriptors": torch.zeros(0, 64), "image_size": (rgb.shape[1], rgb.shape[0])}
-        if H32 < 32 or W32 < 32:
-            return none
-        # resized before the gray mean, in this order, as the package does (bit-identical in torch)
-        x = F.interpolate(x, (H32, W32), mode="bilinear", align_corners=False)
-        M1, K1h, H1, mkpts = self.dense(x)
-        if mkpts.shape[1] == 0:
-            return none
-        scores = (xf.interpolator.__class__("nearest")(K1h, mkpts, H32, W32)
-                  * xf.interpolator.__class__("bilinear")(H1, mkpts, H32, W32)).squeeze(-1)
-        scores[torch.all(mkpts == 0, dim=-1)] = -1
-        idxs = torch.argsort(-scores)[:, :top_k]
-        mkpts = torch.stack([torch.gather(mkpts[..., 0], -1, idxs), torch.gather(mkpts[..., 1], -1, idxs)], dim=-1)
-        scores = torch.gather(scores, -1, idxs)
-        feats = F.normalize(xf.interpolator(M1, mkpts, H=H32, W=W32), dim=-1)
-        mkpts = mkpts * torch.tensor([W / W32, H / H32]).view(1, 1, -1)
-        valid = scores[0] > 0
-        return {"keypoints": mkpts[0][valid], "scores": scores[0][valid], "descriptors": feats[0][valid],
-                "image_size": (rgb.shape[1], rgb.shape[0])}  # (W, H), as LighterGlue expects
+        size = (rgb.shape[1], rgb.shape[0])  # (W, H), as LighterGlue expects
+        none = Features.empty(self.descriptor_size, size)
+        with torch.inference_mode():
+            x = image_to_tensor(torch, rgb)
+            # as XFeat.detectAndCompute: sides cut to multiples of 32, keypoints scaled back
+            H, W = x.shape[-2:]
+            H32, W32 = (H // 32) * 32, (W // 32) * 32
+            if H32 < 32 or W32 < 32:
+                return none
+            # resized before the gray mean, in this order, as the package does (bit-identical in torch)
+            x = F.interpolate(x, (H32, W32), mode="bilinear", align_corners=False)
+            M1, K1h, H1, mkpts = self.dense(x)
+            if mkpts.shape[1] == 0:
+                return none
+            scores = (xf.interpolator.__class__("nearest")(K1h, mkpts, H32, W32)
+                      * xf.interpolator.__class__("bilinear")(H1, mkpts, H32, W32)).squeeze(-1)
+            scores[torch.all(mkpts == 0, dim=-1)] = -1
+            idxs = torch.argsort(-scores)[:, :top_k]
+            mkpts = torch.stack([torch.gather(mkpts[..., 0], -1, idxs), torch.gather(mkpts[..., 1], -1, idxs)], dim=-1)
+            scores = torch.gather(scores, -1, idxs)
+            feats = F.normalize(xf.interpolator(M1, mkpts, H=H32, W=W32), dim=-1)
+            mkpts = mkpts * torch.tensor([W / W32, H / H32]).view(1, 1, -1)
+            valid = scores[0] > 0
+            # float32 keypoints kept exactly in float64 (LighterGlue gets them back as float32)
+            return Features(mkpts[0][valid].numpy().astype(np.float64), np.ascontiguousarray(feats[0][valid].numpy()),
+                            scores[0][valid].numpy().astype(np.float64), size)
+
+    def similarity(self, d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+        return (self.torch.from_numpy(d0) @ self.torch.from_numpy(d1).T).numpy()
 
     def match(self, uav_rgb: np.ndarray, tile_rgb: np.ndarray) -> Matches:
+        return self.match_features(self.uav_features(uav_rgb), self.tile_features(tile_rgb))
+
+    def match_features(self, uav: Features, tile: Features) -> Matches:
+        """LighterGlue between two images' XFeat ``features``."""
+        if len(uav) < 2 or len(tile) < 2:
+            return Matches.empty()
         torch = self.torch
+
+        def tensors(f: Features) -> tuple:
+            return (torch.from_numpy(f.points.astype(np.float32))[None], torch.from_numpy(np.asarray(f.descriptors, np.float32))[None],
+                    torch.tensor(f.image_size, dtype=torch.float32)[None])
+
+        (k0, d0, s0), (k1, d1, s1) = tensors(uav), tensors(tile)
         with torch.inference_mode():
-            f0 = self.uav_cache.get(as_rgb(uav_rgb), self._features)
-            f1 = self._features(as_rgb(tile_rgb), self.tile_top_k)
-            if len(f0["keypoints"]) < 2 or len(f1["keypoints"]) < 2:
-                return Matches.empty()
-            data = {
-                "keypoints0": f0["keypoints"][None],
-                "keypoints1": f1["keypoints"][None],
-                "descriptors0": f0["descriptors"][None],
-                "descriptors1": f1["descriptors"][None],
-                "image_size0": torch.tensor(f0["image_size"], dtype=torch.float32)[None],
-                "image_size1": torch.tensor(f1["image_size"], dtype=torch.float32)[None],
-            }
-            out = self.glue(data, min_conf=self.min_conf)
+            out = self.glue({"keypoints0": k0, "keypoints1": k1, "descriptors0": d0, "descriptors1": d1,
+                             "image_size0": s0, "image_size1": s1}, min_conf=self.min_conf)
         pairs = out["matches"][0].cpu().numpy()
         if len(pairs) == 0:
             return Matches.empty()
         scores = out["scores"][0].cpu().numpy().astype(np.float64)
-        k0 = f0["keypoints"].cpu().numpy().astype(np.float64)
-        k1 = f1["keypoints"].cpu().numpy().astype(np.float64)
-        return Matches(k0[pairs[:, 0]], k1[pairs[:, 1]], np.clip(scores, 0.0, 1.0))
+        return Matches(uav.points[pairs[:, 0]], tile.points[pairs[:, 1]], np.clip(scores, 0.0, 1.0))
