@@ -40,6 +40,19 @@ def tiny_world(tiny_simulation):
     return tiny_simulation / "sites" / "tiny_site", tiny_simulation / "flights" / "tiny_flight"
 
 
+@pytest.fixture(scope="session")
+def tiny_localized(tiny_world):
+    """The tiny flight localized as simulated (default front end, sift, seed 0), once for the photo
+    and video importer tests that compare an imported copy with it: (site, config, measurements)."""
+    from aeromap_fg.flight import load_flight
+    from aeromap_fg.site import load_site
+    from aeromap_fg.stages.localize import frontend_config, localize_flight
+
+    site_dir, flight = tiny_world
+    site, config = load_site(site_dir), frontend_config("default", {"matcher": "sift"})
+    return site, config, localize_flight(site, load_flight(flight), config, seed=0, progress=False)
+
+
 def rotation_error_deg(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     """Angle (deg) of Ra^T Rb per pose."""
     from scipy.spatial.transform import Rotation

@@ -113,9 +113,8 @@ def test_tiny_world_relative_and_wrong_datum(tmp_path, tiny_world):
 
 
 @pytest.mark.slow
-def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world):
-    from aeromap_fg.site import load_site
-    from aeromap_fg.stages.localize import frontend_config, localize_flight
+def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, tiny_localized):
+    from aeromap_fg.stages.localize import localize_flight
 
     site_dir, flight = tiny_world
     photos = write_photos(flight, tmp_path / "photos", geoid_separation_m=GEOID_N)
@@ -123,9 +122,7 @@ def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world):
     imported = load_flight(import_photos(photos, site_dir, tmp_path / "imported", height_datum="orthometric",
                                          geoid_separation_m=GEOID_N, calibration=photos / "calibration.yaml",
                                          gimbal_offset_m=sim.camera.T_body_gimbal[:3, 3]))  # fmt: skip
-    site = load_site(site_dir)
-    config = frontend_config("default", {"matcher": "sift"})
-    a = localize_flight(site, sim, config, seed=0, progress=False)
+    site, config, a = tiny_localized  # the simulated flight, localized once for this and the video test
     b = localize_flight(site, imported, config, seed=0, progress=False)
     assert sum(m.status == "ok" for m in a) >= len(a) // 2  # the check is meaningful: the simulator's flight localizes
     assert [m.status for m in b] == [m.status for m in a]

@@ -111,9 +111,8 @@ def test_cli_video(tmp_path, tiny_world, video, capsys):
 
 
 @pytest.mark.slow
-def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
-    from aeromap_fg.stages.localize import frontend_config, localize_flight
-    from aeromap_fg.site import load_site
+def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, tiny_localized, video):
+    from aeromap_fg.stages.localize import localize_flight
 
     site_dir, flight = tiny_world
     _, _, cal, _ = video
@@ -128,9 +127,7 @@ def test_localize_same_success_as_simulated_flight(tmp_path, tiny_world, video):
                                         gimbal_offset_m=sim.camera.T_body_gimbal[:3, 3]))  # fmt: skip
     # the map-update frames fall at the simulator's own frame times
     np.testing.assert_allclose([f.t for f in imported.frames], [f.t - sim.frames[0].t for f in sim.frames], atol=1e-6)
-    site = load_site(site_dir)
-    config = frontend_config("default", {"matcher": "sift"})
-    a = localize_flight(site, sim, config, seed=0, progress=False)
+    site, config, a = tiny_localized  # the simulated flight, localized once for this and the photo test
     b = localize_flight(site, imported, config, seed=0, progress=False)
     assert sum(m.status == "ok" for m in a) >= len(a) // 2
     assert [m.status for m in b] == [m.status for m in a]
