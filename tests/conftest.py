@@ -53,3 +53,15 @@ def tiny_simulation(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny_simulation")
     assert main(["simulate", "--config", "tiny", "--out", str(out)]) == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def tiny_world_seed0(tmp_path_factory) -> tuple[Path, dict]:
+    """The ``tiny`` preset at seed 0 (the demo's, sweeps' and paper tables' default) as the
+    simulate stage writes it, cache marker included, once per session: ``(root, paths)`` with
+    the world in ``root / "world"``. Read-only: copy ``root / "world"`` into an output
+    directory's ``world/`` and the stage reuses it instead of simulating again."""
+    from aeromap_fg.stages.simulate import main as simulate_world
+
+    root = tmp_path_factory.mktemp("tiny_world_seed0")
+    return root, simulate_world("tiny", root / "world", seed=0, progress=False)

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path):
+def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path, tiny_world_seed0):
     dist = tmp_path / "dist"
     # built from a copy of what a source distribution holds, so no stale build/ of the checkout
     # leaks into the wheel; no build isolation and no dependencies: the build back end and the
@@ -38,6 +38,9 @@ def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path):
     where = subprocess.run([str(python), "-c", "import aeromap_fg; print(aeromap_fg.__file__)"], cwd=work, env=env,
                            check=True, capture_output=True, text=True).stdout.strip()
     assert Path(where).is_relative_to(env_dir), where
+    # the session's tiny world (seed 0, the demo's): the installed simulate stage reuses it only when
+    # its marker's key, the hash of the tiny preset as the wheel loads it, matches the checkout's
+    shutil.copytree(tiny_world_seed0[0] / "world", work / "demo" / "world")
     config = work / "demo_tiny.yaml"
     config.write_text("sim: tiny\nfrontend_overrides: {matcher: sift}\nevaluation: {lengths: [50, 100]}\n")
     run = subprocess.run([str(env_dir / "bin" / "aeromap-fg"), "demo", "--config", str(config), "--out", str(work / "demo")],

@@ -9,13 +9,11 @@ import numpy as np
 import pytest
 
 from aeromap_fg.io.measurements import read_measurements
-from aeromap_fg.stages.simulate import main as simulate_world
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pipeline_world")
-    return out, simulate_world("tiny", out / "world", seed=0, progress=False)
+def world(tiny_world_seed0):
+    return tiny_world_seed0  # the session's (tests/conftest.py): simulated once, copied where written to
 
 
 def _copy_world(world, dest):
@@ -142,7 +140,9 @@ def test_sweep_cli_on_a_dask_local_cluster(world, tmp_path):
     spec = {"world": "tiny", "frontend_overrides": {"matcher": "sift"}, "seeds": [0, 1],
             "configs": {"paper": {"preset": "paper"}, "loose-gate": {"preset": "paper", "overrides": {"gate": {"chi2": 30.0}}}},
             "estimators": {"ekf": {"estimator": "ekf"}, "isam2": {"estimator": "isam2"}},
-            "evaluation": {"lengths": [50, 100]}}
+            # tables and metrics only: this test checks the fan-out and the cache; the figures of a
+            # runs tree (most of the evaluation's time, twice here) are tested in tests/evaluation
+            "evaluation": {"lengths": [50, 100], "plots": False}}
     (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         rc = main(["sweep", "--spec", str(tmp_path / "spec.yaml"), "--out", str(tmp_path), "--scheduler", cluster.scheduler_address])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -269,10 +270,11 @@ def test_spec_with_cached_measurements_names_a_missing_file(tmp_path):
         load_sweep_spec(spec)
 
 
-def test_cached_measurements_for_a_flight_the_sweep_does_not_have_are_refused(tmp_path):
+def test_cached_measurements_for_a_flight_the_sweep_does_not_have_are_refused(tmp_path, tiny_world_seed0):
     from aeromap_fg.errors import ConfigError
     from aeromap_fg.pipeline.sweeps import load_sweep_spec, run_sweep_spec
 
+    shutil.copytree(tiny_world_seed0[0] / "world", tmp_path / "out" / "world")  # the stage reuses it
     csv = tmp_path / "m.csv"
     csv.write_text("t_capture\n")
     spec = tmp_path / "s.yaml"
