@@ -107,7 +107,7 @@ def _as_block(odometry_steps) -> OdometryBlock | None:
         return None
     if T.shape != (n, 4, 4) or cov.shape != (n, 6, 6):
         return None
-    return OdometryBlock(t_from, t_to, T, cov)
+    return OdometryBlock(t_from, t_to, T, cov, copy=False)  # fresh arrays: validation may normalise them
 
 
 def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) -> None:
