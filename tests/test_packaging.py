@@ -41,9 +41,12 @@ def test_wheel_installs_and_runs_the_demo_on_the_tiny_preset(tmp_path, tiny_worl
     # the session's tiny world (seed 0, the demo's): the installed simulate stage reuses it only when
     # its marker's key, the hash of the tiny preset as the wheel loads it, matches the checkout's
     shutil.copytree(tiny_world_seed0[0] / "world", work / "demo" / "world")
+    marker = work / "demo" / "world" / "simulation.json"
+    marker_written = marker.stat().st_mtime_ns
     config = work / "demo_tiny.yaml"
     config.write_text("sim: tiny\nfrontend_overrides: {matcher: sift}\nevaluation: {lengths: [50, 100]}\n")
     run = subprocess.run([str(env_dir / "bin" / "aeromap-fg"), "demo", "--config", str(config), "--out", str(work / "demo")],
                          cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "report" in run.stdout and (work / "demo" / "report.md").is_file()
+    assert marker.stat().st_mtime_ns == marker_written  # the world was reused, not simulated again
