@@ -183,8 +183,15 @@ def test_lowalt_is_deterministic_per_seed(lowalt_sim, tmp_path):
     assert (world.landcover == BARE).mean() > 0.05 and (world.landcover == WATER).mean() > 0.02
     path, _ = write_world_site(tmp_path / "again", world, site_cfg, cfg.seed)
     assert np.array_equal(load_site(path).satellite, load_site(res.sites["lowalt_site"]).satellite)
-    other, _ = write_world_site(tmp_path / "other", world, site_cfg, cfg.seed + 1)  # same world, other detail seed
-    assert not np.array_equal(load_site(other).satellite, load_site(path).satellite)
+    # same world, other detail seed: on a 120 m cut of the preset's site (whether the seed
+    # reaches the map does not depend on the size; a full-size map costs ~13 s of CPU)
+    from dataclasses import replace
+
+    small_cfg = replace(site_cfg, size_m=(120.0, 120.0))
+    small = build_world(small_cfg, cfg.seed)
+    one, _ = write_world_site(tmp_path / "one", small, small_cfg, cfg.seed)
+    other, _ = write_world_site(tmp_path / "other", small, small_cfg, cfg.seed + 1)
+    assert not np.array_equal(load_site(other).satellite, load_site(one).satellite)
 
 
 # --------------------------------------------------------------------------- vegetation of simulated sites
