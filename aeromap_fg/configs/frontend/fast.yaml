@@ -7,8 +7,14 @@
 # is not the preset (results/frontend_timing/fast_learned/README.md).
 # The matching resolution is the localizer's rule (map_upsample_max 1: an upsampled map adds
 # pixels, not detail; on frames much finer than the map min_match_image_px decides).
-# Speed, not accuracy: it misses the 1.5 s target without a heading and the 50 m-prior target
-# on lowalt (the same page).
+# The search is screened: a weak first registration (or none, without a heading) is followed by
+# a cheap score of every (search tile, yaw turn) and only the best two are matched in full; the
+# yaw check turns the frame, so each tile is detected once.  Screening makes tiles cheap, so a
+# wide prior is searched as up to 25 tiles at the matching resolution rather than 9 coarser ones
+# (which lost weak frames).  Chosen on lowalt's tuning split; held-out rows and the targets it
+# misses: results/frontend_timing/fast_learned/README.md, last section.
 matcher: xfeat-lighterglue
 matcher_config: {runtime: onnx, top_k: 2048, depth_confidence: 0.95}
 map_upsample_max: 1.0
+screen_registrations: 2
+max_search_tiles: 25
