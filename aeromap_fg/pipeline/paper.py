@@ -91,6 +91,7 @@ class PaperConfig:
     vo: bool = True                # ORB-VO dead-reckoning row (needs the flights' vo/ stream)
     max_flights: int | None = None
     max_frames: int | None = None  # cap per flight (quick runs)
+    plots: bool = True             # the trajectory evaluation's figures (off: tables and metrics only)
 
 
 # ---------------------------------------------------------------- job functions (run in workers)
@@ -245,7 +246,8 @@ def write_paper_tables(out: Path, config: PaperConfig, flights, s1, s2) -> dict:
     for r in s2.results:
         name, label = r.job.label.split("/", 1)
         copy_run_dir(r.out_dir / "run", runs / name / _slug(label))
-    trajectory = evaluate_runs(runs, out / "trajectory", lengths=[100, 200, 500, 1000, 1500, 2000], success_m=50.0)
+    trajectory = evaluate_runs(runs, out / "trajectory", lengths=[100, 200, 500, 1000, 1500, 2000], success_m=50.0,
+                              plots=config.plots)
     # single-frame rows: pooled over every frame of every flight
     rows = []
     single = {}

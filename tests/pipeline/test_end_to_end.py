@@ -113,7 +113,9 @@ def test_paper_tables_quick_on_tiny(world, tmp_path):
     from aeromap_fg.pipeline.paper import PaperConfig, run_paper_tables
 
     _copy_world(world, tmp_path)
-    config = PaperConfig(sim="tiny", vo=False, lags_s=(2.0,), frontend_overrides={"matcher": "sift"}, single_frame_every=4)
+    # no figures: this test checks the tables (the evaluation's figures have their own tests)
+    config = PaperConfig(sim="tiny", vo=False, lags_s=(2.0,), frontend_overrides={"matcher": "sift"}, single_frame_every=4,
+                         plots=False)
     summary = run_paper_tables(config, tmp_path, workers=1, progress=False)
     assert set(summary["single_frame"]) == {"homography (2D map)", "footprint DEM-PnP", "dense DEM-PnP, no OSM mask",
                                             "ours (OSM mask)", "retrieval"}
