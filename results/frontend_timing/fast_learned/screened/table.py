@@ -1,4 +1,5 @@
-"""The held-out table of this folder's README: python table.py (reads heldout/{before,after}/PRESET_sS_COND.json)."""
+"""The held-out table of this folder's README: python table.py [SIDE ...] (reads heldout/SIDE/PRESET_sS_COND.json;
+default sides: before, after = --set screen_registrations=2, preset = the shipped fast.yaml of 5db2ba7)."""
 import json
 import pathlib
 
@@ -33,9 +34,14 @@ def row(side: str, preset: str, cond: str) -> str:
 
 
 if __name__ == "__main__":
+    import sys
+
+    sides = sys.argv[1:] or ["before", "after", "preset"]
     print("| preset | condition | side | within 5 m | CPU / wall ms per frame | statuses not ok | load 1 min (end) |")
     print("|---|---|---|---:|---:|---|---|")
     for preset in ("fast", "lowalt"):
         for cond in CONDS:
-            for side in ("before", "after"):
+            for side in sides:
+                if preset == "lowalt" and side == "preset":
+                    continue
                 print(f"| {preset} | {cond} | {side} | {row(side, preset, cond)} |")
