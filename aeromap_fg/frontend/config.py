@@ -87,8 +87,9 @@ class LocalizerConfig:
     max_search_tiles: int = 9
     # registrations (tiles x yaw turns) matched for one frame at most, tiles nearest first: the
     # search stops at the first strong one anyway, so this bounds only frames that register
-    # weakly everywhere.  36 = max_search_tiles x (1 + 3 turns), i.e. no cap with the defaults;
-    # a lower cap trades found frames for latency (measured: docs/architecture.md, front end)
+    # weakly everywhere.  36 = the default max_search_tiles x (1 + 3 turns), i.e. no cap with the
+    # defaults (a preset with more tiles, fast, is capped by it); with screening it bounds the
+    # full registrations only; a lower cap trades found frames for latency (docs/architecture.md)
     max_registrations: int = 36
     # a matcher with features apart from images (xfeat-lighterglue, sift): when the prior's own
     # hypothesis (centre tile, no turn) registers weakly, every other (search tile, yaw turn) is

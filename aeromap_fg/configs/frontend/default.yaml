@@ -14,6 +14,8 @@ osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
 vegetation_mask: true      # also drop matches on the site's vegetation layer (tree crowns lift onto the bare earth like roofs)
 vegetation_dilate_m: 1.0
+building_lift: drop        # drop (the paper) | dsm: matches on buildings lifted on the site's dsm.tif along the map's line of sight
+vegetation_lift: drop      # drop | dsm: the same for the vegetation mask (measured: crown matches are false matches; drop)
 osm_lean_height_m: 0.0     # > 0: sweep it along the map's building lean (site satellite_view) for roofs this tall (measured: no gain)
 footprint_margin: 1.4      # rectified tile side = margin x footprint width + 2 x search radius
 prior_radius_m: 25.0       # search radius when localize() gets no prior covariance
@@ -24,6 +26,9 @@ max_search_radius_m: 150.0
 search_mode: auto          # region larger than one max_tile_px tile: auto (tiles while <= max_search_tiles, else coarse) | tiles | coarse
 max_search_tiles: 9
 max_registrations: 36     # tiles x yaw turns matched per frame at most (36 = 9 x 4: no cap; lower trades found frames for latency)
+screen_registrations: 0    # > 0 (matchers with features: sift, xfeat-lighterglue): a weak first registration is followed by a cheap
+screen_keypoints: 512      # screening of every (tile, turn) on this many features at screen_gsd_factor x the matching GSD,
+screen_gsd_factor: 2.0     # and only the best screen_registrations are registered in full (preset fast)
 min_footprint_on_map: 0.25 # less of the prior footprint on the map: prior_outside_map
 # matching resolution: at about the map's, the map upsampled at most map_upsample_max times,
 # never finer than match_scale x the UAV's, the UAV image at least min_match_image_px wide
