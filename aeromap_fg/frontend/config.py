@@ -15,7 +15,7 @@ DEFAULT_POSE_SOLVER = "dem-pnp"
 _CHOICES = {"antialias": ANTIALIAS, "normalise": NORMALISE, "pnp_solver": SOLVERS,
             "prefilter": ("none", "fundamental", "homography"), "search_mode": ("auto", "tiles", "coarse"),
             "map_feature_cache": ("off", "memory", "disk"), "building_lift": ("drop", "dsm"),
-            "vegetation_lift": ("drop", "dsm")}
+            "vegetation_lift": ("drop", "dsm"), "yaw_check_turns": ("tile", "frame")}
 #: keys that must be finite and > 0
 _POSITIVE = ("map_upsample_max", "search_sigma_k", "pnp_threshold_px", "min_search_radius_m", "clahe_clip")
 #: (low, high) key pairs of a range
@@ -53,6 +53,11 @@ class LocalizerConfig:
     # 180: the log-polar spectrum's point symmetry; 90 / 270: street grids and field patterns
     # (why these: docs/experiments.md, "yaw check")
     yaw_check_offsets_deg: tuple = (90.0, 180.0, 270.0)
+    # what the yaw check turns: tile (the tile rendered at each turned heading, as before
+    # December 2026: measured with every learned matcher) or frame (the UAV frame turned, each
+    # tile rendered and detected once per frame: the fast preset; a matcher that is not
+    # rotation-equivariant sees another input, results/frontend_timing/fast_learned/README.md)
+    yaw_check_turns: str = "tile"
     osm_mask: bool = True  # drop matches on OSM buildings before lifting
     # what becomes of the matches inside the building mask: drop (the paper's rule: a bare-earth
     # DEM lifts a roof to the ground) or dsm (lift them on the site's surface model, dsm.tif,

@@ -93,13 +93,19 @@ def yaw_check_attempts(attempt, offsets_deg, n_inliers, enough: int) -> list[tup
 TURN_BORDER_PX = 8
 
 
+def is_quarter_turn(deg: float) -> bool:
+    """Whether ``deg`` is a whole number of quarter turns (an exact ``np.rot90``, no border)."""
+    q = float(deg) / 90.0
+    return abs(q - round(q)) < 1e-9
+
+
 def turn_frame(image: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
     """``image`` turned clockwise by ``deg`` on a canvas that holds all of it (what a tile rendered
     ``deg`` further clockwise shows, turned back), and the 2x3 affine from its pixels back to
     ``image``'s (pixel centres at integers).  Quarter turns are exact (``np.rot90``), others bilinear."""
     h, w = image.shape[:2]
     q = float(deg) / 90.0
-    quarter = abs(q - round(q)) < 1e-9
+    quarter = is_quarter_turn(deg)
     if quarter:
         size = (h, w) if round(q) % 2 else (w, h)
     else:
@@ -191,6 +197,9 @@ class Localizer:
         surface = SurfaceLift(site) if surface_layers else None
         self.scene = SolverScene(site, self.K, self.dist, image_wh, building_mask, vegetation_mask, self._dem_median,
                                  cfg.min_matches, pnp, surface, surface_layers)
+        if cfg.screen_registrations > 0 and not self._uses_features():
+            log.warning("screen_registrations is ignored: matcher %s has no features API or normalise is %s "
+                        "(the search registers every hypothesis in full)", type(self.matcher).__name__, cfg.normalise)
 
     @property
     def adapter(self):
@@ -296,7 +305,7 @@ class Localizer:
             small, tile_image = normalise_pair(small, tile.tile.image, cfg.normalise, tile.tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
             matches = self.matcher.match(small, tile_image)
         kpts_uav = matches.kpts_uav @ back[:, :2].T + back[:, 2]
-        if (float(turn_deg) / 90.0) % 1.0 > 1e-9:  # the turned canvas's border is no ground
+        if not is_quarter_turn(turn_deg):  # the turned canvas's border is no ground
             h, w = frame.image.shape[:2]
             b = TURN_BORDER_PX
             keep = np.all((kpts_uav >= b - 0.5) & (kpts_uav <= [w - 0.5 - b, h - 0.5 - b]), axis=1)
@@ -371,15 +380,23 @@ class Localizer:
         frame = self._matching_frame(image, width_m, layout.half_extent_m, layout.gsd_m)
         c, s = math.cos(yaw), math.sin(yaw)
         centres = [(e0 + dx * c + dy * s, n0 - dx * s + dy * c) for dx, dy in layout.offsets_m]
-        tiles: dict[int, SearchTile] = {}  # the yaw check turns the frame: one tile per centre
+        turn_tile = cfg.yaw_check_turns == "tile"
+        tiles: dict[tuple[int, float], SearchTile] = {}
 
-        def tile(i: int) -> SearchTile:
-            if i not in tiles:
-                tiles[i] = self._tile(frame, *centres[i], yaw)
-            return tiles[i]
+        def hypothesis(i: int, offset: float) -> tuple[SearchTile, float]:
+            """(tile, frame turn) of the hypothesis (centre ``i``, yaw ``offset``): the tile rendered
+            turned and the frame as it is, or (``yaw_check_turns: frame``) one tile per centre and
+            the frame turned."""
+            key = (i, offset if turn_tile else 0.0)
+            if key not in tiles:
+                tiles[key] = self._tile(frame, *centres[i], yaw + math.radians(key[1]))
+            return tiles[key], (0.0 if turn_tile else offset)
 
         def register(i: int, offset: float) -> RegistrationAttempt:
-            return self._register(frame, tile(i), offset)
+            return self._register(frame, *hypothesis(i, offset))
+
+        def centres_used() -> int:
+            return len({i for i, _ in tiles})
 
         tried: list[tuple[float, RegistrationAttempt]] = []
         screen = cfg.screen_registrations > 0 and self._uses_features()
@@ -391,7 +408,7 @@ class Localizer:
                 tried += yaw_check_attempts(lambda offset, i=i: register(i, offset), turns, lambda a: a.n_inliers, cfg.yaw_check_inliers)
                 if max(a.n_inliers for _, a in tried) >= enough:
                     break
-            return tried, len(tiles), 0.0
+            return tried, centres_used(), 0.0
         if headed:
             tried.append((0.0, register(0, 0.0)))
             if tried[0][1].n_inliers >= enough:
@@ -402,13 +419,13 @@ class Localizer:
             for offset in (0.0, *offsets):
                 if headed and (i, offset) == (0, 0.0):
                     continue
-                scored.append((self._screen_score(frame, tile(i), offset), -len(scored), i, offset))
+                scored.append((self._screen_score(frame, *hypothesis(i, offset)), -len(scored), i, offset))
         ms_screen = 1000 * (time.perf_counter() - ts)
         for _, _, i, offset in sorted(scored, reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - len(tried))]:
             tried.append((offset, register(i, offset)))
             if tried[-1][1].n_inliers >= enough:
                 break
-        return tried, len(tiles), ms_screen
+        return tried, centres_used(), ms_screen
 
     # --- the measurement ----------------------------------------------------------------------
     def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray,

@@ -131,7 +131,9 @@ def test_adapter_rectification_replaces_the_prior_heading(relief_world, camera, 
     assert np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
 
 
-def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_world, camera, relief_frames):
+@pytest.mark.parametrize("turns", ["tile", "frame"])
+def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_world, camera, relief_frames, turns):
+    """The same hypotheses, in the same order, whether the tile is rendered turned or the frame is turned."""
     site = relief_world[0]
     T, g, prior, img = relief_frames[1]
     agl = T[2, 3] - site.height(T[0, 3], T[1, 3])
@@ -140,7 +142,8 @@ def test_yaw_check_recovers_an_adapter_yaw_off_by_a_half_or_quarter_turn(relief_
 
     def localize(adapter_yaw, **config):
         matcher = UprightOnlyMatcher()
-        loc = Localizer(site, camera, {"adapter": "oracle", **config}, matcher=matcher, adapter=OracleAdapter(adapter_yaw, width_m))
+        loc = Localizer(site, camera, {"adapter": "oracle", "yaw_check_turns": turns, **config}, matcher=matcher,
+                        adapter=OracleAdapter(adapter_yaw, width_m))
         return loc.localize(img, 0.0, g, prior), matcher.calls
 
     flipped, calls = localize(truth + math.pi, yaw_check_offsets_deg=[180])
@@ -265,8 +268,16 @@ def test_an_adapter_scale_outside_the_altitude_band_is_refused(relief_world, cam
     matcher = RecordingMatcher()
     loc = Localizer(site, camera, {"adapter": "fixed", "adapter_scale_band": [0.001, 1000]}, matcher=matcher, adapter=FixedAdapter(0.016, 0.3))
     m = loc.localize(img, 0.0, g, prior)
-    # (the yaw check's quarter turns hand the matcher the frame turned: its long side is its width)
-    assert m.extras["rectification"] == "adapter/adapter" and min(max(s[:2]) for s in matcher.sizes) >= min(camera.width, 512)
+    assert m.extras["rectification"] == "adapter/adapter" and min(s[0] for s in matcher.sizes) >= min(camera.width, 512)
+    # the frame turned instead of the tile (yaw_check_turns: frame): the unturned frame keeps its width,
+    # a quarter-turned one has it as its height
+    matcher = RecordingMatcher()
+    loc = Localizer(site, camera, {"adapter": "fixed", "adapter_scale_band": [0.001, 1000], "yaw_check_turns": "frame"},
+                    matcher=matcher, adapter=FixedAdapter(0.016, 0.3))
+    loc.localize(img, 0.0, g, prior)
+    assert matcher.sizes[0][0] >= min(camera.width, 512) and min(max(s[:2]) for s in matcher.sizes) >= min(camera.width, 512)
+    with pytest.raises(ConfigError, match="yaw_check_turns"):
+        LocalizerConfig(yaw_check_turns="both")
     with pytest.raises(ConfigError, match="adapter_scale_band"):
         LocalizerConfig(adapter_scale_band=(1.5, 2.0))
 
@@ -610,12 +621,19 @@ def test_screening_registers_only_the_best_hypotheses_and_detects_each_tile_once
     truth = heading_of(T[:3, :3])
     matcher = UprightFeatures()
     adapter = OracleAdapter(truth - math.radians(95.0), agl / camera.K[0, 0] * camera.width)
-    loc = Localizer(site, camera, {"adapter": "oracle", "screen_registrations": 2, "screen_keypoints": 2000}, matcher=matcher, adapter=adapter)
+    loc = Localizer(site, camera, {"adapter": "oracle", "screen_registrations": 2, "screen_keypoints": 2000, "yaw_check_turns": "frame"}, matcher=matcher, adapter=adapter)
     m = loc.localize(img, 0.0, g, prior)
     assert m.status == "ok" and m.extras["yaw_offset_deg"] == 90.0 and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
     assert m.extras["yaw_hypotheses"] == 2 and matcher.full == 2  # the prior's hypothesis, then the best screened
     assert matcher.tiles == 2  # one tile, detected at the matching and at the screening resolution
-    north = Localizer(site, camera, {"screen_registrations": 2, "screen_keypoints": 2000, "no_heading": True}, matcher=UprightFeatures())
+    # the tile rendered turned instead (yaw_check_turns: tile): the same hypothesis wins, each turn a tile of its own
+    matcher = UprightFeatures()
+    loc = Localizer(site, camera, {"adapter": "oracle", "screen_registrations": 2, "screen_keypoints": 2000}, matcher=matcher, adapter=adapter)
+    m = loc.localize(img, 0.0, g, prior)
+    assert m.status == "ok" and m.extras["yaw_offset_deg"] == 90.0 and m.extras["yaw_hypotheses"] == 2 and matcher.full == 2
+    assert matcher.tiles == 1 + 3 + 1  # the prior's tile at full resolution; the three turned ones at the screening one; the winner's at full
+    north = Localizer(site, camera, {"screen_registrations": 2, "screen_keypoints": 2000, "no_heading": True, "yaw_check_turns": "frame"},
+                      matcher=UprightFeatures())
     m = north.localize(img, 0.0, g, prior)
     # this frame heads -66 deg: north-up turned by 270 deg leaves 24 deg, the one hypothesis registered
     assert m.extras["rectification"].startswith("north") and m.status == "ok" and m.extras["yaw_offset_deg"] == 270.0

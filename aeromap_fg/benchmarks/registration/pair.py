@@ -78,7 +78,8 @@ def evaluate_pair(matcher, rect: Rectifier, uav, north_up_tile, rectified_tile, 
         yw = rc.yaw + math.radians(offset)
         return attempt((round(rc.scale, 12), round(yw, 12)), lambda: rectified_tile(rc.scale, yw))
 
-    # the localizer's yaw check, scored by homography inliers
+    # the localizer's yaw check with its default yaw_check_turns: tile (the tile rendered at each
+    # turned heading), scored by homography inliers
     offsets = rc.yaw_check_offsets if not rc.fallback else ()
     tried = yaw_check_attempts(rectified, offsets, lambda r: r["n_inliers"], LocalizerConfig().yaw_check_inliers)
     offset_used, out = max(tried, key=lambda t: (t[1]["verified"], t[1]["n_inliers"]))

@@ -10,6 +10,7 @@ min_adapter_confidence: 0.0
 adapter_scale_band: [0.5, 2.0] # adapter footprint / altitude-prior footprint outside this: refused, the prior's used
 yaw_check_inliers: 30      # any rectification (adapter none too) with fewer PnP inliers: also match it turned by each offset, keep the best
 yaw_check_offsets_deg: [90.0, 180.0, 270.0]   # the adapter yaw ambiguities tried, in order ([180.0]: the spectrum's only)
+yaw_check_turns: tile       # tile: the tile rendered at each turned heading | frame: the UAV frame turned, each tile detected once (preset fast)
 osm_mask: true             # drop matches on OSM buildings before DEM lifting
 osm_dilate_m: 2.0         # grow the building mask (OSM misregistration, facades)
 vegetation_mask: true      # also drop matches on the site's vegetation layer (tree crowns lift onto the bare earth like roofs)

@@ -16,5 +16,6 @@
 matcher: xfeat-lighterglue
 matcher_config: {runtime: onnx, top_k: 2048, depth_confidence: 0.95}
 map_upsample_max: 1.0
+yaw_check_turns: frame
 screen_registrations: 2
 max_search_tiles: 25
