@@ -74,16 +74,24 @@ def make_inputs(args) -> Path:
 
 def _array_dir(path: Path) -> Path:
     """The cache's arrays as one ``.npy`` file each (memory-mapped by ``read_inputs``), made
-    from the ``.npz`` once: reading an npz decompresses nothing but checks every member's
-    CRC and copies it, half a second a process for the 134-min inputs."""
-    d = Path(path).with_suffix(".arrays")
-    if not (d / "done").exists():
+    from the ``.npz`` once (reading an npz checks every member's CRC and copies it, every
+    process).  ``done`` names the npz's size and modification time: a regenerated npz is
+    unpacked again, never read through a stale copy."""
+    import shutil
+
+    path = Path(path)
+    d = path.with_suffix(".arrays")
+    st = path.stat()
+    stamp = f"{st.st_size} {st.st_mtime_ns}"
+    if not (d / "done").exists() or (d / "done").read_text() != stamp:
         tmp = d.with_suffix(".arrays.tmp")
-        tmp.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
         with np.load(path) as z:
             for k in z.files:
                 np.save(tmp / f"{k}.npy", z[k])
-        (tmp / "done").write_text("")
+        (tmp / "done").write_text(stamp)
+        shutil.rmtree(d, ignore_errors=True)
         os.replace(tmp, d)
     return d
 

@@ -23,3 +23,16 @@ def test_cached_inputs_read_back_memory_mapped_and_equal(tmp_path):
     assert odo.valid(float(odo.t_from[0]))
     again = read_inputs(path)[1]  # from the .arrays directory made the first time
     assert np.array_equal(again.T, odo.T) and (tmp_path / path.with_suffix(".arrays").name / "done").exists()
+
+
+def test_a_regenerated_npz_is_unpacked_again(tmp_path):
+    args = argparse.Namespace(cache=str(tmp_path), minutes=0.2, rate=10.0, outliers=0.05, seed=3,
+                              odometry_noise_model="per_step")
+    path = make_inputs(args)
+    read_inputs(path)
+    with np.load(path) as z:  # the same cache name with other contents (e.g. a changed simulator)
+        arrays = {k: z[k] for k in z.files}
+    arrays["odo_T"] = arrays["odo_T"].copy()
+    arrays["odo_T"][:, 0, 3] += 1.0
+    np.savez(path, **arrays)
+    assert np.array_equal(read_inputs(path)[1].T, arrays["odo_T"])

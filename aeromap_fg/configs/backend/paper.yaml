@@ -21,4 +21,5 @@ measurement:
   floor_pos_m: 0.0
 fixed_lag:
   lag_s: 5.0
+  smoothed_cov_record_s: 0.0  # every leaving key's marginal, as before December 2026: a few-minute flight's smoothed NEES needs its samples (the default, 10 s, is for long replays)
 keyframe_interval_s: 1.0

@@ -17,4 +17,5 @@ measurement:
   floor_rot_deg: 0.2
 fixed_lag:
   lag_s: 10.0
+  smoothed_cov_record_s: 0.0  # every leaving key's marginal, as before December 2026: a few-minute flight's smoothed NEES needs its samples (the default, 10 s, is for long replays)
 keyframe_interval_s: 1.0
