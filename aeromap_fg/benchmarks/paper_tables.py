@@ -93,8 +93,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _lift(args) -> dict:
-    """The front-end overrides of ``--building-lift`` / ``--vegetation-lift`` (none for the defaults, so that
-    earlier job keys hold)."""
+    """The front-end overrides of ``--building-lift`` / ``--vegetation-lift`` (none for the defaults: the job
+    keys hold the resolved configs anyway)."""
     return {k: v for k, v in (("building_lift", args.building_lift), ("vegetation_lift", args.vegetation_lift)) if v != "drop"}
 
 

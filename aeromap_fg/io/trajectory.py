@@ -94,7 +94,7 @@ def write_tum(path: str | Path, timestamps: np.ndarray, poses: np.ndarray, heade
         raise ValueError("timestamps and poses differ in length")
     data = np.column_stack([timestamps, rows])
     comment = "" if header is None else "".join(f"# {h}\n" for h in header.splitlines())
-    # one format applied to every row at once: the text np.savetxt writes, in half its time on long flights
+    # one format applied to every row at once: the text np.savetxt writes, without its per-row Python loop
     line = " ".join(["%.6f"] * 4 + ["%.9f"] * 4) + "\n"
     text = comment + (line * len(data)) % tuple(data.ravel().tolist())
     try:

@@ -99,7 +99,7 @@ def test_the_lift_flags_become_front_end_overrides_only_off_their_default():
     from aeromap_fg.benchmarks.paper_tables import _lift
     from aeromap_fg.frontend.config import LocalizerConfig
 
-    assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="drop")) == {}  # earlier job keys hold
+    assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="drop")) == {}  # the defaults add no override
     both = _lift(argparse.Namespace(building_lift="dsm", vegetation_lift="dsm"))
     assert both == {"building_lift": "dsm", "vegetation_lift": "dsm"}
     assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="dsm")) == {"vegetation_lift": "dsm"}
