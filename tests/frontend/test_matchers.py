@@ -136,3 +136,19 @@ def test_learned_matchers_match_a_rotated_view(name, naip_2015):
 def test_auto_prefers_aliked_when_learned_is_installed():
     learned_or_skip()
     assert make_matcher("auto", max_keypoints=256).name == "aliked-lightglue"
+
+
+def test_a_matcher_may_still_assign_its_own_uav_cache():
+    """Plug-ins written when each matcher kept its own ``uav_cache`` attribute keep working."""
+    from aeromap_fg.frontend.matchers._cache import LastImageCache
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+
+    class OldStyle(SiftMatcher):
+        def __init__(self):
+            super().__init__()
+            self.uav_cache = LastImageCache()
+
+    m = OldStyle()
+    image = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    first = m.uav_features(image)
+    assert m.uav_features(image) is first and m.uav_cache.hits == 1 and m.uav_cache.capacity == 1

@@ -102,6 +102,11 @@ class Matcher(ABC):
             cache = self.__dict__["_uav_cache"] = LastImageCache(capacity=16)
         return cache
 
+    @uav_cache.setter
+    def uav_cache(self, cache: LastImageCache) -> None:
+        # a plug-in matcher written before the cache moved here may still assign its own
+        self.__dict__["_uav_cache"] = cache
+
     def uav_features(self, rgb: np.ndarray) -> Features:
         """``features`` of a UAV image, reused while the image is among the last few seen."""
         return self.uav_cache.get(as_rgb(rgb), self.features)
