@@ -58,3 +58,14 @@ def test_another_matcher_than_the_presets_does_not_get_the_presets_matcher_confi
     assert bench.bench_settings(given)["matcher_config"] == {"max_keypoints": 512}
     same = argparse.Namespace(config="lowalt", set=None, matcher="sift", adapter=None)
     assert bench.bench_settings(same)["matcher_config"]["contrast_threshold"] == pytest.approx(0.005)
+
+
+def test_every_command_drops_the_presets_matcher_config_for_another_matcher():
+    """The same rule in the stages (localize, paper tables, the online loop) as in the bench."""
+    from aeromap_fg.stages.localize import frontend_config
+
+    assert frontend_config("lowalt", {"matcher": "xfeat-lighterglue"}).matcher_config == {}
+    assert frontend_config("lowalt", {"matcher": "sift"}).matcher_config["contrast_threshold"] == pytest.approx(0.005)
+    assert frontend_config("lowalt").matcher_config["contrast_threshold"] == pytest.approx(0.005)
+    given = frontend_config("lowalt", {"matcher": "xfeat-lighterglue", "matcher_config": {"top_k": 512}})
+    assert given.matcher_config == {"top_k": 512}

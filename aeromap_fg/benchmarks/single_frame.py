@@ -94,17 +94,12 @@ def shared_matcher(name: str, threads: int | None, settings: dict):
 def bench_settings(args) -> dict:
     """The front-end settings every method starts from: the ``--config`` preset's keys, then
     ``--set``; fills ``args.matcher`` / ``args.adapter`` from them when not given (else sift / none)."""
-    from aeromap_fg.config import load_yaml, merge, resolve_preset
+    from aeromap_fg.config import load_yaml, resolve_preset
+    from aeromap_fg.stages.localize import merge_frontend
 
     preset = load_yaml(resolve_preset(args.config, "frontend")) if args.config else {}
-    overrides = dict(args.set or [])
-    if args.matcher and "matcher_config" in preset and args.matcher != preset.get("matcher"):
-        # the preset's matcher_config holds its own matcher's options (SIFT's contrast threshold
-        # is no XFeat option): another --matcher starts from its own defaults
-        print(f"single_frame: --matcher {args.matcher} is not the preset's {preset.get('matcher')!r}: its matcher_config "
-              f"is not used (--set matcher_config={{...}} gives its options)", flush=True)
-        preset = {k: v for k, v in preset.items() if k != "matcher_config"}
-    settings = merge(preset, overrides)
+    # another --matcher than the preset's starts from its own defaults (merge_frontend)
+    settings = merge_frontend(preset, {**({"matcher": args.matcher} if args.matcher else {}), **dict(args.set or [])})
     args.matcher = args.matcher or settings.get("matcher", "sift")
     args.adapter = args.adapter or settings.get("adapter", "none")
     return settings

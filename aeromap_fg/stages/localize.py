@@ -52,11 +52,24 @@ def unreadable_frame(t: float, reason: str) -> PoseMeasurement:
                            Status.UNREADABLE_IMAGE.value, {})
 
 
+def merge_frontend(preset: dict, overrides: dict | None = None) -> dict:
+    """A front-end preset's keys with ``overrides`` on top.  A preset's ``matcher_config`` holds
+    its own matcher's options (SIFT's contrast threshold is no XFeat option): when the overrides
+    name another matcher, it starts from its own defaults (plus the overrides' ``matcher_config``)."""
+    overrides = overrides or {}
+    other = overrides.get("matcher") not in (None, preset.get("matcher"))
+    if other and preset.get("matcher_config"):
+        log.warning("matcher %s is not the preset's %r: the preset's matcher_config is not used (matcher_config "
+                    "in the overrides gives its options)", overrides["matcher"], preset.get("matcher"))
+        preset = {k: v for k, v in preset.items() if k != "matcher_config"}
+    return merge(preset, overrides)
+
+
 def frontend_config(preset: str | Path = "default", overrides: dict | None = None):
-    """The front end's LocalizerConfig from a preset plus overrides."""
+    """The front end's LocalizerConfig from a preset plus overrides (:func:`merge_frontend`)."""
     from aeromap_fg.frontend.localizer import LocalizerConfig
 
-    return LocalizerConfig.from_mapping(merge(load_yaml(resolve_preset(preset, "frontend")), overrides or {}))
+    return LocalizerConfig.from_mapping(merge_frontend(load_yaml(resolve_preset(preset, "frontend")), overrides))
 
 
 def with_latency(measurements: list[PoseMeasurement], latency: str | float) -> list[PoseMeasurement]:
