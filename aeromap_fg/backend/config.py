@@ -137,10 +137,10 @@ class Isam2Config:
     relinearize_threshold: float = 0.01
     #: the windowed causal pass's threshold for the translation components (m),
     #: ``relinearize_threshold`` then being the rotation's (rad); ``None``:
-    #: ``relinearize_threshold`` for all six.  0.1 m against 3 m measurements: a
-    #: measurement's correction no longer relinearises the whole window (half the
-    #: solver's work on the bench, the same gate decisions: docs/backend_speed.md).  The
-    #: final solve (and the whole-tree pass) keep ``relinearize_threshold`` for all six
+    #: ``relinearize_threshold`` for all six.  Well below a measurement's metres of noise,
+    #: so that a correction no longer relinearises the whole window (measured, with the gate
+    #: decisions it keeps: docs/backend_speed.md).  The final solve (and the whole-tree
+    #: pass) keep ``relinearize_threshold`` for all six
     causal_relinearize_threshold_pos_m: float | None = 0.1
     relinearize_skip: int = 1
     factorization: str = "CHOLESKY"

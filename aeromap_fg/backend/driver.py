@@ -127,7 +127,11 @@ def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) 
                 estimator.add_pose(measurements[i], where=f"measurement {i} (t_capture={measurements[i].t_capture})")
         return
     # the measurements' checks as arrays too: those add_pose would take unchanged skip them
-    as_given = valid_as_given(measurements)
+    # (only where add_pose is the base class's: an estimator that overrides it gets every call)
+    if type(estimator).add_pose is Estimator.add_pose:
+        as_given = valid_as_given(measurements)
+    else:
+        as_given = np.zeros(len(measurements), dtype=bool)
     t_from, t_to = block.t_from, block.t_to
     # validate the whole run once (as arrays); each block then only checks that it continues
     checked = block.valid(float(t_from[0]))

@@ -215,6 +215,22 @@ def test_measurements_checked_as_arrays_give_what_add_pose_one_by_one_gives():
         fuse([*meas[:9], bad, *meas[10:]], steps, make_estimator("fixed-lag"), Estimate(gt.timestamps[0], gt.poses[0]))
 
 
+def test_an_estimator_that_overrides_add_pose_gets_every_measurement_through_it():
+    """The array check's short cut is the base class's ``add_pose``; a plug-in's own is never bypassed."""
+    from aeromap_fg.backend.estimators.ekf import DelayedStateEKF
+
+    class Counting(DelayedStateEKF):
+        calls = 0
+
+        def add_pose(self, measurement, where=None):
+            type(self).calls += 1
+            return super().add_pose(measurement, where)
+
+    gt, steps, meas = scenario(duration_s=20.0, delay=(0.2, 1.0), outliers=0.0)
+    fuse(meas, steps, Counting(make_estimator("ekf").config), Estimate(gt.timestamps[0], gt.poses[0]))
+    assert Counting.calls == len(meas)
+
+
 def test_fixed_lag_keeps_a_leaving_keys_marginal_every_smoothed_cov_record_s():
     gt, steps, meas = scenario(duration_s=60.0, delay=(0.2, 1.0))
     every, _ = run("fixed-lag", gt, steps, meas, {"fixed_lag": {"smoothed_cov_record_s": 0.0}})
