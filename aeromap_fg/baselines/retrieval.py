@@ -9,6 +9,12 @@ covariance, so an estimator effectively fuses only E and N.
 
 Not a pose solver (``frontend.solvers``): it takes no matches and replaces the whole
 ``Localizer.localize`` (same call), a coarse fix of its own (docs/architecture.md).
+
+``WideRetrieval`` is the same descriptor searched over a wide region (up to kilometres) for
+the online loop's lost mode (``aeromap_fg.pipeline.online``): the map is resampled once
+per scale level for the whole site, the region is a slice of it, one ``cv2.matchTemplate``
+scores every position, and the best peaks are refined at twice the resolution.  It returns
+ranked candidate positions, never a measurement: DEM-PnP decides.
 """
 
 from __future__ import annotations
@@ -44,6 +50,32 @@ def _gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image[..., :3], cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
 
 
+def disk(n: int) -> np.ndarray:
+    """Compare only the disk inscribed in the frame: rotation leaves the corners empty."""
+    yy, xx = np.mgrid[:n, :n] + 0.5 - n / 2.0
+    return (np.hypot(xx, yy) <= n / 2.0).astype(np.float32)
+
+
+def uav_descriptor(image: np.ndarray, camera, T_world_camera: np.ndarray, agl_m: float, side_m: float, n_px: int) -> np.ndarray:
+    """The frame's central ``side_m`` of ground as an ``n_px`` square, north up (prior heading,
+    nadir scale from ``agl_m``), normalised; outside the inscribed disk the disk's mean."""
+    metres_per_px = agl_m / float(camera.K[0, 0])
+    side_px = side_m / metres_per_px
+    # image "up" points along the camera's -y axis projected on the ground
+    up_world = -T_world_camera[:3, 1]
+    heading = float(np.arctan2(up_world[0], up_world[1]))
+    centre = (float(camera.K[0, 2]), float(camera.K[1, 2]))
+    # rotate so that north is up: the image is rotated clockwise by its heading
+    rot = cv2.getRotationMatrix2D(centre, -np.degrees(heading), n_px / side_px)
+    rot[:, 2] += np.array([n_px / 2.0, n_px / 2.0]) - np.array(centre)
+    shrink = side_px / n_px
+    gray = cv2.GaussianBlur(_gray(image), (0, 0), 0.5 * shrink) if shrink > 1.5 else _gray(image)  # anti-alias
+    desc = cv2.warpAffine(gray, rot, (n_px, n_px), flags=cv2.INTER_LINEAR).astype(np.float32)
+    mask = disk(n_px)
+    desc[mask == 0] = desc[mask > 0].mean()
+    return _normalise(desc)
+
+
 class RetrievalLocalizer:
     """Tile retrieval by NCC over a stride grid around the prior (position-only measurements)."""
 
@@ -58,28 +90,10 @@ class RetrievalLocalizer:
         return min(self.config.tile_m, 0.98 * min(image_shape[:2]) * metres_per_px)
 
     def _uav_descriptor(self, image: np.ndarray, T_world_camera: np.ndarray, agl_m: float, side_m: float) -> np.ndarray:
-        cfg = self.config
-        metres_per_px = agl_m / float(self.camera.K[0, 0])
-        side_px = side_m / metres_per_px
-        # image "up" points along the camera's -y axis projected on the ground
-        up_world = -T_world_camera[:3, 1]
-        heading = float(np.arctan2(up_world[0], up_world[1]))
-        centre = (float(self.camera.K[0, 2]), float(self.camera.K[1, 2]))
-        # rotate so that north is up: the image is rotated clockwise by its heading
-        rot = cv2.getRotationMatrix2D(centre, -np.degrees(heading), cfg.descriptor_px / side_px)
-        rot[:, 2] += np.array([cfg.descriptor_px / 2.0, cfg.descriptor_px / 2.0]) - np.array(centre)
-        shrink = side_px / cfg.descriptor_px
-        gray = cv2.GaussianBlur(_gray(image), (0, 0), 0.5 * shrink) if shrink > 1.5 else _gray(image)  # anti-alias
-        desc = cv2.warpAffine(gray, rot, (cfg.descriptor_px, cfg.descriptor_px), flags=cv2.INTER_LINEAR).astype(np.float32)
-        mask = self._disk()
-        desc[mask == 0] = desc[mask > 0].mean()
-        return _normalise(desc)
+        return uav_descriptor(image, self.camera, T_world_camera, agl_m, side_m, self.config.descriptor_px)
 
     def _disk(self) -> np.ndarray:
-        """Compare only the disk inscribed in the frame: rotation leaves the corners empty."""
-        n = self.config.descriptor_px
-        yy, xx = np.mgrid[:n, :n] + 0.5 - n / 2.0
-        return (np.hypot(xx, yy) <= n / 2.0).astype(np.float32)
+        return disk(self.config.descriptor_px)
 
     def localize(self, image: np.ndarray, t_capture: float, gimbal_rpy_deg, prior_T_world_body: np.ndarray) -> PoseMeasurement:
         cfg = self.config
@@ -121,3 +135,126 @@ class RetrievalLocalizer:
         cov[:3, :3] = np.eye(3) * cfg.sigma_rotation_rad**2
         cov[3:, 3:] = R.T @ cov_world @ R  # the tangent translation is expressed in the body frame
         return PoseMeasurement(t_capture, T, cov, None, "ok", extras)
+
+
+@dataclass(frozen=True)
+class WideRetrievalConfig:
+    """Settings of the wide-region search (``WideRetrieval``)."""
+
+    #: side of the coarse descriptor in pixels: the compared ground is this many map pixels across
+    descriptor_px: int = 32
+    #: the compared ground side is at most this (as ``RetrievalConfig.tile_m``)
+    max_side_m: float = 150.0
+    #: peaks kept apart by at least this fraction of the compared side (non-maximum suppression)
+    peak_separation: float = 0.5
+    #: coarse peaks refined at twice the resolution, per candidate returned
+    refine_factor: int = 3
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A ranked position of the frame's centre: ``grid_m`` is the spacing it was found on."""
+
+    e: float
+    n: float
+    score: float
+    grid_m: float
+
+
+class WideRetrieval:
+    """Coarse-to-fine NCC of a small north-up frame over a wide region of the map.
+
+    The whole site is resampled once per half-octave scale level (``_level_map``), so a
+    region of any size is an array slice and one ``cv2.matchTemplate`` scores every
+    position on the level's pixel grid; the best ``refine_factor * k`` separated peaks are
+    scored again at half the pixel spacing in a small window, and the best ``k`` returned.
+    """
+
+    def __init__(self, site, camera, config: WideRetrievalConfig = WideRetrievalConfig()):
+        self.site = site
+        self.camera = camera
+        self.config = config
+        self._maps: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # level -> (gray map, [E, N, 1] = A @ [u, v, 1])
+
+    def compared_side_m(self, image_shape: tuple[int, ...], agl_m: float) -> float:
+        metres_per_px = agl_m / float(self.camera.K[0, 0])
+        return min(self.config.max_side_m, 0.98 * min(image_shape[:2]) * metres_per_px)
+
+    def _level_map(self, level: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """The whole site's map, gray, at ``gsd * 2**(level / 2)`` m per pixel (cached)."""
+        grid = self.site.grid
+        m_per_px = grid.gsd_m * 2.0 ** (level / 2.0)
+        if level not in self._maps:
+            e0, n0, e1, n1 = grid.bounds_enu
+            side = max(e1 - e0, n1 - n0)
+            out_px = int(np.ceil(side / m_per_px))
+            tile = self.site.tile((0.5 * (e0 + e1), 0.5 * (n0 + n1)), out_px * m_per_px, out_px)
+            from aeromap_fg.site.tile import tile_to_ground_matrix
+
+            A = tile_to_ground_matrix(tile.center_en, tile.size_m, out_px)
+            self._maps[level] = (_gray(tile.image).astype(np.float32), A)
+        image, A = self._maps[level]
+        return image, A, m_per_px
+
+    def _scores(self, level: int, desc: np.ndarray, e: float, n: float, half_m: float):
+        """NCC of ``desc`` centred at every level pixel within ``half_m`` (a square) of (e, n):
+        (scores, E, N of each score's centre) or None when the window misses the map."""
+        image, A, m_per_px = self._level_map(level)
+        size = desc.shape[0]
+        Ainv = np.linalg.inv(A)
+        u, v = (Ainv @ np.array([e, n, 1.0]))[:2]
+        reach = half_m / m_per_px + (size - 1) / 2.0
+        c0, c1 = max(int(np.floor(u - reach)), 0), min(int(np.ceil(u + reach)) + 1, image.shape[1])
+        r0, r1 = max(int(np.floor(v - reach)), 0), min(int(np.ceil(v + reach)) + 1, image.shape[0])
+        if c1 - c0 < size or r1 - r0 < size:
+            return None
+        scores = cv2.matchTemplate(image[r0:r1, c0:c1], desc, cv2.TM_CCOEFF_NORMED, mask=disk(size))
+        scores = np.nan_to_num(scores, nan=-1.0, posinf=-1.0, neginf=-1.0)
+        cols = c0 + np.arange(scores.shape[1]) + (size - 1) / 2.0
+        rows = r0 + np.arange(scores.shape[0]) + (size - 1) / 2.0
+        E = A[0, 0] * cols + A[0, 2]  # north-up: E depends on the column only, N on the row
+        N = A[1, 1] * rows + A[1, 2]
+        return scores, E, N
+
+    def candidates(self, image: np.ndarray, T_world_camera: np.ndarray, agl_m: float, centre_en, radius_m: float,
+                   k: int) -> list[Candidate]:
+        """The ``k`` best separated positions of the frame's centre within ``radius_m`` of
+        ``centre_en`` (heading and nadir scale from the prior pose), best first."""
+        cfg = self.config
+        side_m = self.compared_side_m(image.shape, agl_m)
+        gsd = self.site.grid.gsd_m
+        # the coarsest half-octave level with at least descriptor_px pixels across the compared side
+        level = max(0, int(np.floor(2.0 * np.log2(side_m / cfg.descriptor_px / gsd))))
+        m_per_px = gsd * 2.0 ** (level / 2.0)
+        size = int(round(side_m / m_per_px))
+        e0, n0 = (float(x) for x in centre_en)
+        T_wc = np.asarray(T_world_camera, float)
+        coarse = self._scores(level, uav_descriptor(image, self.camera, T_wc, agl_m, side_m, size), e0, n0, radius_m)
+        if coarse is None:
+            return []
+        scores, E, N = coarse
+        scores = np.where(np.hypot(E[None, :] - e0, N[:, None] - n0) <= radius_m, scores, -1.0)
+        sep = max(1, int(round(cfg.peak_separation * side_m / m_per_px)))
+        peaks = []
+        for _ in range(max(1, cfg.refine_factor) * k):
+            i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
+            if scores[i, j] <= -1.0:
+                break
+            peaks.append((float(E[j]), float(N[i]), float(scores[i, j])))
+            scores[max(0, i - sep):i + sep + 1, max(0, j - sep):j + sep + 1] = -1.0
+        if level >= 2:  # refine each peak one octave finer, within two coarse pixels
+            fine = level - 2
+            fine_size = int(round(side_m / (m_per_px / 2.0)))
+            desc = uav_descriptor(image, self.camera, T_wc, agl_m, side_m, fine_size)
+            refined = []
+            for e, n, s in peaks:
+                out = self._scores(fine, desc, e, n, 2.0 * m_per_px)
+                if out is None:
+                    refined.append((e, n, s))
+                    continue
+                fs, fE, fN = out
+                i, j = np.unravel_index(int(np.argmax(fs)), fs.shape)
+                refined.append((float(fE[j]), float(fN[i]), float(fs[i, j])))
+            peaks, m_per_px = refined, m_per_px / 2.0
+        peaks.sort(key=lambda p: -p[2])
+        return [Candidate(e, n, s, m_per_px) for e, n, s in peaks[:k]]

@@ -8,6 +8,14 @@ uncertainty; the resulting measurement
 reaches the estimator only after its processing latency (the measured wall time of the
 front end, or a configured constant), by which time more odometry has been applied, so
 the estimator has to treat it as a delayed measurement.
+
+Lost mode (``WideSearchConfig``, off by default): when a frame fails and the estimator is
+lost by its own rule (``reacquire``: horizontal sigma above ``lost_sigma_m``, or no fix
+accepted for ``lost_after_s``), and its uncertainty reaches past the region the front end
+searched, the frame is searched again over a wide region (``WideRetrieval``: the
+retrieval baseline's coarse fix, up to ``max_radius_m``) and localized with a prior
+centred on each of the best few candidates in turn.  Only a DEM-PnP fix reaches the
+estimator, whose re-acquisition rule still decides (several fixes that agree).
 """
 
 from __future__ import annotations
@@ -31,11 +39,31 @@ log = logging.getLogger(__name__)
 #: ``localize(frame, prior_T_world_body, prior_cov=P) -> PoseMeasurement`` (capture time from
 #: the frame; ``P`` the estimator's 6x6 marginal covariance at the prior, or None).
 LocalizeFn = Callable[..., PoseMeasurement]
+#: ``wide(frame, prior) -> [(T_world_body, cov_xi), ...]``: candidate priors for a lost frame, best first
+WideFn = Callable[[object, Estimate], list]
+
+#: the measurements CSV's extra columns of the lost mode (docs/formats.md)
+WIDE_COLUMNS = ["search", "search_rank"]
+
+
+@dataclass(frozen=True)
+class WideSearchConfig:
+    """Lost mode of the online loop: when and how wide to search (docs/online_frontend.md)."""
+
+    enabled: bool = False
+    #: radius = sigma_k x the prior's horizontal 1-sigma: the loop's causal covariance
+    #: under-states a drifting estimate's error (ref-odom's ANEES, docs/reacquisition.md)
+    sigma_k: float = 5.0
+    max_radius_m: float = 1000.0
+    #: candidates tried by DEM-PnP, best NCC first, until one is localized
+    candidates: int = 3
+    #: a candidate prior's horizontal 1-sigma, in units of the grid spacing it was found on
+    candidate_sigma_grid: float = 2.0
 
 
 @dataclass(frozen=True)
 class OnlineConfig:
-    """Latency model of the online loop."""
+    """Latency model of the online loop, and its lost mode."""
 
     #: seconds from capture to arrival; ``None`` = the measured wall time of the front end
     latency_s: float | None = None
@@ -43,6 +71,7 @@ class OnlineConfig:
     extra_latency_s: float = 0.0
     #: localize every N-th map-update frame
     every: int = 1
+    wide: WideSearchConfig = field(default_factory=WideSearchConfig)
 
 
 @dataclass
@@ -52,12 +81,22 @@ class OnlineResult:
     latencies_s: list[float] = field(default_factory=list)
 
 
+def is_lost(estimator, prior: Estimate, t: float, t_last_accept: float) -> bool:
+    """The estimator's own lost rule (``reacquire``, docs/reacquisition.md) at a frame's prior."""
+    rc = estimator.config.reacquire
+    return (estimator.horizontal_sigma(prior.T_world_body, prior.cov_xi) > rc.lost_sigma_m
+            or t - t_last_accept >= rc.lost_after_s)
+
+
 def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], frames: Iterable, frame_time: Callable[[object], float],
-               localize: LocalizeFn, config: OnlineConfig = OnlineConfig(), progress: bool = True) -> OnlineResult:
+               localize: LocalizeFn, config: OnlineConfig = OnlineConfig(), progress: bool = True,
+               wide: WideFn | None = None) -> OnlineResult:
     """Drive ``estimator`` with ``steps`` and frames localized against its own predictions.
 
     ``frames`` are processed in capture order; a frame is localized once the estimator has
-    been propagated to (the odometry time at or just after) its capture time.
+    been propagated to (the odometry time at or just after) its capture time.  ``wide``
+    (with ``config.wide.enabled``): a failed frame of a lost estimator is localized again
+    from each of its candidate priors until one is found (module docstring).
     """
     if config.every < 1:
         raise InputError("every must be >= 1")
@@ -70,11 +109,23 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
     frame_iter = iter(frames)
     next_frame = next(frame_iter, None)
     t_now = initial.t
+    t_last_accept = initial.t
+    lost_mode = wide is not None and config.wide.enabled
 
     def deliver(until: float) -> None:
+        nonlocal t_last_accept
         while pending and pending[0][0] <= until + 1e-9:
             _, _, measurement = heapq.heappop(pending)
-            estimator.add_pose(measurement)
+            if estimator.add_pose(measurement):
+                t_last_accept = max(t_last_accept, measurement.t_capture)
+
+    def search_wide(frame, prior: Estimate) -> PoseMeasurement | None:
+        for rank, (T, cov) in enumerate(wide(frame, prior)):
+            found = localize(frame, T, prior_cov=cov)
+            if found.status == "ok":
+                _mark(found, "wide", rank)
+                return found
+        return None
 
     def localize_due(t_state: float) -> None:
         nonlocal next_frame
@@ -82,6 +133,10 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
             prior = estimator.current()
             start = time.perf_counter()
             measurement = localize(next_frame, prior.T_world_body, prior_cov=prior.cov_xi)
+            if lost_mode:
+                _mark(measurement, "prior", None)
+                if measurement.status != "ok" and is_lost(estimator, prior, frame_time(next_frame), t_last_accept):
+                    measurement = search_wide(next_frame, prior) or measurement
             wall = time.perf_counter() - start
             latency = (wall if config.latency_s is None else config.latency_s) + config.extra_latency_s
             arrival = measurement.t_capture + latency
@@ -104,6 +159,65 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
             localize_due(t_now)
         deliver(np.inf)
     return result
+
+
+def _mark(measurement: PoseMeasurement, search: str, rank: int | None) -> None:
+    """Record which search found the frame (``search``: prior | wide) and the candidate's rank."""
+    extras = measurement.extras
+    other = extras.other if hasattr(extras, "other") else extras
+    other["search"] = search
+    other["search_rank"] = rank
+
+
+def flight_wide_fn(flight, localizer, config: WideSearchConfig) -> WideFn:
+    """The loop's ``wide`` for one flight: retrieval candidates (``WideRetrieval``) within
+    ``sigma_k`` sigma of the prior (at most ``max_radius_m``), as priors for ``localizer``.
+
+    Nothing is searched where the wide radius does not reach past the localizer's own
+    search radius, and candidates inside that radius (ground already searched) are skipped.
+    """
+    from aeromap_fg.backend.base import Estimator
+    from aeromap_fg.baselines.retrieval import WideRetrieval
+    from aeromap_fg.flight import UnreadableImage
+
+    retrieval = WideRetrieval(localizer.site, flight.camera)
+
+    def wide(frame, prior: Estimate) -> list:
+        T, P = prior.T_world_body, prior.cov_xi
+        narrow = localizer.search_radius_m(T, P)
+        radius = min(config.sigma_k * Estimator.horizontal_sigma(T, P), config.max_radius_m)
+        if radius <= narrow:
+            return []
+        e0, n0, u0 = (float(x) for x in T[:3, 3])
+        agl = u0 - localizer.ground_height(e0, n0)
+        if agl <= 1.0:
+            return []
+        try:
+            image = flight.read_image(frame)
+        except UnreadableImage:
+            return []
+        T_wc = T @ localizer.camera.T_body_camera(frame.gimbal_rpy_deg)
+        out = []
+        for c in retrieval.candidates(image, T_wc, agl, (e0, n0), radius, config.candidates):
+            if np.hypot(c.e - e0, c.n - n0) <= narrow:
+                continue
+            Tc = T.copy()
+            Tc[:2, 3] = (c.e, c.n)
+            # the prior's rotation and height uncertainty, the horizontal one from the grid
+            s2 = (config.candidate_sigma_grid * c.grid_m) ** 2
+            R = T[:3, :3]
+            C = R @ P[3:, 3:] @ R.T
+            C[:2, :] = 0.0
+            C[:, :2] = 0.0
+            C[0, 0] = C[1, 1] = s2
+            Pc = np.array(P, dtype=float)
+            Pc[3:, 3:] = R.T @ C @ R
+            Pc[:3, 3:] = 0.0
+            Pc[3:, :3] = 0.0
+            out.append((Tc, Pc))
+        return out
+
+    return wide
 
 
 def flight_localize_fn(flight, localizer) -> LocalizeFn:
@@ -165,11 +279,13 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
                               if odometry == "ref-odom" else {}))
     backend_config = load_backend_config(backend, backend_overrides)
     est = make_estimator(estimator, backend_config)
-    localize = flight_localize_fn(flight, Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides)))
+    localizer = Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides))
+    localize = flight_localize_fn(flight, localizer)
+    wide = flight_wide_fn(flight, localizer, config.wide) if config.wide.enabled else None
 
     start = time.perf_counter()
     online = run_online(est, initial_estimate(reference, steps), steps, flight.frames, lambda f: f.t, localize, config,
-                        progress=progress)
+                        progress=progress, wide=wide)
     est.finish()
     stats = est.stats()
     stats["wall_s"] = time.perf_counter() - start
@@ -178,7 +294,7 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     stats["updates"] = update_record(est)
     result = FuseResult(est.trajectory("causal"), est.trajectory("smoothed"), stats)
     with atomic_output_dir(out, force=force, what="run directory") as tmp:
-        measurements = write_measurements(tmp / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS)
+        measurements = write_measurements(tmp / "measurements.csv", online.measurements, extra_columns=EXTRA_COLUMNS + (WIDE_COLUMNS if wide else []))
         label = label or estimator
         gt_path = Path(flight_path) / "gt.tum" if flight.gt is not None else None
         write_run_files(tmp, anchor=out, label=label, result=result, estimator=est, gt=gt_path, flight=flight.name,

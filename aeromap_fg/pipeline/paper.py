@@ -316,6 +316,8 @@ class OnlinePaperConfig:
     lags_s: tuple = (5.0,)
     max_flights: int | None = None
     world: str | None = None        # an already simulated world directory, used as it is
+    #: the loop's lost mode (``pipeline.online.WideSearchConfig`` fields; None: off)
+    wide_search: dict | None = None
 
 
 def load_world(path: str | Path) -> dict:
@@ -377,14 +379,16 @@ def simulate_by_site(sim, cache: Path, seed: int = 0, scheduler: str | None = No
 
 def online_job(params: dict, out_dir: Path) -> dict:
     """The online loop on one flight -> a run directory with the loop's ``measurements.csv``."""
-    from aeromap_fg.pipeline.online import OnlineConfig, run_flight_online
+    from aeromap_fg.pipeline.online import OnlineConfig, WideSearchConfig, run_flight_online
 
+    wide = WideSearchConfig(**{"enabled": True, **params["wide_search"]}) if params.get("wide_search") is not None \
+        else WideSearchConfig()
     run = run_flight_online(params["site"], params["flight"], out_dir / "run", estimator=params["estimator"],
                             label=params["label"], backend=params["backend"], frontend=params["frontend"],
                             frontend_overrides=params["overrides"], odometry="ref-odom",
                             odometry_seed=params["odometry_seed"],
                             odometry_noise_model=params.get("odometry_noise_model", "density"),
-                            config=OnlineConfig(latency_s=params["latency_s"], every=params["every"]),
+                            config=OnlineConfig(latency_s=params["latency_s"], every=params["every"], wide=wide),
                             evaluate=False, progress=False)
     stats = json.loads((run / "stats.json").read_text())
     return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"),
@@ -422,6 +426,8 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
                    "backend": config.backend, "frontend": config.frontend, "overrides": dict(config.frontend_overrides),
                    "odometry_seed": config.odometry_seed, "odometry_noise_model": config.odometry_noise_model,
                    "latency_s": config.latency_s, "every": config.every,
+                   # only when on, so that the loops without it keep their cache keys
+                   **({"wide_search": dict(config.wide_search)} if config.wide_search is not None else {}),
                    "resolved": resolved_configs(config.frontend, config.frontend_overrides, config.backend)},
                   inputs=("site", "flight"), label=f"{name}/{loop_label}")
               for name, flight, site in flights]
