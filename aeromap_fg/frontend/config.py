@@ -106,6 +106,11 @@ class LocalizerConfig:
     # the screening's tiles and frame at this many times the matching GSD (>= 1): a tile's
     # detection costs about its pixels, and a ranking needs less detail than a pose
     screen_gsd_factor: float = 2.0
+    # a screened hypothesis is registered against the tile's features inside the frame's
+    # footprint that the screening's similarity placed, grown by this fraction of the frame's
+    # size on each side (fewer tile keypoints: the learned matcher's cost falls with N x M);
+    # negative = the whole tile
+    screen_crop_margin: float = -1.0
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
@@ -203,6 +208,8 @@ class LocalizerConfig:
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
         if self.map_feature_chunk_px < 64:
             raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
+        if not math.isfinite(self.screen_crop_margin):
+            raise ConfigError(f"frontend.screen_crop_margin must be finite (negative: off), got {self.screen_crop_margin}")
         if self.screen_registrations < 0 or self.screen_keypoints < 8 or not (math.isfinite(self.screen_gsd_factor)
                                                                               and self.screen_gsd_factor >= 1):
             raise ConfigError(f"frontend: screen_registrations >= 0, screen_keypoints >= 8 and screen_gsd_factor >= 1, got "

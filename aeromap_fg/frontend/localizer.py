@@ -130,9 +130,19 @@ class MatchingFrame:
     sy: float
     geometry: TileGeometry
     extras: dict
-    screen_image: np.ndarray  # the image at the screening resolution (``screen_gsd_factor`` coarser)
+    screen_factor: float  # the screening resolution is this many times coarser (``screen_gsd_factor``)
     screen_px: int  # the tile's pixels at the screening resolution
     _turns: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def screen_image(self) -> np.ndarray:
+        """The image at the screening resolution, made at the first request (only a screened
+        search needs it; area resize: ``image`` is already antialiased)."""
+        if "screen" not in self._turns:
+            f, small = self.screen_factor, self.image
+            self._turns["screen"] = small if f == 1 else resize_for_matching(
+                small, (max(16, round(small.shape[1] / f)), max(16, round(small.shape[0] / f))), "area", 0.0)
+        return self._turns["screen"]
 
     def turned(self, deg: float, level: str = "full") -> tuple[np.ndarray, np.ndarray]:
         """:func:`turn_frame` of the image (``full``) or the screening image (``screen``), once each."""
@@ -269,11 +279,9 @@ class Localizer:
             size = (max(16, round(image.shape[1] * geo.match_scale)), max(16, round(image.shape[0] * geo.match_scale)))
             small = resize_for_matching(image, size, cfg.antialias, sigma)
             sx, sy = image.shape[1] / size[0], image.shape[0] / size[1]
-        # screening: the same ground at screen_gsd_factor x the matching GSD (area resize: small is already antialiased)
+        # screening: the same ground at screen_gsd_factor x the matching GSD
         f = cfg.screen_gsd_factor
-        screen_px = max(32, round(geo.px / f))
-        screen = small if f == 1 else resize_for_matching(small, (max(16, round(small.shape[1] / f)), max(16, round(small.shape[0] / f))), "area", 0.0)
-        return MatchingFrame(small, sx, sy, geo, extras, screen, screen_px)
+        return MatchingFrame(small, sx, sy, geo, extras, f, max(32, round(geo.px / f)))
 
     def _tile(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float) -> "SearchTile":
         """The tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` at the frame's
@@ -294,13 +302,28 @@ class Localizer:
         normalisation depends on both images, so it needs ``match`` on the pair."""
         return getattr(self.matcher, "supports_features", False) and self.config.normalise == "none"
 
-    def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float) -> Matches:
-        """Matches of the frame turned clockwise by ``turn_deg`` against ``tile``, in
+    def _crop(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float, placed: np.ndarray):
+        """The tile's features inside the frame's footprint (turned by ``turn_deg``) where the
+        screening's similarity ``placed`` (screening UAV pixels -> screening tile pixels) put it,
+        grown by ``screen_crop_margin`` x the frame's size on each side."""
+        feats = tile.features()
+        h, w = frame.turned(turn_deg, "screen")[0].shape[:2]
+        inv = cv2.invertAffineTransform(placed)
+        # tile pixels -> screening tile pixels -> the turned screening frame's pixels
+        pts = feats.points * (frame.screen_px / frame.geometry.px) @ inv[:, :2].T + inv[:, 2]
+        m = self.config.screen_crop_margin
+        keep = np.all((pts >= [-m * w, -m * h]) & (pts <= [(1 + m) * w, (1 + m) * h]), axis=1)
+        return feats.subset(keep)
+
+    def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float, placed: np.ndarray | None = None) -> Matches:
+        """Matches of the frame turned clockwise by ``turn_deg`` against ``tile`` (its features
+        cropped to where ``placed``, a screening similarity, puts the frame: ``_crop``), in
         full-resolution UAV pixels and tile pixels."""
         cfg = self.config
         small, back = frame.turned(turn_deg)
         if self._uses_features():
-            matches = self.matcher.match_features(self.matcher.uav_features(small), tile.features())
+            tile_features = tile.features() if placed is None else self._crop(frame, tile, turn_deg, placed)
+            matches = self.matcher.match_features(self.matcher.uav_features(small), tile_features)
         else:
             small, tile_image = normalise_pair(small, tile.tile.image, cfg.normalise, tile.tile.valid_mask, cfg.clahe_clip, cfg.clahe_cell_px)
             matches = self.matcher.match(small, tile_image)
@@ -318,8 +341,10 @@ class Localizer:
             matches = matches.subset(tile.tile.valid_mask[kt[:, 1], kt[:, 0]])
         return matches
 
-    def _register(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float = 0.0) -> "RegistrationAttempt":
-        """Match the frame (turned clockwise by ``turn_deg``) against ``tile`` and solve the camera pose."""
+    def _register(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float = 0.0,
+                  placed: np.ndarray | None = None) -> "RegistrationAttempt":
+        """Match the frame (turned clockwise by ``turn_deg``) against ``tile`` (cropped where
+        ``placed`` puts it, see ``_matches``) and solve the camera pose."""
         cfg = self.config
         extras = FrontendExtras(n_raw=0, n_masked=0)
         extras.update(**frame.extras)
@@ -328,7 +353,7 @@ class Localizer:
             return RegistrationAttempt(reason, None, extras)
 
         tm = time.perf_counter()
-        matches = self._matches(frame, tile, turn_deg)
+        matches = self._matches(frame, tile, turn_deg, placed)
         extras.ms_matching = 1000 * (time.perf_counter() - tm)
         extras.n_raw = len(matches)
         if len(matches) < cfg.min_matches:
@@ -352,19 +377,20 @@ class Localizer:
         extras.ms_pnp = 1000 * (time.perf_counter() - tp)
         return RegistrationAttempt(solved.status, solved.result, extras)
 
-    def _screen_score(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float) -> int:
+    def _screen_score(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float) -> tuple[int, np.ndarray | None]:
         """A hypothesis's screening score: the matcher's cheap matches (``screen_matches``) that
         one similarity transform explains within twice the PnP threshold, at the screening
-        resolution (both images at it and, for the right hypothesis, turned alike)."""
+        resolution (both images at it and, for the right hypothesis, turned alike); and that
+        similarity (turned screening frame pixels -> screening tile pixels; None without one)."""
         cfg = self.config
         m = self.matcher.screen_matches(self.matcher.uav_features(frame.turned(turn_deg, "screen")[0]), tile.features("screen"),
                                         cfg.screen_keypoints)
         if len(m) < 3:
-            return 0
+            return 0, None
         cv2.setRNGSeed(cfg.seed)
-        _, inliers = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC,
-                                                 ransacReprojThreshold=2.0 * cfg.pnp_threshold_px)
-        return 0 if inliers is None else int(inliers.sum())
+        placed, inliers = cv2.estimateAffinePartial2D(m.kpts_uav, m.kpts_tile, method=cv2.RANSAC,
+                                                      ransacReprojThreshold=2.0 * cfg.pnp_threshold_px)
+        return (0, None) if inliers is None or placed is None else (int(inliers.sum()), placed)
 
     def _search(self, image: np.ndarray, e0: float, n0: float, width_m: float, yaw: float, layout: "SearchLayout",
                 offsets: tuple, enough: int, headed: bool = True) -> tuple[list[tuple[float, "RegistrationAttempt"]], int, float]:
@@ -392,8 +418,8 @@ class Localizer:
                 tiles[key] = self._tile(frame, *centres[i], yaw + math.radians(key[1]))
             return tiles[key], (0.0 if turn_tile else offset)
 
-        def register(i: int, offset: float) -> RegistrationAttempt:
-            return self._register(frame, *hypothesis(i, offset))
+        def register(i: int, offset: float, placed: np.ndarray | None = None) -> RegistrationAttempt:
+            return self._register(frame, *hypothesis(i, offset), placed)
 
         def centres_used() -> int:
             return len({i for i, _ in tiles})
@@ -419,10 +445,13 @@ class Localizer:
             for offset in (0.0, *offsets):
                 if headed and (i, offset) == (0, 0.0):
                     continue
-                scored.append((self._screen_score(frame, *hypothesis(i, offset)), -len(scored), i, offset))
+                score, placed = self._screen_score(frame, *hypothesis(i, offset))
+                scored.append((score, -len(scored), i, offset, placed))
         ms_screen = 1000 * (time.perf_counter() - ts)
-        for _, _, i, offset in sorted(scored, reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - len(tried))]:
-            tried.append((offset, register(i, offset)))
+        crop = cfg.screen_crop_margin >= 0
+        best = sorted(scored, key=lambda h: h[:2], reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - len(tried))]
+        for _, _, i, offset, placed in best:
+            tried.append((offset, register(i, offset, placed if crop else None)))
             if tried[-1][1].n_inliers >= enough:
                 break
         return tried, centres_used(), ms_screen

@@ -638,3 +638,46 @@ def test_screening_registers_only_the_best_hypotheses_and_detects_each_tile_once
     # this frame heads -66 deg: north-up turned by 270 deg leaves 24 deg, the one hypothesis registered
     assert m.extras["rectification"].startswith("north") and m.status == "ok" and m.extras["yaw_offset_deg"] == 270.0
     assert m.extras["yaw_hypotheses"] == 1 and north.matcher.full == 1  # no registration of the unturned north-up tile first
+
+
+def test_screened_registration_crops_the_tile_to_the_placed_footprint(relief_world, camera, relief_frames, monkeypatch):
+    """``screen_crop_margin``: the screened hypothesis is registered against only the tile's features
+    inside the footprint its similarity placed (plus the margin), and still finds the pose; without
+    screening the screening image is never built."""
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+
+    class Counting(SiftMatcher):
+        rotation_invariant = False  # so that the yaw check and the screening run
+
+        def __init__(self):
+            super().__init__()
+            self.tile_sizes = []
+
+        def match_features(self, uav, tile):
+            self.tile_sizes.append(len(tile))
+            return super().match_features(uav, tile)
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    sizes, frames = {}, []
+    for margin in (-1.0, 0.1):
+        cfg = {"screen_registrations": 1, "screen_keypoints": 2000, "no_heading": True, "yaw_check_turns": "frame",
+               "screen_crop_margin": margin}
+        loc = Localizer(site, camera, cfg, matcher=Counting())
+        m = loc.localize(img, 0.0, g, prior)
+        assert m.status == "ok" and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0
+        sizes[margin] = loc.matcher.tile_sizes
+    assert len(sizes[-1.0]) == len(sizes[0.1]) == 1  # north-up: only the best screened hypothesis, registered once
+    assert sizes[0.1][0] < 0.8 * sizes[-1.0][0]  # the tile holds the search region, more than the footprint
+    import aeromap_fg.frontend.localizer as localizer_module
+
+    resizes = []
+    resize = localizer_module.resize_for_matching
+    monkeypatch.setattr(localizer_module, "resize_for_matching", lambda *a: resizes.append(a[1]) or resize(*a))
+    loc = Localizer(site, camera, {"no_heading": True, "yaw_check_turns": "frame"}, matcher=Counting())
+    make = loc._matching_frame
+    loc._matching_frame = lambda *a: frames.append(make(*a)) or frames[-1]
+    assert loc.localize(img, 0.0, g, prior).status == "ok"
+    # no screening: the frame resized once, to the matching resolution, and no screening image
+    assert len(frames) == 1 and "screen" not in frames[0]._turns
+    assert resizes == ([] if frames[0].image.shape == img.shape else [frames[0].image.shape[1::-1]])
