@@ -1,0 +1,122 @@
+"""The online loop's lost mode: a wide retrieval search, then DEM-PnP from its candidates.
+
+A tiny-preset site widened to 1.1 km (at 1 m per pixel, so as cheap to simulate), and its
+flight's priors put 400 m off: beyond any search the localizer does around a prior
+(``max_search_radius_m``), within the wide one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from aeromap_fg.backend import make_estimator
+from aeromap_fg.backend.config import load_backend_config
+from aeromap_fg.flight import load_flight
+from aeromap_fg.frontend.localizer import Localizer
+from aeromap_fg.lie import interpolate_poses
+from aeromap_fg.odometry import ref_odometry
+from aeromap_fg.pipeline.online import (WIDE_COLUMNS, OnlineConfig, WideSearchConfig, flight_localize_fn, flight_wide_fn,
+                                        run_online)
+from aeromap_fg.site import load_site
+from aeromap_fg.stages.fuse import initial_estimate
+from aeromap_fg.stages.localize import frontend_config
+from aeromap_fg.types import Estimate
+
+OFF_M = 400.0
+SIGMA_M = 100.0  # what the estimator claims: a quarter of its error, as a drifted loop does
+
+
+@pytest.fixture(scope="module")
+def wide_flight(tmp_path_factory):
+    from aeromap_fg.sim.config import load_sim_config
+    from aeromap_fg.stages.simulate import main as simulate_world
+
+    cfg = load_sim_config("tiny")
+    site = dataclasses.replace(cfg.sites[0], size_m=(1100.0, 1100.0), gsd_m=1.0)
+    flight = dataclasses.replace(cfg.flights[0], length_m=120.0, frame_rate_hz=0.5, vo_rate_hz=0.0)
+    world = simulate_world(dataclasses.replace(cfg, name="tiny-wide", sites=[site], flights=[flight]),
+                           tmp_path_factory.mktemp("wide") / "world", seed=0, progress=False)
+    f = load_flight(next(iter(world["flights"].values())))
+    # a narrow search cap keeps the failing searches around the wrong prior cheap
+    localizer = Localizer(load_site(f.site_path), f.camera,
+                          frontend_config("default", {"matcher": "sift", "max_search_radius_m": 40.0}))
+    return f, localizer
+
+
+def _off(T: np.ndarray) -> np.ndarray:
+    """``T`` moved 400 m towards the site's centre (so that the footprint stays on the map)."""
+    out = np.array(T, dtype=float)
+    out[:2, 3] -= np.sign(out[:2, 3]) * OFF_M / np.sqrt(2.0)
+    return out
+
+
+def _claiming(T: np.ndarray, sigma_m: float) -> np.ndarray:
+    """A body-frame covariance of 2 deg and ``sigma_m`` horizontally (1 m vertically)."""
+    P = np.diag([np.radians(2.0) ** 2] * 3 + [0.0] * 3)
+    P[3:, 3:] = T[:3, :3].T @ np.diag([sigma_m ** 2, sigma_m ** 2, 1.0]) @ T[:3, :3]
+    return P
+
+
+def test_the_wide_search_finds_a_frame_whose_prior_is_400_m_off(wide_flight):
+    f, localizer = wide_flight
+    frame = f.frames[0]
+    truth = interpolate_poses(f.gt.timestamps, f.gt.poses, np.array([frame.t]))[0][0]
+    prior = Estimate(frame.t, _off(truth), _claiming(_off(truth), SIGMA_M))
+    localize = flight_localize_fn(f, localizer)
+    assert localize(frame, prior.T_world_body, prior_cov=prior.cov_xi).status != "ok"  # the prior's own search
+    config = WideSearchConfig(enabled=True)
+    candidates = flight_wide_fn(f, localizer, config)(frame, prior)
+    assert 1 <= len(candidates) <= config.candidates
+    found = [localize(frame, T, prior_cov=P) for T, P in candidates]
+    errors = [np.linalg.norm(m.T_world_body[:2, 3] - truth[:2, 3]) for m in found if m.status == "ok"]
+    assert errors and min(errors) < 3.0, errors
+    for T, P in candidates:  # a candidate's prior: the grid's uncertainty, not the estimator's 100 m
+        assert 1.0 < Localizer.search_radius_m(localizer, T, P) < 40.0
+    # nothing searched where the wide radius (5 sigma) does not reach past the prior's own search (at least 5 m)
+    assert flight_wide_fn(f, localizer, config)(frame, Estimate(frame.t, prior.T_world_body, _claiming(truth, 1.0))) == []
+
+
+def test_the_loop_re_anchors_a_flight_put_400_m_off(wide_flight, tmp_path):
+    f, localizer = wide_flight
+    steps = list(ref_odometry(f.gt, seed=1, alpha=(0.01, 0.002, 0.01, 0.02), beta_p=0.01, beta_R_deg=0.1))
+    start = initial_estimate(f.gt, steps)
+    initial = Estimate(start.t, _off(start.T_world_body), _claiming(_off(start.T_world_body), SIGMA_M))
+    est = make_estimator("ekf", load_backend_config("paper"))
+    config = OnlineConfig(latency_s=1.0, wide=WideSearchConfig(enabled=True))
+    online = run_online(est, initial, steps, f.frames, lambda fr: fr.t, flight_localize_fn(f, localizer), config,
+                        progress=False, wide=flight_wide_fn(f, localizer, config.wide))
+    causal = est.trajectory("causal")
+    ref, _ = interpolate_poses(f.gt.timestamps, f.gt.poses, causal.timestamps)
+    e = np.linalg.norm(causal.positions - ref[:, :3, 3], axis=1)
+    t = causal.timestamps
+    assert e[0] > OFF_M - 1.0
+    found = t[np.argmax(e < 10.0)]
+    assert (e < 10.0).any() and found - t[0] <= 15.0, found
+    assert e[t >= found].max() < 10.0
+    assert est.stats()["reanchors"] >= 1
+    # the estimator was re-anchored on fixes of the wide search: the prior's own found nothing
+    searches = [(m.extras["search"], m.status) for m in online.measurements if m.t_capture < found]
+    assert ("wide", "ok") in searches and ("prior", "ok") not in searches
+    # the measurements CSV: the core and front-end columns, then the lost mode's two
+    from aeromap_fg.io.measurements import read_measurements, write_measurements
+    from aeromap_fg.types import EXTRA_COLUMNS
+
+    path = write_measurements(tmp_path / "m.csv", online.measurements, extra_columns=EXTRA_COLUMNS + WIDE_COLUMNS)
+    assert path.read_text().splitlines()[0].endswith(",psf_sigma_px,search,search_rank")
+    back = read_measurements(path)
+    assert [m.extras.get("search") for m in back] == [m.extras["search"] for m in online.measurements]
+
+
+def test_the_lost_mode_is_off_by_default_and_then_the_loop_never_searches_wide(wide_flight):
+    f, localizer = wide_flight
+    calls = []
+    steps = list(ref_odometry(f.gt, seed=1))[:30]
+    start = initial_estimate(f.gt, steps)
+    initial = Estimate(start.t, _off(start.T_world_body), _claiming(_off(start.T_world_body), SIGMA_M))
+    blind = lambda frame, T, prior_cov=None: __import__("tests.pipeline.test_online_lost_and_found", fromlist=["_failed"])._failed(frame.t)
+    online = run_online(make_estimator("ekf", load_backend_config("paper")), initial, steps, f.frames[:3], lambda fr: fr.t,
+                        blind, OnlineConfig(latency_s=1.0), progress=False, wide=lambda fr, p: calls.append(fr) or [])
+    assert calls == [] and all("search" not in m.extras for m in online.measurements)
