@@ -42,8 +42,10 @@ LocalizeFn = Callable[..., PoseMeasurement]
 #: ``wide(frame, prior) -> [(T_world_body, cov_xi), ...]``: candidate priors for a lost frame, best first
 WideFn = Callable[[object, Estimate], list]
 
-#: the measurements CSV's extra columns of the lost mode (docs/formats.md)
-WIDE_COLUMNS = ["search", "search_rank"]
+#: the measurements CSV's extra columns of the lost mode (docs/online_frontend.md): which search
+#: gave the row (``prior`` or ``wide``), the rank of the candidate that was localized, how many
+#: candidates were tried and the CPU milliseconds of the wide search (retrieval and candidates)
+WIDE_COLUMNS = ["search", "search_rank", "wide_candidates", "wide_cpu_ms"]
 
 
 @dataclass(frozen=True)
@@ -119,13 +121,18 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
             if estimator.add_pose(measurement):
                 t_last_accept = max(t_last_accept, measurement.t_capture)
 
-    def search_wide(frame, prior: Estimate) -> PoseMeasurement | None:
+    def search_wide(frame, prior: Estimate, failed: PoseMeasurement) -> PoseMeasurement:
+        cpu = time.process_time()
+        tried, out = 0, failed
         for rank, (T, cov) in enumerate(wide(frame, prior)):
+            tried += 1
             found = localize(frame, T, prior_cov=cov)
             if found.status == "ok":
                 _mark(found, "wide", rank)
-                return found
-        return None
+                out = found
+                break
+        _count(out, tried, 1000.0 * (time.process_time() - cpu))
+        return out
 
     def localize_due(t_state: float) -> None:
         nonlocal next_frame
@@ -135,8 +142,9 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
             measurement = localize(next_frame, prior.T_world_body, prior_cov=prior.cov_xi)
             if lost_mode:
                 _mark(measurement, "prior", None)
+                _count(measurement, 0, 0.0)
                 if measurement.status != "ok" and is_lost(estimator, prior, frame_time(next_frame), t_last_accept):
-                    measurement = search_wide(next_frame, prior) or measurement
+                    measurement = search_wide(next_frame, prior, measurement)
             wall = time.perf_counter() - start
             latency = (wall if config.latency_s is None else config.latency_s) + config.extra_latency_s
             arrival = measurement.t_capture + latency
@@ -161,12 +169,19 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
     return result
 
 
-def _mark(measurement: PoseMeasurement, search: str, rank: int | None) -> None:
-    """Record which search found the frame (``search``: prior | wide) and the candidate's rank."""
+def _other(measurement: PoseMeasurement) -> dict:
     extras = measurement.extras
-    other = extras.other if hasattr(extras, "other") else extras
-    other["search"] = search
-    other["search_rank"] = rank
+    return extras.other if hasattr(extras, "other") else extras  # FrontendExtras, or another front end's dict
+
+
+def _mark(measurement: PoseMeasurement, search: str, rank: int | None) -> None:
+    """Record which search gave the row (``prior`` | ``wide``) and the candidate's rank."""
+    _other(measurement).update(search=search, search_rank=rank)
+
+
+def _count(measurement: PoseMeasurement, tried: int, cpu_ms: float) -> None:
+    """Record the wide search's cost on the row: candidates tried and CPU milliseconds."""
+    _other(measurement).update(wide_candidates=tried, wide_cpu_ms=cpu_ms)
 
 
 def flight_wide_fn(flight, localizer, config: WideSearchConfig) -> WideFn:

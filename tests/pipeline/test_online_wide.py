@@ -105,7 +105,10 @@ def test_the_loop_re_anchors_a_flight_put_400_m_off(wide_flight, tmp_path):
     from aeromap_fg.types import EXTRA_COLUMNS
 
     path = write_measurements(tmp_path / "m.csv", online.measurements, extra_columns=EXTRA_COLUMNS + WIDE_COLUMNS)
-    assert path.read_text().splitlines()[0].endswith(",psf_sigma_px,search,search_rank")
+    assert path.read_text().splitlines()[0].endswith(",psf_sigma_px,search,search_rank,wide_candidates,wide_cpu_ms")
+    wide_rows = [m for m in online.measurements if m.extras["wide_candidates"] > 0]
+    assert wide_rows and all(0 < m.extras["wide_candidates"] <= config.wide.candidates for m in wide_rows)
+    assert all(m.extras["wide_cpu_ms"] > 0.0 for m in wide_rows)
     back = read_measurements(path)
     assert [m.extras.get("search") for m in back] == [m.extras["search"] for m in online.measurements]
 
