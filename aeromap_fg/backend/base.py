@@ -466,6 +466,7 @@ class Estimator:
         """``causal``: each odometry time's estimate when it was newest; ``smoothed``: final."""
         self._require_init()
         if output == "causal":
+            self._complete_causal()
             return Trajectory(self.times.view.copy(), self.causal_poses.view.copy())
         if output == "smoothed":
             return Trajectory(self.times.view.copy(), self._smoothed_poses())
@@ -487,8 +488,13 @@ class Estimator:
     def _on_finish(self) -> None:
         """Hook: converge the final estimate (no-op for filters)."""
 
+    def _complete_causal(self) -> None:
+        """Hook: an estimator that defers composing its causal record (the graph smoothers)
+        completes ``causal_poses`` / ``causal_covs`` here, before they are read."""
+
     def causal_covariances(self) -> tuple[np.ndarray, np.ndarray]:
         """(times, (M,6,6)) marginal covariances of the causal estimate, every covariance_record_s."""
+        self._complete_causal()
         idx = np.asarray(self.causal_cov_index, dtype=int)
         return self.times.view[idx].copy(), np.asarray(self.causal_covs).reshape(-1, 6, 6)
 
@@ -784,11 +790,17 @@ class Estimator:
         self.counts["reanchors"] += 1
         self.reanchors.append(record)
 
+    def _cov_record_due(self, force_cov: bool = False) -> bool:
+        """Whether the causal record of the newest step keeps a covariance (every
+        ``covariance_record_s``)."""
+        t = self.times[self.times.n - 1]
+        return force_cov or t - self._last_cov_record_t >= self.config.covariance_record_s - TIME_TOL
+
     def _record_causal(self, force_cov: bool = False) -> None:
+        """Record the newest step's causal estimate (replacing its earlier record, if any)."""
         n = self.times.n - 1
         t = self.times[n]
-        rec = self.config.covariance_record_s
-        want_cov = force_cov or t - self._last_cov_record_t >= rec - TIME_TOL
+        want_cov = self._cov_record_due(force_cov)
         T, P = self._current(with_cov=want_cov)
         if self.causal_poses.n == n + 1:
             self.causal_poses[n] = T

@@ -112,11 +112,101 @@ def _cumsum(G: np.ndarray) -> np.ndarray:
 
 
 def compose(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The whole chain only: (D_m, C_m); identity and C0 (or zero) for an empty chain."""
-    if len(U) == 0:
-        return np.eye(4), (np.zeros((6, 6)) if C0 is None else np.array(C0, dtype=float))
-    D, C = chain(U, Q, C0)
-    return D[-1], C[-1]
+    """The whole chain only: (D_m, C_m); identity and C0 (or zero) for an empty chain.
+
+    ``chain``'s last entry without its per-prefix covariances: the noise of every step is
+    carried to its block's start and summed, and only the sum is carried to the end."""
+    U = np.asarray(U, dtype=float)
+    m = len(U)
+    C = np.zeros((6, 6)) if C0 is None else np.array(C0, dtype=float)
+    if m == 0:
+        return np.eye(4), C
+    D = None
+    for s in range(0, m, BLOCK):
+        e = min(m, s + BLOCK)
+        Dl = prefix_products(U[s:e])
+        R = Dl[:, :3, :3]
+        B = _skew(Dl[:, :3, 3]) @ R
+        A = _blocks(R, B, True)
+        S = (A @ Q[s:e] @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=0)
+        Ai, Ait = _adjoint_set(Dl[-1])[2:]
+        C = Ai @ (C + S) @ Ait
+        C = 0.5 * (C + C.T)
+        D = Dl[-1] if D is None else D @ Dl[-1]
+    return D, C
+
+
+def segments(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray, batch: int = 16384):
+    """Many chains of one timeline at once: for each segment ``(a_s, b_s)`` (``a_s < b_s``)
+    the prefixes of ``U[a_s+1] ... U[b_s]`` (``U[i]``: the step into index ``i``).
+
+    Yields ``(g, D, C, valid)`` per group of segments: ``g`` their positions in ``a``,
+    ``D`` (len(g), L, 4,4) with ``D[s, j]`` the chain from ``a`` to ``a + 1 + j``, ``C``
+    its covariances (``chain``; None when ``Q`` is None: poses only), ``valid`` (len(g), L)
+    where ``j < b - a``.  Segments are grouped by length, padded to the next power of two
+    with identity steps of zero noise (which leave every prefix unchanged), at most
+    ``batch`` steps per group (bounds the memory)."""
+    a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
+    m = b - a
+    if not len(m):
+        return
+    for L, group in _by_width(m):
+        per = max(1, batch // int(L))
+        j = np.arange(L)
+        for s in range(0, len(group), per):
+            g = group[s:s + per]
+            valid = j[None, :] < m[g, None]
+            idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
+            Ug = np.where(valid[..., None, None], U[idx], np.eye(4))
+            if Q is None:
+                yield g, prefix_products(Ug), None, valid
+            else:
+                D, C = chain(Ug, np.where(valid[..., None, None], Q[idx], 0.0))
+                yield g, D, C, valid
+
+
+def _by_width(m: np.ndarray):
+    """Segments of lengths ``m`` grouped by the length they are padded to: the next power
+    of two up to 16 steps, the next multiple of 16 above (a third fewer padded steps than
+    powers of two for the one-second segments of a 1 Hz flight)."""
+    m = np.maximum(m, 1)
+    width = np.where(m <= 16, 2 ** np.ceil(np.log2(m)).astype(int), -(-m // 16) * 16)
+    for L in np.unique(width):
+        yield int(L), np.flatnonzero(width == L)
+
+
+def compose_many(U: np.ndarray, Q: np.ndarray, a: np.ndarray, b: np.ndarray, C0: np.ndarray,
+                 batch: int = 16384) -> tuple[np.ndarray, np.ndarray]:
+    """``compose`` of many segments ``(a_s, b_s)`` (``a_s < b_s``) of one timeline at once
+    (``U[i]``: the step into index ``i``), each from its own ``C0[s]``: (D (k,4,4), C (k,6,6)).
+    Grouped and padded as ``segments``; each step's noise carried to its block's start and
+    summed, the sum carried to the end once (as ``compose``)."""
+    a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
+    D_out = np.empty((len(a), 4, 4))
+    C_out = np.empty((len(a), 6, 6))
+    for L, group in _by_width(b - a):
+        per = max(1, batch // L)
+        j = np.arange(L)
+        for s in range(0, len(group), per):
+            g = group[s:s + per]
+            valid = j[None, :] < (b - a)[g, None]
+            idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
+            Ug = np.where(valid[..., None, None], U[idx], np.eye(4))
+            Qg = np.where(valid[..., None, None], Q[idx], 0.0)
+            C = np.array(C0[g], dtype=float)
+            D = None
+            for s0 in range(0, L, BLOCK):
+                e0 = min(L, s0 + BLOCK)
+                Dl = prefix_products(Ug[:, s0:e0])
+                R = Dl[..., :3, :3]
+                B = _skew(Dl[..., :3, 3]) @ R
+                A = _blocks(R, B, True)
+                S = (A @ Qg[:, s0:e0] @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=1)
+                C = transport(C + S, Dl[:, -1])
+                C = 0.5 * (C + np.swapaxes(C, -1, -2))
+                D = Dl[:, -1] if D is None else D @ Dl[:, -1]
+            D_out[g], C_out[g] = D, C
+    return D_out, C_out
 
 
 def exp_se3(xi: np.ndarray) -> np.ndarray:

@@ -87,25 +87,75 @@ def test_records_write_what_the_dicts_wrote():
 
 
 def test_pending_chain_is_the_composition_from_the_newest_key():
-    """The chain since the newest key is kept as it is composed, and restarted at a new key
-    from the chain itself (not recomposed): both equal a fresh composition."""
+    """The chain since the newest key is composed on demand, extended from where it ends
+    (only as far as asked), an index before its end composed from its start, and restarted
+    empty at a new key: all equal a fresh composition."""
     gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0))
     est, _ = run("isam2", gt, steps, meas[:-4])
     L, n = est._keys[-1], est.times.n - 1
-    assert n - L > 20 and est._pend.start == L and est._pend.end == n
-    for k in (L, L + 1, (L + n) // 2, n):
+    assert n - L > 20 and est._pend.start == L
+    mid = (L + n) // 2
+    for k, end in ((L, None), (L + 1, L + 1), (mid, mid), (n, n), (L + 3, n)):
         D, C = est._pend.at(k)
+        if end is not None:
+            assert est._pend.end == end
         D_ref, C_ref = est._segment(L, k)
         assert np.abs(D - D_ref).max() < 1e-9
         assert np.abs(C - C_ref).max() <= 1e-9 * max(np.abs(C_ref).max(), 1e-300)
-    k = (L + n) // 2
-    est._pend.restart(k)
-    assert est._pend.start == k and est._pend.end == n
-    for j in (k + 1, n):
+    est._pend.restart(mid)
+    assert est._pend.start == est._pend.end == mid
+    for j in (mid + 1, n):
         D, C = est._pend.at(j)
-        D_ref, C_ref = est._segment(k, j)
+        D_ref, C_ref = est._segment(mid, j)
         assert np.abs(D - D_ref).max() < 1e-9
         assert np.abs(C - C_ref).max() < 1e-9 * np.abs(C_ref).max()
+
+
+def test_deferred_causal_record_equals_the_step_by_step_composition():
+    """The graph smoothers compose their causal record at the end (every segment from its
+    key at once): pose by pose the newest key's estimate then, composed step by step, to
+    1e-9 m; the covariances those of ``propagate_cov`` step by step."""
+    from aeromap_fg import lie
+    from aeromap_fg.backend.estimators import graph
+
+    gt, steps, meas = scenario(duration_s=40.0, delay=(0.2, 1.0), outliers=0.1)
+    records = []
+    orig = graph.GraphSmoother._defer_causal
+
+    def spy(self, j0, j1):  # what the eager code composed: T_L, and the chain from L, step by step
+        L = self._keys[-1]
+        records.append((j0, j1, L, self._L_T.copy()))
+        orig(self, j0, j1)
+
+    covs = []
+    complete = graph.GraphSmoother._complete_causal
+
+    def spy_cov(self):
+        covs.extend(self._rec_cov)
+        complete(self)
+
+    graph.GraphSmoother._defer_causal = spy
+    graph.GraphSmoother._complete_causal = spy_cov
+    try:
+        est, res = run("fixed-lag", gt, steps, meas)
+    finally:
+        graph.GraphSmoother._defer_causal = orig
+        graph.GraphSmoother._complete_causal = complete
+    assert len(records) > 30
+    for j0, j1, L, T_L in records[::3]:
+        T = T_L.copy()
+        for j in range(L + 1, j1):
+            T = T @ est.increments[j]
+            if j >= j0 and j < j1 - 1:  # the block's last index may be re-recorded after a measurement
+                assert np.abs(res.causal.poses[j] - T).max() < 1e-9
+    t, P = est.causal_covariances()
+    assert len(covs) == len(t) > 30
+    by_index = dict(zip(est.causal_cov_index, P))
+    for i, L, P_L in covs:
+        ref = P_L
+        for j in range(L + 1, i + 1):
+            ref = lie.propagate_cov(ref, est.increments[j], est.inc_covs[j])
+        assert np.abs(by_index[i] - ref).max() <= 1e-9 * np.abs(ref).max()
 
 
 @pytest.mark.parametrize("keyframe", [0.7, 10.0])

@@ -33,7 +33,7 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, _Grow, _rigid
-from aeromap_fg.backend.compose import adjoints_inv, chain, prefix_products, transport
+from aeromap_fg.backend.compose import adjoints_inv, compose, compose_many, prefix_products, segments, transport
 from aeromap_fg.backend.compose import exp_se3 as batch_exp
 from aeromap_fg.backend.compose import inv as batch_inv
 
@@ -50,53 +50,38 @@ def _gaussian(cov: np.ndarray):
 
 
 class PendingChain:
-    """The odometry composed since the newest key ``start``: ``D_j``, ``C_j`` for every
-    index ``start < j <= n``, kept as the steps arrive so that the segment to a
-    measurement (its gate, its key) is read, not recomposed."""
+    """The odometry composed since the newest key ``start`` to index ``end``: ``D``, ``C``,
+    composed on demand (``at``: a gate, a key's odometry factor, the current estimate)
+    from the timeline's increments, and extended from where it ends, so that each step
+    is composed once (and only up to where something needs it)."""
 
-    def __init__(self, start: int):
-        self.start = start
-        self._D = _Grow((4, 4))
-        self._C = _Grow((6, 6))
-
-    @property
-    def end(self) -> int:
-        """The newest index the chain reaches (``start`` when empty)."""
-        return self.start + self._D.n
-
-    def extend(self, D: np.ndarray, C: np.ndarray) -> None:
-        """Append the chain's values at the next ``len(D)`` indices."""
-        self._D.extend(D)
-        self._C.extend(C)
+    def __init__(self, start: int, increments: _Grow, covs: _Grow):
+        self._inc, self._covs = increments, covs
+        self.restart(start)
 
     def at(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """(D, C) from ``start`` to index ``k`` (start <= k <= end)."""
-        if k == self.start:
-            return np.eye(4), np.zeros((6, 6))
-        i = k - self.start - 1
-        return _rigid(self._D[i]), self._C[i]
+        """(D, C) from ``start`` to index ``k >= start``, ``D`` re-orthonormalised where the
+        products drifted (``_rigid``)."""
+        D, C = self.at_raw(k)
+        return _rigid(D), C
 
-    def newest(self) -> tuple[np.ndarray, np.ndarray]:
-        """(D, C) to the newest index, as composed (no re-orthonormalisation: the causal pose)."""
-        if self._D.n == 0:
-            return np.eye(4), np.zeros((6, 6))
-        return self._D[self._D.n - 1], self._C[self._C.n - 1]
+    def at_raw(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``at`` as composed (no re-orthonormalisation: the causal pose)."""
+        if k == self.end:
+            return self._D, self._C
+        inc, covs = self._inc.view, self._covs.view
+        if k > self.end:  # extend from the end
+            D, C = compose(inc[self.end + 1:k + 1], covs[self.end + 1:k + 1], self._C)
+            self.end, self._D, self._C = k, self._D @ D, C
+            return self._D, self._C
+        # before the end (a measurement captured before one gated earlier): from the start
+        D, C = compose(inc[self.start + 1:k + 1], covs[self.start + 1:k + 1])
+        return D, C
 
     def restart(self, k: int) -> None:
-        """A key at ``k``: the chain now starts there.  ``D_kj = D_k^-1 D_j`` and, the
-        covariance recursion being linear, ``C_j = Ad(D_kj^-1) C_k Ad(D_kj^-1)^T + C_kj``
-        (no second composition)."""
-        i = k - self.start - 1
-        if i < 0:
-            return
-        C_k = self._C[i]
-        # the exact inverse, not the rigid one (transpose): the products' tiny departure
-        # from orthonormal then cancels instead of doubling at every restart
-        D = np.linalg.inv(self._D[i]) @ self._D.view[i + 1:]
-        C = self._C.view[i + 1:] - transport(C_k, D)
-        self.start = k
-        self._D.n = self._C.n = 0
-        self.extend(D, 0.5 * (C + np.swapaxes(C, 1, 2)))
+        """A key at ``k``: the chain now starts (empty) there."""
+        self.start = self.end = k
+        self._D, self._C = np.eye(4), np.zeros((6, 6))
 
 
 class GraphSmoother(Estimator):
@@ -126,7 +111,14 @@ class GraphSmoother(Estimator):
         self._keys: list[int] = [0]
         self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
         self._seg_extra: dict[int, np.ndarray] = {}  # key b -> re-anchoring covariance added to (a, b)
-        self._pend = PendingChain(0)
+        self._pend = PendingChain(0, self.increments, self.inc_covs)
+        # the causal record, composed at the end (``_complete_causal``): poses j0 .. j1-1 are
+        # ``T_L @ D_Lj`` (key L's estimate then), covariances ``propagate_cov(P_L, D_Li, C_Li)``
+        self._rec_j0: list[int] = []
+        self._rec_j1: list[int] = []
+        self._rec_L: list[int] = []
+        self._rec_T: list[np.ndarray] = []
+        self._rec_cov: list[tuple[int, int, np.ndarray]] = []  # (i, L, P_L)
         self._L_T = T0
         self._L_P: np.ndarray | None = P0
         self._n_updates = 0
@@ -153,15 +145,13 @@ class GraphSmoother(Estimator):
         return gtsam.BetweenFactorPose3(X(a), X(b), gtsam.Pose3(D), _gaussian(Q))
 
     def _on_odometry(self, n: int) -> None:
-        D, C = self._pend.newest()
-        self._pend.extend((D @ self.increments[n])[None],
-                          lie.propagate_cov(C, self.increments[n], self.inc_covs[n])[None])
         if self.times[n] - self.times[self._keys[-1]] >= self.config.keyframe_interval_s - 1e-9:
             self._extend(n)
 
     def _on_odometry_block(self, t_to: np.ndarray, T: np.ndarray, cov: np.ndarray) -> None:
-        """``_on_odometry`` for a run of steps: the pending chain since the newest key is
-        composed in batches that end at the next key time (where ``_extend`` adds the key)."""
+        """``_on_odometry`` for a run of steps, and their causal record: nothing is composed
+        here (the gate, a key and the causal output compose what they need, when they
+        need it); a key is added where one is due (``keyframe_interval_s``)."""
         kf = self.config.keyframe_interval_s - 1e-9
         m = len(t_to)
         pos = 0
@@ -170,23 +160,92 @@ class GraphSmoother(Estimator):
             e = int(np.searchsorted(t_to[pos:], self.times[self._keys[-1]] + kf, side="left")) + pos
             stop = min(e, m - 1)
             n0, n1 = self._append_block(t_to[pos:stop + 1], T[pos:stop + 1], cov[pos:stop + 1])
-            D_L, C_L = self._pend.newest()
-            D, C = chain(T[pos:stop + 1], cov[pos:stop + 1], C_L)
-            D = D_L @ D
-            self._pend.extend(D, C)
-            last = n1 if e >= m else n1 - 1  # steps recorded in a batch (a key step: after _extend)
+            last = n1 if e >= m else n1 - 1  # steps recorded against the newest key (a key step: after _extend)
             if last > n0:
-                due = self._causal_cov_due(n0, last)
-                covs = {}
-                if due and self._L_P is None:
-                    self._L_P = self._marginal(self._keys[-1])
-                for i in due:
-                    covs[i] = lie.propagate_cov(self._L_P, D[i - n0], C[i - n0])
-                self._record_causal_block(n0, self._L_T @ D[:last - n0], covs)
+                self._defer_causal(n0, last)
             if e < m:
                 self._extend(n1 - 1)
                 self._record_causal()
             pos = stop + 1
+
+    def _defer_causal(self, j0: int, j1: int) -> None:
+        """The causal record of steps j0 .. j1-1 from the newest key (composed at the end),
+        with the covariances ``_causal_cov_due`` names there."""
+        L = self._keys[-1]
+        self._rec_j0.append(j0)
+        self._rec_j1.append(j1)
+        self._rec_L.append(L)
+        self._rec_T.append(self._L_T)
+        for i in self._causal_cov_due(j0, j1):
+            if self._L_P is None:
+                self._L_P = self._marginal(L)
+            self._rec_cov.append((i, L, self._L_P))
+            self._last_cov_record_t = self.times[i]
+
+    def _record_causal(self, force_cov: bool = False) -> None:
+        n = self.times.n - 1
+        L = self._keys[-1]
+        self._rec_j0.append(n)
+        self._rec_j1.append(n + 1)
+        self._rec_L.append(L)
+        self._rec_T.append(self._L_T)
+        if self._cov_record_due(force_cov):
+            if self._L_P is None:
+                self._L_P = self._marginal(L)
+            if self._rec_cov and self._rec_cov[-1][0] == n:
+                self._rec_cov[-1] = (n, L, self._L_P)
+            else:
+                self._rec_cov.append((n, L, self._L_P))
+                self._last_cov_record_t = self.times[n]
+
+    def _complete_causal(self) -> None:
+        """Compose the deferred causal record into ``causal_poses`` / ``causal_covs``.
+
+        Poses: one chain per key, from it to the last index recorded against it, all keys
+        at once (``compose.segments``); each index takes its newest record (a measurement
+        handled after the newest step records that step again), ``T_L @ D_Lj``.
+        Covariances: ``propagate_cov(P_L, D_Li, C_Li)``, all at once (``compose_many``)."""
+        if self._rec_j0:
+            j0, j1 = np.asarray(self._rec_j0, dtype=int), np.asarray(self._rec_j1, dtype=int)
+            L_rec = np.asarray(self._rec_L, dtype=int)
+            T_rec = np.asarray(self._rec_T).reshape(-1, 4, 4)
+            n = int(j1.max())
+            owner = np.full(n, -1)  # the newest record of each index
+            for r, (s, e) in enumerate(zip(j0.tolist(), j1.tolist())):
+                owner[s:e] = r
+            js = np.flatnonzero(owner >= 0)
+            L_j = L_rec[owner[js]]
+            keys, u_j = np.unique(L_j, return_inverse=True)
+            last = np.full(len(keys), -1)  # the last index recorded against each key
+            np.maximum.at(last, u_j, js)
+            base = np.r_[0, np.cumsum(last - keys)]  # key u's chain: flat[base[u] .. base[u+1]-1]
+            D_flat = np.empty((base[-1], 4, 4))
+            u = np.flatnonzero(last > keys)
+            for g, D, _, valid in segments(self.increments.view, None, keys[u], last[u], self.BRIDGE_BATCH):
+                D_flat[(base[u[g], None] + np.arange(D.shape[1])[None, :])[valid]] = D[valid]
+            lo = self.causal_poses.n
+            if n > lo:
+                self.causal_poses.extend(np.empty((n - lo, 4, 4)))
+            off = js - L_j
+            out = T_rec[owner[js]]
+            moved = off > 0
+            out[moved] = out[moved] @ D_flat[base[u_j[moved]] + off[moved] - 1]
+            self.causal_poses.view[js] = out
+            self._rec_j0, self._rec_j1, self._rec_L, self._rec_T = [], [], [], []
+        if self._rec_cov:
+            i = np.asarray([c[0] for c in self._rec_cov], dtype=int)
+            L = np.asarray([c[1] for c in self._rec_cov], dtype=int)
+            covs = np.asarray([c[2] for c in self._rec_cov]).reshape(-1, 6, 6).copy()
+            moved = np.flatnonzero(i > L)
+            _, covs[moved] = compose_many(self.increments.view, self.inc_covs.view, L[moved], i[moved],
+                                          covs[moved], self.BRIDGE_BATCH)
+            for k, c in zip(i.tolist(), covs):
+                if self.causal_cov_index and self.causal_cov_index[-1] == k:
+                    self.causal_covs[-1] = c
+                else:
+                    self.causal_cov_index.append(k)
+                    self.causal_covs.append(c)
+            self._rec_cov = []
 
     def _from_newest(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """Composed odometry and its covariance from the newest key to index k >= it (read
@@ -293,7 +352,7 @@ class GraphSmoother(Estimator):
         return True
 
     def _current(self, with_cov: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        D, C = self._pend.newest()
+        D, C = self._pend.at_raw(self.times.n - 1)
         T = self._L_T @ D
         if not with_cov:
             return T, None
@@ -333,33 +392,21 @@ class GraphSmoother(Estimator):
         Segments are composed together, grouped by length (padded to the next power of
         two with identity steps of zero noise, which leave every prefix unchanged).
         """
-        m = b - a
-        todo = np.flatnonzero(m > 1)
-        if not len(todo):
-            return
-        width = 2 ** np.ceil(np.log2(m[todo])).astype(int)
-        inc, covs = self.increments.view, self.inc_covs.view
-        for L in np.unique(width):
-            group = todo[width == L]
-            per = max(1, self.BRIDGE_BATCH // int(L))
-            for s in range(0, len(group), per):
-                g = group[s:s + per]
-                j = np.arange(L)
-                valid = j[None, :] < m[g, None]
-                idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
-                U = np.where(valid[..., None, None], inc[idx], np.eye(4))
-                Q = np.where(valid[..., None, None], covs[idx], 0.0)
-                D, C = chain(U, Q)  # padded: D[:, -1], C[:, -1] are the whole segment's
-                F = T_a[g, None] @ D
-                E = batch_inv(F[:, -1]) @ T_b[g]
-                err = np.asarray([lie.log_se3(x) for x in E]).reshape(-1, 6)
-                w = self._closure_weights(C[:, -1], err)
-                # inner poses i = a+1 .. b-1 are the chain's prefixes 0 .. m-2
-                Ai = adjoints_inv(batch_inv(D[:, :-1]) @ D[:, -1:])  # Ad(D_ib^-1)
-                xi = (C[:, :-1] @ (np.swapaxes(Ai, -1, -2) @ w[:, None, :, None]))[..., 0]
-                inner = valid[:, 1:]  # prefix j is an inner pose where j + 1 < m
-                poses = F[:, :-1][inner] @ batch_exp(xi[inner])
-                out[(a[g, None] + 1 + j[None, :-1])[inner]] = poses
+        todo = np.flatnonzero(b - a > 1)
+        for g, D, C, valid in segments(self.increments.view, self.inc_covs.view, a[todo], b[todo],
+                                       self.BRIDGE_BATCH):
+            g = todo[g]
+            # padded: D[:, -1], C[:, -1] are the whole segment's
+            F = T_a[g, None] @ D
+            E = batch_inv(F[:, -1]) @ T_b[g]
+            err = np.asarray([lie.log_se3(x) for x in E]).reshape(-1, 6)
+            w = self._closure_weights(C[:, -1], err)
+            # inner poses i = a+1 .. b-1 are the chain's prefixes 0 .. m-2
+            Ai = adjoints_inv(batch_inv(D[:, :-1]) @ D[:, -1:])  # Ad(D_ib^-1)
+            xi = (C[:, :-1] @ (np.swapaxes(Ai, -1, -2) @ w[:, None, :, None]))[..., 0]
+            inner = valid[:, 1:]  # prefix j is an inner pose where j + 1 < m
+            poses = F[:, :-1][inner] @ batch_exp(xi[inner])
+            out[(a[g, None] + 1 + np.arange(D.shape[1] - 1)[None, :])[inner]] = poses
 
     @staticmethod
     def _closure_weights(C_ab: np.ndarray, err: np.ndarray) -> np.ndarray:
