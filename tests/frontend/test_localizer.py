@@ -681,3 +681,45 @@ def test_screened_registration_crops_the_tile_to_the_placed_footprint(relief_wor
     # no screening: the frame resized once, to the matching resolution, and no screening image
     assert len(frames) == 1 and "screen" not in frames[0]._turns
     assert resizes == ([] if frames[0].image.shape == img.shape else [frames[0].image.shape[1::-1]])
+
+
+def test_screen_mosaic_cuts_each_tile_from_one_detection(relief_world, camera, relief_frames):
+    """``screen_mosaic``: the screening tiles' features are the mosaic's inside each tile, in the
+    tile's pixels (the same ground), and the mosaic is detected once per frame."""
+    from aeromap_fg.frontend.localizer import ScreenMosaic
+    from aeromap_fg.frontend.matchers.base import Features
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+    from aeromap_fg.site.tile import tile_to_ground_matrix
+
+    yaw = math.radians(30.0)
+    mosaic_to_ground = tile_to_ground_matrix((100.0, 50.0), 300.0, 600, yaw)
+    pts = np.random.default_rng(0).uniform(0, 599, (500, 2))
+    mosaic = ScreenMosaic(Features(pts, np.zeros((500, 4), np.float32), np.ones(500), (600, 600)), mosaic_to_ground, 200)
+    tile_to_ground = tile_to_ground_matrix((150.0, 20.0), 100.0, 200, yaw)  # a tile inside it, at its pixel size
+    cut = mosaic.cut(tile_to_ground)
+    ground = np.c_[pts, np.ones(500)] @ mosaic_to_ground.T
+    in_tile = np.c_[ground[:, :2], np.ones(500)] @ np.linalg.inv(tile_to_ground).T
+    inside = np.all((in_tile[:, :2] >= -0.5) & (in_tile[:, :2] <= 199.5), axis=1)
+    assert 0 < len(cut) == inside.sum() < 500 and cut.image_size == (200, 200)
+    assert np.allclose(np.c_[cut.points, np.ones(len(cut))] @ tile_to_ground.T, ground[inside])  # the same ground
+
+    class Counting(SiftMatcher):
+        rotation_invariant = False
+
+        def __init__(self):
+            super().__init__()
+            self.scales = []
+
+        def tile_features(self, rgb, budget_scale=1.0):
+            self.scales.append(budget_scale)
+            return super().tile_features(rgb, budget_scale)
+
+    site = relief_world[0]
+    T, g, prior, img = relief_frames[1]
+    cfg = {"screen_registrations": 1, "screen_keypoints": 2000, "no_heading": True, "yaw_check_turns": "frame",
+           "screen_mosaic": True, "search_mode": "tiles", "prior_radius_m": 80.0, "max_tile_px": 512}
+    loc = Localizer(site, camera, cfg, matcher=Counting())
+    m = loc.localize(img, 0.0, g, prior)
+    assert m.status == "ok" and np.linalg.norm(m.T_world_body[:3, 3] - T[:3, 3]) < 2.0 and m.extras["search_mode"] == "tiles"
+    # one mosaic (its budget scaled by its area), then only the registered tile at the matching resolution
+    assert loc.matcher.scales[0] > 1 and loc.matcher.scales[1:] == [1.0]
