@@ -441,11 +441,15 @@ class Estimator:
             raise InputError(f"{where}: non-finite capture time")
         T = _validate_pose(m.T_world_body, where)
         cov = _validate_cov(m.cov_xi, where)
-        return self._add_valid_pose(PoseMeasurement(m.t_capture, T, cov, m.t_arrival, m.status, m.extras))
+        return self.add_checked_pose(PoseMeasurement(m.t_capture, T, cov, m.t_arrival, m.status, m.extras))
 
-    def _add_valid_pose(self, m: PoseMeasurement) -> bool:
-        """``add_pose`` of a measurement already checked (by ``add_pose``, or by
-        ``valid_as_given`` for one the checks would leave unchanged)."""
+    def add_checked_pose(self, m: PoseMeasurement) -> bool:
+        """``add_pose`` without its checks, for a measurement that passed them: normalised by
+        ``add_pose`` itself, or one ``valid_as_given`` found the checks would leave unchanged
+        (status ``ok``, rigid to 1e-12, exactly symmetric positive definite covariance).
+
+        ``fuse`` calls it for the latter only where ``add_pose`` is this class's: an
+        estimator that overrides ``add_pose`` gets every measurement through its own."""
         self.counts["received"] += 1
         if m.t_capture > self.times[self.times.n - 1] + TIME_TOL:
             self.counts["deferred"] += 1

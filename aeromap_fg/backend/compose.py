@@ -19,6 +19,8 @@ length at once (the smoothed output's segments between keys).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 BLOCK = 64
@@ -33,6 +35,14 @@ def prefix_products(U: np.ndarray) -> np.ndarray:
         out[..., s:, :, :] = out[..., :-s, :, :] @ out[..., s:, :, :]
         s *= 2
     return out
+
+
+def adjoints(T: np.ndarray) -> np.ndarray:
+    """Batched ``lie.adjoint``: Ad(T) for each pose of (..., 4,4).  Deprecated (it was removed
+    without a deprecation in ad6cdb8 and is kept as this alias): use ``lie.adjoint`` per pose, or ``transport``."""
+    warnings.warn("aeromap_fg.backend.compose.adjoints is deprecated; use lie.adjoint or compose.transport",
+                  DeprecationWarning, stacklevel=2)
+    return _adjoint_set(np.asarray(T, dtype=float))[0]
 
 
 def adjoints_inv(T: np.ndarray) -> np.ndarray:

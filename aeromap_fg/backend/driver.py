@@ -158,7 +158,7 @@ def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) 
         i = int(idx[e])
         m = measurements[i]
         if as_given[i]:
-            estimator._add_valid_pose(m)
+            estimator.add_checked_pose(m)
         else:
             estimator.add_pose(m, where=f"measurement {i} (t_capture={m.t_capture})")
         e += 1

@@ -84,3 +84,49 @@ def test_a_bad_step_in_a_block_is_named_and_the_steps_before_it_kept():
     with pytest.raises(InputError, match="odometry step 7"):
         est.add_odometry_block(OdometryBlock.from_steps(bad))
     assert est.times.n == 8  # the initial time and the 7 good steps
+
+
+def test_adjoints_is_a_deprecated_alias_of_the_batched_adjoint():
+    """``compose.adjoints`` (public until it was removed without a deprecation) still gives
+    ``lie.adjoint`` for each pose, with a DeprecationWarning."""
+    import warnings
+
+    from aeromap_fg import lie
+    from aeromap_fg.backend import compose as comp
+
+    rng = np.random.default_rng(3)
+    T = np.array([lie.exp_se3(rng.normal(0, 0.5, 6)) for _ in range(5)])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        A = comp.adjoints(T)
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught)
+    assert np.abs(A - np.array([lie.adjoint(x) for x in T])).max() < 1e-12
+
+
+def test_compose_many_and_segments_equal_one_chain_at_a_time():
+    """Segments of one timeline composed together (grouped and padded) equal ``compose`` and
+    ``chain`` of each segment alone, across the 16-step padding and 64-step block edges."""
+    from aeromap_fg.backend.compose import compose, compose_many, segments
+
+    rng = np.random.default_rng(5)
+    n = 300
+    U = np.array([lie.exp_se3(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 1.0, 3)]) for _ in range(n)])
+    Q = np.array([np.diag(rng.uniform(1e-6, 1e-3, 6)) for _ in range(n)])
+    a = np.array([0, 3, 10, 50, 100, 0, 7])
+    b = np.array([1, 40, 11, 130, 299, 70, 23])
+    C0 = np.array([np.diag(rng.uniform(0.1, 1.0, 6)) for _ in a])
+    D, C = compose_many(U, Q, a, b, C0)
+    seen = set()
+    for g, Ds, Cs, valid in segments(U, Q, a, b):
+        for row, s in enumerate(g):
+            seen.add(int(s))
+            m = b[s] - a[s]
+            assert valid[row].sum() == m
+            D_ref, C_ref = chain(U[a[s] + 1:b[s] + 1], Q[a[s] + 1:b[s] + 1])
+            assert np.abs(Ds[row, :m] - D_ref).max() < 1e-9
+            assert np.abs(Cs[row, :m] - C_ref).max() < 1e-12 * np.abs(C_ref).max()
+    assert seen == set(range(len(a)))
+    for s in range(len(a)):
+        D_ref, C_ref = compose(U[a[s] + 1:b[s] + 1], Q[a[s] + 1:b[s] + 1], C0[s])
+        assert np.abs(D[s] - D_ref).max() < 1e-9
+        assert np.abs(C[s] - C_ref).max() < 1e-12 * np.abs(C_ref).max()
