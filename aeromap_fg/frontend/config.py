@@ -111,10 +111,6 @@ class LocalizerConfig:
     # size on each side (fewer tile keypoints: the learned matcher's cost falls with N x M);
     # negative = the whole tile
     screen_crop_margin: float = -1.0
-    # with yaw_check_turns: frame (every tile north of the same rectification), the screening
-    # tiles are cut from one rendering of the whole search region at the screening resolution,
-    # detected once, instead of each detected on its own (overlapping tiles detect the same ground)
-    screen_mosaic: bool = False
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide

@@ -168,23 +168,6 @@ class SearchTile:
         return self._features[level]
 
 
-class ScreenMosaic:
-    """The search region rendered once at the screening resolution and detected once: a search
-    tile's screening features are the mosaic's inside that tile's square, in its pixels."""
-
-    def __init__(self, features, mosaic_to_ground: np.ndarray, screen_px: int) -> None:
-        self.features, self.mosaic_to_ground, self.screen_px = features, mosaic_to_ground, screen_px
-
-    def cut(self, tile_to_ground: np.ndarray):
-        """The features inside the square tile whose pixels ``tile_to_ground`` (3x3, at the
-        screening resolution) places, in its pixel coordinates."""
-        A = np.linalg.inv(tile_to_ground) @ self.mosaic_to_ground
-        pts = self.features.points @ A[:2, :2].T + A[:2, 2]
-        keep = np.all((pts >= -0.5) & (pts <= self.screen_px - 0.5), axis=1)
-        f = self.features.subset(keep)
-        return type(f)(pts[keep], f.descriptors, f.scores, (self.screen_px, self.screen_px))
-
-
 class Localizer:
     """``localize(image, t_capture, gimbal_rpy_deg, prior_T_world_body, prior_cov=None) -> PoseMeasurement``."""
 
@@ -300,22 +283,10 @@ class Localizer:
         f = cfg.screen_gsd_factor
         return MatchingFrame(small, sx, sy, geo, extras, f, max(32, round(geo.px / f)))
 
-    def _screen_mosaic(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float, layout: "SearchLayout") -> ScreenMosaic:
-        """The square around every tile of ``layout`` (centred on the prior, rectified to ``yaw``)
-        at the screening resolution, rendered and detected once (the budget scaled by its area)."""
-        side, spx = frame.geometry.side_m, frame.screen_px
-        reach = max(max(abs(dx), abs(dy)) for dx, dy in layout.offsets_m)
-        mpx = int(math.ceil((2 * reach + side) / side * spx))
-        mside = mpx * side / spx  # the tiles' ground pixel size exactly
-        image = self.site.tile((e0, n0), mside, mpx, yaw_rad=yaw).image
-        feats = self.matcher.tile_features(image, budget_scale=(mpx / spx) ** 2)
-        return ScreenMosaic(feats, tile_to_ground_matrix((e0, n0), mside, mpx, yaw), spx)
-
-    def _tile(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float, screen_features=None) -> "SearchTile":
+    def _tile(self, frame: "MatchingFrame", e0: float, n0: float, yaw: float) -> "SearchTile":
         """The tile centred at (``e0``, ``n0``) rectified to heading ``yaw`` at the frame's
         geometry; rendered (or, with cached map features, only placed) once per frame, and at
-        the screening resolution (the same ground in ``frame.screen_px`` pixels) when screened
-        (``screen_features``, a callable, instead when given)."""
+        the screening resolution (the same ground in ``frame.screen_px`` pixels) when screened."""
         side, px, spx = frame.geometry.side_m, frame.geometry.px, frame.screen_px
         if self.map_features is not None:  # the cached map features need no tile image, only its geometry
             cap = getattr(self.matcher, "max_keypoints", None)
@@ -323,8 +294,8 @@ class Localizer:
                               lambda: self.map_features.features_in((e0, n0), side, px, yaw, cap),
                               lambda: self.map_features.features_in((e0, n0), side, spx, yaw, cap))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
-        return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image), screen_features or (
-            lambda: self.matcher.tile_features(self.site.tile((e0, n0), side, spx, yaw_rad=yaw).image)))
+        return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image),
+                          lambda: self.matcher.tile_features(self.site.tile((e0, n0), side, spx, yaw_rad=yaw).image))
 
     def _uses_features(self) -> bool:
         """Match through ``features`` / ``match_features`` (a tile detected once per frame); a
@@ -437,14 +408,6 @@ class Localizer:
         centres = [(e0 + dx * c + dy * s, n0 - dx * s + dy * c) for dx, dy in layout.offsets_m]
         turn_tile = cfg.yaw_check_turns == "tile"
         tiles: dict[tuple[int, float], SearchTile] = {}
-        screen = cfg.screen_registrations > 0 and self._uses_features()
-        mosaic: list = []  # made at the first screening of a tile (the first registration may be enough)
-        use_mosaic = screen and cfg.screen_mosaic and not turn_tile and self.map_features is None and len(centres) > 1
-
-        def screen_source() -> ScreenMosaic | None:
-            if use_mosaic and not mosaic:
-                mosaic.append(self._screen_mosaic(frame, e0, n0, yaw, layout))
-            return mosaic[0] if mosaic else None
 
         def hypothesis(i: int, offset: float) -> tuple[SearchTile, float]:
             """(tile, frame turn) of the hypothesis (centre ``i``, yaw ``offset``): the tile rendered
@@ -452,9 +415,7 @@ class Localizer:
             the frame turned."""
             key = (i, offset if turn_tile else 0.0)
             if key not in tiles:
-                cut = (lambda c=centres[i]: screen_source().cut(tile_to_ground_matrix(c, frame.geometry.side_m, frame.screen_px, yaw))) \
-                    if use_mosaic else None
-                tiles[key] = self._tile(frame, *centres[i], yaw + math.radians(key[1]), cut)
+                tiles[key] = self._tile(frame, *centres[i], yaw + math.radians(key[1]))
             return tiles[key], (0.0 if turn_tile else offset)
 
         def register(i: int, offset: float, placed: np.ndarray | None = None) -> RegistrationAttempt:
@@ -464,6 +425,7 @@ class Localizer:
             return len({i for i, _ in tiles})
 
         tried: list[tuple[float, RegistrationAttempt]] = []
+        screen = cfg.screen_registrations > 0 and self._uses_features()
         if not screen:
             for i in range(len(centres)):
                 if len(tried) >= cfg.max_registrations:

@@ -89,10 +89,8 @@ class Matcher(ABC):
         """Keypoints and descriptors of one image (``supports_features`` matchers)."""
         raise PluginError(f"matcher {self.name!r} does not compute features apart from matching")
 
-    def tile_features(self, rgb: np.ndarray, budget_scale: float = 1.0) -> Features:
-        """``features`` of a map tile (a matcher with a separate tile budget overrides it).
-        ``budget_scale``: the image covers that many tiles' area (the localizer's screening
-        mosaic), so a matcher with a keypoint budget scales it; this default keeps its own."""
+    def tile_features(self, rgb: np.ndarray) -> Features:
+        """``features`` of a map tile (a matcher with a separate tile budget overrides it)."""
         return self.features(rgb)
 
     @property

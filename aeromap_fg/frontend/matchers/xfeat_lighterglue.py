@@ -96,9 +96,9 @@ class XFeatLighterGlueMatcher(Matcher):
         """XFeat keypoints of a UAV image (at most ``top_k``, the strongest first)."""
         return self._features(as_rgb(rgb), self.top_k)
 
-    def tile_features(self, rgb: np.ndarray, budget_scale: float = 1.0) -> Features:
-        """XFeat keypoints of a map tile (at most ``tile_top_k`` x ``budget_scale``)."""
-        return self._features(as_rgb(rgb), max(2, round(self.tile_top_k * budget_scale)))
+    def tile_features(self, rgb: np.ndarray) -> Features:
+        """XFeat keypoints of a map tile (at most ``tile_top_k``)."""
+        return self._features(as_rgb(rgb), self.tile_top_k)
 
     def _features(self, rgb: np.ndarray, top_k: int) -> Features:
         torch = self.torch
