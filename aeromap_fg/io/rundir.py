@@ -26,7 +26,7 @@ from aeromap_fg.io.covariance import read_covariances, write_covariances
 from aeromap_fg.io.files import read_text, write_text
 from aeromap_fg.io.hashing import sha256_path
 from aeromap_fg.io.outdir import atomic_output_dir
-from aeromap_fg.io.trajectory import Trajectory, read_tum, write_tum
+from aeromap_fg.io.trajectory import Trajectory, read_tum, tum_text, write_tum_text
 
 RUN_FILE = "run.json"
 OUTPUTS = ("causal", "smoothed")
@@ -85,8 +85,14 @@ def write_run_files(directory: str | Path, *, label: str, result, config: Any, i
         return relpath(p, anchor)
 
     header = f"aeromap-fg {label}"
-    write_tum(directory / "causal.tum", result.causal.timestamps, result.causal.poses, header=header + " (causal)")
-    write_tum(directory / "smoothed.tum", result.smoothed.timestamps, result.smoothed.poses, header=header + " (smoothed)")
+    causal, smoothed = result.causal, result.smoothed
+    rows = tum_text(causal.timestamps, causal.poses)
+    write_tum_text(directory / "causal.tum", rows, header=header + " (causal)")
+    # a filter's smoothed output is its causal one: the same rows, formatted once
+    same = smoothed is causal or (np.array_equal(smoothed.timestamps, causal.timestamps)
+                                  and np.array_equal(smoothed.poses, causal.poses))
+    write_tum_text(directory / "smoothed.tum", rows if same else tum_text(smoothed.timestamps, smoothed.poses),
+                   header=header + " (smoothed)")
     write_text(directory / "stats.json", json.dumps(result.stats, indent=2, default=float))
     save_resolved(config, directory / "config.yaml")
     outputs = {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"}

@@ -87,22 +87,105 @@ def read_tum(path: str | Path, *, allow_repeated: bool = False) -> Trajectory:
 
 def write_tum(path: str | Path, timestamps: np.ndarray, poses: np.ndarray, header: str | None = None) -> Path:
     """Write poses (N, 4, 4) with their timestamps as a TUM file (µs times, mm positions, 1e-9 quaternions)."""
-    path = Path(path)
+    return write_tum_text(path, tum_text(timestamps, poses), header)
+
+
+def tum_text(timestamps: np.ndarray, poses: np.ndarray) -> bytes:
+    """The rows of a TUM file (no header) for poses (N, 4, 4) and their timestamps."""
     timestamps = np.asarray(timestamps, dtype=float).reshape(-1)
     rows = tum_rows_from_poses(poses)
     if len(rows) != len(timestamps):
         raise ValueError("timestamps and poses differ in length")
-    data = np.column_stack([timestamps, rows])
+    return format_fixed(np.column_stack([timestamps, rows]), _TUM_DECIMALS)
+
+
+def write_tum_text(path: str | Path, rows: bytes, header: str | None = None) -> Path:
+    """Write a TUM file from its rows (``tum_text``) under ``header`` (each line a ``#`` comment)."""
+    path = Path(path)
     comment = "" if header is None else "".join(f"# {h}\n" for h in header.splitlines())
-    # one format applied to every row at once: the text np.savetxt writes, without its per-row Python loop
-    line = " ".join(["%.6f"] * 4 + ["%.9f"] * 4) + "\n"
-    text = comment + (line * len(data)) % tuple(data.ravel().tolist())
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
+        path.write_bytes(comment.encode() + rows)
     except OSError as exc:
         raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path
+
+
+_TUM_DECIMALS = (6, 6, 6, 6, 9, 9, 9, 9)
+_DIGITS3 = np.array([[48 + i // 100, 48 + i // 10 % 10, 48 + i % 10] for i in range(1000)], dtype=np.uint8).T.copy()
+
+
+def format_fixed(data: np.ndarray, decimals: tuple[int, ...]) -> bytes:
+    """The rows of ``data`` (N, K) as text, column k as ``"%.{decimals[k]}f"``, columns joined
+    by spaces, each row ended by a newline: byte for byte what ``%`` formatting writes.
+
+    Vectorised: each value's fraction (exact: ``|x| - floor(|x|)``) is scaled to a count of
+    its last decimal, and the digits are laid out in a byte matrix.  The scaling rounds
+    once, so it gives the correctly rounded decimal unless the scaled fraction lies within a
+    few units in the last place of a halfway point; there, for values of 2^52 or more and
+    for non-finite ones, the whole block is written by ``%`` formatting instead, which rounds
+    correctly (tests/io/test_tum_writer.py)."""
+    data = np.asarray(data, dtype=float)
+    fast = _format_fixed_fast(data, decimals) if data.ndim == 2 and data.shape[1] == len(decimals) else None
+    if fast is not None:
+        return fast
+    line = " ".join(f"%.{d}f" for d in decimals) + "\n"
+    return ((line * len(data)) % tuple(data.ravel().tolist())).encode()
+
+
+def _format_fixed_fast(data: np.ndarray, decimals: tuple[int, ...]) -> bytes | None:
+    """``format_fixed`` in array operations; None where it cannot be sure of a digit."""
+    n = len(data)
+    if n == 0:
+        return b""
+    if not np.isfinite(data).all():
+        return None
+    columns = []  # per column: sign, integer part, its width, the decimals' count
+    for k, d in enumerate(decimals):
+        x = data[:, k]
+        a = np.abs(x)
+        if a.max() >= 2.0 ** 52:
+            return None
+        ip = np.floor(a)
+        scaled = (a - ip) * 10.0 ** d  # the fraction is exact; one rounding here, below half an ulp
+        whole = np.floor(scaled)
+        frac = scaled - whole  # exact
+        if (np.abs(frac - 0.5) <= 4.0 * np.spacing(scaled)).any():
+            return None  # near a halfway point: the exact value could round either way
+        fp = whole.astype(np.int64) + (frac > 0.5)
+        ip = ip.astype(np.int64) + (fp == 10 ** d)  # .9999996 -> 1.000000 (the digits are fp mod 10^d)
+        columns.append((np.signbit(x), ip, fp, len(str(int(ip.max()))), d))
+    # the text as a byte matrix, one row of bytes per character position (transposed at the
+    # end), 0 where a line's number is shorter than its column's widest
+    total = sum(1 + w + 1 + d + 1 for _, _, _, w, d in columns)
+    M = np.zeros((total, n), dtype=np.uint8)
+    row = 0
+    for k, (neg, ip, fp, width, d) in enumerate(columns):
+        rest = ip.copy()
+        sign_at = np.full(n, row + width - 1)  # the position before the first digit
+        for p in range(width):  # digits right to left; leading zeros left out (but a single 0)
+            r = row + width - p
+            if p == 0:
+                M[r] = 48 + rest % 10
+            else:
+                some = rest > 0
+                M[r] = np.where(some, 48 + rest % 10, 0)
+                sign_at -= some
+            rest //= 10
+        M[sign_at[neg], np.flatnonzero(neg)] = ord("-")
+        row += width + 1
+        M[row] = ord(".")
+        row += 1
+        # decimals, left to right, all of them: three at a time from a table of 000 .. 999
+        for p in range(d % 3):
+            M[row + p] = 48 + (fp // 10 ** (d - 1 - p)) % 10
+        for p in range(d % 3, d, 3):
+            M[row + p:row + p + 3] = _DIGITS3[:, (fp // 10 ** (d - 3 - p)) % 1000]
+        row += d
+        M[row] = ord(" ") if k + 1 < len(columns) else ord("\n")
+        row += 1
+    flat = np.ascontiguousarray(M.T).ravel()
+    return flat[flat != 0].tobytes()
 
 
 def _check_poses(path: Path, poses: np.ndarray) -> None:

@@ -290,3 +290,18 @@ def test_fixed_lag_keeps_a_leaving_keys_marginal_every_smoothed_cov_record_s():
     assert np.diff(t).min() >= 10.0 - 1e-6
     i = np.searchsorted(t_all, t)
     assert np.array_equal(t_all[i], t) and np.abs(P_all[i] - P).max() <= 1e-12 * np.abs(P).max()
+
+
+def test_isam2_smoothed_covariances_are_computed_once_per_solver_state():
+    """NEES and the run directory both ask for the smoothed marginals: GTSAM computes them once."""
+    gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0))
+    est, _ = run("isam2", gt, steps, meas)
+    calls = []
+    marginal = est._marginal
+    est._marginal = lambda k: calls.append(k) or marginal(k)
+    t1, P1 = est.smoothed_covariances()
+    n = len(calls)
+    t2, P2 = est.smoothed_covariances()
+    assert len(calls) == n and np.array_equal(t1, t2) and np.array_equal(P1, P2)
+    P2[:] = 0.0  # a copy: the cache is not the caller's
+    assert np.array_equal(est.smoothed_covariances()[1], P1)

@@ -178,6 +178,16 @@ class Isam2Smoother(GraphSmoother):
         return list(self._keys)
 
     def smoothed_covariances(self):
+        """Marginals of the smoothed output at ``smoothed_nees_samples`` keys spread over the
+        flight; kept until the next solver update (NEES and the run directory both ask)."""
+        state = (self._n_updates, self._final_solve_s)
+        cached = getattr(self, "_smoothed_cov_cache", None)
+        if cached is None or cached[0] != state:
+            self._smoothed_cov_cache = (state, self._smoothed_marginals())
+        t, P = self._smoothed_cov_cache[1]
+        return t.copy(), P.copy()
+
+    def _smoothed_marginals(self):
         m = self.config.isam2.smoothed_nees_samples
         keys = self._keys
         pick = sorted({keys[int(i)] for i in np.linspace(0, len(keys) - 1, min(m, len(keys)))})
