@@ -112,6 +112,7 @@ def write_tum_text(path: str | Path, rows: bytes, header: str | None = None) -> 
 
 
 _TUM_DECIMALS = (6, 6, 6, 6, 9, 9, 9, 9)
+_CHUNK = 8192  # rows formatted at once
 _DIGITS3 = np.array([[48 + i // 100, 48 + i // 10 % 10, 48 + i % 10] for i in range(1000)], dtype=np.uint8).T.copy()
 
 
@@ -123,14 +124,18 @@ def format_fixed(data: np.ndarray, decimals: tuple[int, ...]) -> bytes:
     its last decimal, and the digits are laid out in a byte matrix.  The scaling rounds
     once, so it gives the correctly rounded decimal unless the scaled fraction lies within a
     few units in the last place of a halfway point; there, for values of 2^52 or more and
-    for non-finite ones, the whole block is written by ``%`` formatting instead, which rounds
+    for non-finite ones, the chunk of rows is written by ``%`` formatting instead, which rounds
     correctly (tests/io/test_tum_writer.py)."""
     data = np.asarray(data, dtype=float)
-    fast = _format_fixed_fast(data, decimals) if data.ndim == 2 and data.shape[1] == len(decimals) else None
-    if fast is not None:
-        return fast
     line = " ".join(f"%.{d}f" for d in decimals) + "\n"
-    return ((line * len(data)) % tuple(data.ravel().tolist())).encode()
+    if data.ndim != 2 or data.shape[1] != len(decimals):
+        return ((line * len(data)) % tuple(data.ravel().tolist())).encode()
+    out = []
+    for s in range(0, len(data), _CHUNK):  # chunks whose byte matrix stays in cache
+        part = data[s:s + _CHUNK]
+        fast = _format_fixed_fast(part, decimals)
+        out.append(fast if fast is not None else ((line * len(part)) % tuple(part.ravel().tolist())).encode())
+    return b"".join(out)
 
 
 def _format_fixed_fast(data: np.ndarray, decimals: tuple[int, ...]) -> bytes | None:
