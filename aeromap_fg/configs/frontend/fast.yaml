@@ -11,11 +11,15 @@
 # a cheap score of every (search tile, yaw turn) and only the best two are matched in full; the
 # yaw check turns the frame, so each tile is detected once.  Screening makes tiles cheap, so a
 # wide prior is searched as up to 25 tiles at the matching resolution rather than 9 coarser ones
-# (which lost weak frames).  Chosen on lowalt's tuning split; held-out rows and the targets it
-# misses: results/frontend_timing/fast_learned/README.md, last section.
+# (which lost weak frames).  A screened hypothesis is registered against the tile's keypoints
+# inside the footprint its screening similarity placed, a quarter of the frame's size around it
+# (LighterGlue's cost falls with the keypoints, and the search region's others only distract).
+# Chosen on lowalt's tuning split; held-out rows and the targets it misses:
+# results/frontend_timing/fast_learned/README.md, last sections.
 matcher: xfeat-lighterglue
 matcher_config: {runtime: onnx, top_k: 2048, depth_confidence: 0.95}
 map_upsample_max: 1.0
 yaw_check_turns: frame
 screen_registrations: 2
 max_search_tiles: 25
+screen_crop_margin: 0.25
