@@ -97,9 +97,15 @@ def write_run_files(directory: str | Path, *, label: str, result, config: Any, i
     save_resolved(config, directory / "config.yaml")
     outputs = {"causal": "causal.tum", "smoothed": "smoothed.tum", "stats": "stats.json", "config": "config.yaml"}
     if estimator is not None:
+        written = None  # (covariances, file) of the causal output
         for output, covs in (("causal", estimator.causal_covariances()), ("smoothed", estimator.smoothed_covariances())):
             if covs is not None and len(covs[0]):
-                write_covariances(directory / f"{output}_cov.csv", *covs)
+                path = directory / f"{output}_cov.csv"
+                if written is not None and all(np.array_equal(a, b) for a, b in zip(covs, written[0])):
+                    shutil.copyfile(written[1], path)  # a filter's: the causal file's bytes, formatted once
+                else:
+                    write_covariances(path, *covs)
+                written = (covs, path)
                 outputs[f"{output}_cov"] = f"{output}_cov.csv"
     measurements_ref = None
     if measurements is not None:

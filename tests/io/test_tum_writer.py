@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from aeromap_fg import lie
+from aeromap_fg.io.covariance import write_covariances
 from aeromap_fg.io.trajectory import _TUM_DECIMALS, _format_fixed_fast, format_fixed, read_tum, write_tum
 
 
@@ -103,8 +104,19 @@ def test_run_directory_trajectories_are_byte_identical_to_the_percent_writer(tmp
     causal = Trajectory(t, poses)
     smoothed = Trajectory(t.copy(), poses.copy() if smoothed_same else other)
     result = SimpleNamespace(causal=causal, smoothed=smoothed, stats={"n": 1})
-    write_run_files(tmp_path, label="ekf", result=result, config=BackendConfig(), inputs={})
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(20, 6, 6))
+    cov = (t[::20], A @ np.swapaxes(A, 1, 2) + np.eye(6))
+    other_cov = (cov[0], cov[1] * 1.5)
+    estimator = SimpleNamespace(causal_covariances=lambda: cov,
+                                smoothed_covariances=lambda: cov if smoothed_same else other_cov)
+    write_run_files(tmp_path, label="ekf", result=result, config=BackendConfig(), inputs={}, estimator=estimator)
     for name, traj in (("causal", causal), ("smoothed", smoothed)):
         rows = np.column_stack([traj.timestamps, lie.tum_rows_from_poses(traj.poses)])
         expected = f"# aeromap-fg ekf ({name})\n".encode() + _reference(rows)
         assert (tmp_path / f"{name}.tum").read_bytes() == expected
+    ref_dir = tmp_path / "ref"
+    ref_dir.mkdir()
+    for name, c in (("causal", cov), ("smoothed", cov if smoothed_same else other_cov)):
+        write_covariances(ref_dir / "x.csv", *c)
+        assert (tmp_path / f"{name}_cov.csv").read_bytes() == (ref_dir / "x.csv").read_bytes()
