@@ -218,19 +218,20 @@ class GraphSmoother(Estimator):
             keys, u_j = np.unique(L_j, return_inverse=True)
             last = np.full(len(keys), -1)  # the last index recorded against each key
             np.maximum.at(last, u_j, js)
-            base = np.r_[0, np.cumsum(last - keys)]  # key u's chain: flat[base[u] .. base[u+1]-1]
-            D_flat = np.empty((base[-1], 4, 4))
+            self.causal_poses.reserve(n)
+            self.causal_poses.n = max(self.causal_poses.n, n)
+            out = self.causal_poses.view
+            at_key = js[js == L_j]  # the key's own estimate
+            out[at_key] = T_rec[owner[at_key]]
+            key_of = np.full(n, -1)  # the key each index is recorded against
+            key_of[js] = L_j
             u = np.flatnonzero(last > keys)
             for g, D, _, valid in segments(self.increments.view, None, keys[u], last[u], self.BRIDGE_BATCH):
-                D_flat[(base[u[g], None] + np.arange(D.shape[1])[None, :])[valid]] = D[valid]
-            lo = self.causal_poses.n
-            if n > lo:
-                self.causal_poses.extend(np.empty((n - lo, 4, 4)))
-            off = js - L_j
-            out = T_rec[owner[js]]
-            moved = off > 0
-            out[moved] = out[moved] @ D_flat[base[u_j[moved]] + off[moved] - 1]
-            self.causal_poses.view[js] = out
+                k = keys[u[g], None]
+                idx = np.minimum(k + 1 + np.arange(D.shape[1])[None, :], n - 1)
+                mine = valid & (key_of[idx] == k)  # prefixes recorded against this key
+                sel = idx[mine]
+                out[sel] = T_rec[owner[sel]] @ D[mine]
             self._rec_j0, self._rec_j1, self._rec_L, self._rec_T = [], [], [], []
         if self._rec_cov:
             i = np.asarray([c[0] for c in self._rec_cov], dtype=int)
