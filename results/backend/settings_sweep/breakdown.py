@@ -36,8 +36,14 @@ wrap(base.Estimator, "trajectory", "trajectory()")
 wrap(driver, "consistency_stats", "consistency_stats")
 wrap(base.Estimator, "_record_causal", "_record_causal")
 if name != "ekf":
-    wrap(graph, "chain", "compose.chain (graph)")
-    wrap(graph.PendingChain, "restart", "PendingChain.restart")
+    # the phases of the code of their time: before cf31fc2's session, compose.chain per block and
+    # the pending chain's restart; since, compose.compose per gate and the causal record at the end
+    for owner, attr, label in ((graph, "chain", "compose.chain (graph)"), (graph, "compose", "compose.compose (graph)"),
+                               (graph.PendingChain, "restart", "PendingChain.restart"),
+                               (graph.GraphSmoother, "_complete_causal", "_complete_causal"),
+                               (graph.GraphSmoother, "_bridges", "_bridges")):
+        if hasattr(owner, attr):
+            wrap(owner, attr, label)
     wrap(cls, "_solver_update", "_solver_update")
     wrap(cls, "_marginal", "_marginal")
     wrap(cls, "_estimate", "_estimate")
