@@ -38,10 +38,11 @@ for name in new["flights"]:
           f"{len(found)} ({n_acc}) | {cpu:.1f} ({per}) |")
 print(f"| all | | | | | {totals[0]} | {totals[1]} ({totals[2]}) | {totals[3]:.1f} |")
 print()
-print("Cells: % of poses within 50 m / mean 3D error (m) / seconds above 50 m.")
+print("Cells (the tables' per-flight cells): % of poses within 50 m / mean 3D error (m) / seconds above 50 m.")
 for label in (EKF, ISAM):
     a, b = old["trajectory"][label], new["trajectory"][label]
-    print(f"\n{label}: {100 * a['success_rate']:.2f} % -> {100 * b['success_rate']:.2f} % within 50 m, mean "
-          f"{a['ape']['mean']:.2f} -> {b['ape']['mean']:.2f} m, lost {old['lost_s_total'][label]:.0f} -> {new['lost_s_total'][label]:.0f} s, "
+    print(f"\n{label}: {100 * a['success_rate']:.2f} % -> {100 * b['success_rate']:.2f} % within 50 m, mean over the "
+          f"poses within 50 m (the tables' mean 3D) {a['ape_successful']['mean']:.2f} -> {b['ape_successful']['mean']:.2f} m, "
+          f"over all poses {a['ape']['mean']:.2f} -> {b['ape']['mean']:.2f} m, lost {old['lost_s_total'][label]:.0f} -> {new['lost_s_total'][label]:.0f} s, "
           f"flights > 30 s above 50 m: {sum(old['per_flight'][f][label]['lost_s'] > 30 for f in old['flights'])} -> "
           f"{sum(new['per_flight'][f][label]['lost_s'] > 30 for f in new['flights'])}")
