@@ -22,6 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--odometry-seed", type=int, default=0)
     p.add_argument("--latency", default="measured", help="'measured' (front-end wall time) or seconds capture -> arrival")
     p.add_argument("--every", type=int, default=1, help="localize every N-th map-update frame (N >= 1); an unreadable image is an unreadable_image row")
+    p.add_argument("--wide-search", action="store_true",
+                   help="lost mode: when the estimator is lost, a failed frame is searched up to 1 km wide "
+                        "(retrieval candidates, then DEM-PnP; docs/online_frontend.md)")
     p.add_argument("--out", required=True, help="run directory to write")
     p.add_argument("--force", action="store_true",
                    help="replace a non-empty --out (as a whole: no file of the earlier run survives)")
@@ -30,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from aeromap_fg.errors import InputError
-    from aeromap_fg.pipeline.online import OnlineConfig, run_flight_online
+    from aeromap_fg.pipeline.online import OnlineConfig, WideSearchConfig, run_flight_online
 
     if args.latency == "measured":
         latency = None
@@ -45,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
     out = run_flight_online(args.site, args.flight, args.out, estimator=args.estimator, backend=args.backend,
                             backend_overrides={"fixed_lag": {"lag_s": args.lag}} if args.lag is not None else None,
                             frontend=args.frontend, frontend_overrides=front, odometry=args.odometry,
-                            odometry_seed=args.odometry_seed, config=OnlineConfig(latency_s=latency, every=args.every),
+                            odometry_seed=args.odometry_seed, config=OnlineConfig(latency_s=latency, every=args.every,
+                                                                                wide=WideSearchConfig(enabled=args.wide_search)),
                             force=args.force)
     print(f"online run written to {out}")
     return 0

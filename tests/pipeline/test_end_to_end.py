@@ -44,14 +44,19 @@ def test_demo_on_tiny_world(world, tmp_path):
 
 
 def test_online_run_cli(world, tmp_path):
+    import yaml
+
     from aeromap_fg.cli import main
     from aeromap_fg.io.measurements import read_measurements
 
     _, paths = world
     flight = next(iter(paths["flights"].values()))
     rc = main(["run", "--flight", str(flight), "--estimator", "isam2", "--matcher", "sift", "--latency", "0.5",
-               "--out", str(tmp_path / "online")])
+               "--wide-search", "--out", str(tmp_path / "online")])
     assert rc == 0
+    header = (tmp_path / "online" / "measurements.csv").read_text().splitlines()[0]
+    assert header.endswith(",search,search_rank,wide_candidates,wide_cpu_ms")  # the lost mode's columns
+    assert yaml.safe_load((tmp_path / "online" / "config.yaml").read_text())["online"]["wide"]["enabled"] is True
     ms = read_measurements(tmp_path / "online" / "measurements.csv", include_failed=True)
     assert ms and all(abs(m.t_arrival - m.t_capture - 0.5) < 1e-6 for m in ms)
     assert sum(m.status == "ok" for m in ms) >= len(ms) // 2
