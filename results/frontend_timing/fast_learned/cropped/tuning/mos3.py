@@ -1,3 +1,5 @@
+"""Tuning probe of the screening mosaic (97a2fa1): needs that commit's `Matcher.tile_features(budget_scale=...)`,
+removed again in c801cb6; kept as the record of how the mosaic rows were made."""
 import numpy as np
 from aeromap_fg.benchmarks._frames import load_frames
 from aeromap_fg.benchmarks.single_frame import shared_matcher
