@@ -305,3 +305,38 @@ def test_isam2_smoothed_covariances_are_computed_once_per_solver_state():
     assert len(calls) == n and np.array_equal(t1, t2) and np.array_equal(P1, P2)
     P2[:] = 0.0  # a copy: the cache is not the caller's
     assert np.array_equal(est.smoothed_covariances()[1], P1)
+
+
+@pytest.mark.parametrize("window", [None, 60.0])  # 60 s: no key leaves the causal window (its marginals are asked for before finish)
+def test_isam2_smoothed_covariances_are_refreshed_when_the_solver_changes(window):
+    """The cache follows the solver: a new update, then ``finish``, each give the marginals a
+    fresh computation gives; nothing changed, the cached ones."""
+    gt, steps, meas = scenario(duration_s=20.0)
+    est = make_estimator("isam2", {"isam2": {"causal_window_s": window}})
+    est.initialize(Estimate(gt.timestamps[0], gt.poses[0]))
+    half = len(steps) // 2
+    for s in steps[:half]:
+        est.add_odometry(s)
+    early = [m for m in meas if m.t_capture < steps[half - 1].t_to]
+    for m in early:
+        est.add_pose(m)
+
+    def check():
+        t, P = est.smoothed_covariances()
+        t_new, P_new = est._smoothed_marginals()
+        assert np.array_equal(t, t_new) and np.array_equal(P, P_new)
+        return P
+
+    P_half = check()
+    for s in steps[half:]:
+        est.add_odometry(s)
+    for m in meas[len(early):]:
+        est.add_pose(m)
+    P_all = check()
+    assert P_all.shape != P_half.shape or not np.array_equal(P_all, P_half)
+    est.finish()
+    P_final = check()
+    assert not np.array_equal(P_final, P_all)
+    calls = []
+    est._smoothed_marginals = lambda: calls.append(1)
+    assert np.array_equal(est.smoothed_covariances()[1], P_final) and not calls  # reused

@@ -105,6 +105,7 @@ class Isam2Smoother(GraphSmoother):
         estimate is then the batch optimum of the whole flight's graph.  Windowed: the
         whole graph goes to a new ``gtsam.ISAM2`` first, from the causal estimates."""
         t0 = self.timer()
+        self._solver_state += 1  # the hand-over and the iterations below change the solver
         if self._windowed:
             self._hand_over()
         c = self.config.isam2
@@ -180,7 +181,7 @@ class Isam2Smoother(GraphSmoother):
     def smoothed_covariances(self):
         """Marginals of the smoothed output at ``smoothed_nees_samples`` keys spread over the
         flight; kept until the next solver update (NEES and the run directory both ask)."""
-        state = (self._n_updates, self._final_solve_s)
+        state = self._solver_state
         cached = getattr(self, "_smoothed_cov_cache", None)
         if cached is None or cached[0] != state:
             self._smoothed_cov_cache = (state, self._smoothed_marginals())
