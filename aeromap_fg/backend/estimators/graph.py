@@ -122,6 +122,9 @@ class GraphSmoother(Estimator):
         self._L_T = T0
         self._L_P: np.ndarray | None = P0
         self._n_updates = 0
+        # bumped wherever the solver's state changes (each update; a subclass's final
+        # solve): what caches of its marginals are keyed on
+        self._solver_state = 0
         self._n_splits = 0
         g = gtsam.NonlinearFactorGraph()
         g.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T0), _gaussian(P0)))
@@ -133,6 +136,7 @@ class GraphSmoother(Estimator):
         stamps = {X(i): t for i, t in stamps_idx.items()}
         idx = self._solver_update(g, v, stamps, remove)
         self._n_updates += 1
+        self._solver_state += 1
         L = self._keys[-1]
         self._L_T = self._estimate(L)
         self._L_P = None  # marginal computed lazily
@@ -390,8 +394,8 @@ class GraphSmoother(Estimator):
         the closure error ``e = Log(F_b^-1 T_b)``: ``E[d_i | d_b = e] = C_ai Ad(D_ib^-1)^T
         C_ab^-1 e`` (``C_ai`` the pre-integrated covariance a -> i, ``D_ib`` the increment
         i -> b), i.e. what the smoother itself would give a key at i without measurements.
-        Segments are composed together, grouped by length (padded to the next power of
-        two with identity steps of zero noise, which leave every prefix unchanged).
+        Segments are composed together, grouped by length (padded with identity steps of
+        zero noise, which leave every prefix unchanged: ``compose.segments``).
         """
         todo = np.flatnonzero(b - a > 1)
         for g, D, C, valid in segments(self.increments.view, self.inc_covs.view, a[todo], b[todo],
