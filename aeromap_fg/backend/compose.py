@@ -13,13 +13,15 @@ numbers come from whole arrays:
   back once.  Chains are processed in blocks of ``BLOCK`` steps so that the lever
   arms in ``Ad`` (metres of travel) stay short and rounding stays at the 1e-12 level.
 
-Every function takes leading batch dimensions (``(..., m, 4, 4)``): many chains of one
-length at once (the smoothed output's segments between keys).
+The functions take leading batch dimensions (``(..., m, 4, 4)``: many chains of one
+length at once), except ``compose`` (one chain); ``segments`` and ``compose_many`` take
+many segments of one timeline (the smoothed output's segments between keys).
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -124,58 +126,85 @@ def _cumsum(G: np.ndarray) -> np.ndarray:
 def compose(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The whole chain only: (D_m, C_m); identity and C0 (or zero) for an empty chain.
 
-    ``chain``'s last entry without its per-prefix covariances: the noise of every step is
-    carried to its block's start and summed, and only the sum is carried to the end."""
-    U = np.asarray(U, dtype=float)
-    m = len(U)
+    One chain (``U`` (m,4,4), ``Q`` (m,6,6), ``C0`` (6,6)), no batch dimensions: many
+    segments of one timeline go to ``compose_many``.  ``chain``'s last entry without its
+    per-prefix covariances: the noise of every step is carried to its block's start and
+    summed, and only the sum is carried to the end."""
+    U, Q = np.asarray(U, dtype=float), np.asarray(Q, dtype=float)
     C = np.zeros((6, 6)) if C0 is None else np.array(C0, dtype=float)
-    if m == 0:
+    if U.ndim != 3 or U.shape[1:] != (4, 4) or Q.shape != (len(U), 6, 6) or C.shape != (6, 6):
+        raise ValueError(f"compose: one chain, U (m,4,4), Q (m,6,6), C0 (6,6); got U {U.shape}, Q {Q.shape}, "
+                         f"C0 {C.shape} (many segments: compose_many)")
+    if len(U) == 0:
         return np.eye(4), C
+    return _compose_blocks(U, Q, C)
+
+
+def _compose_blocks(U: np.ndarray, Q: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(D_m, C_m) of chains (..., m,4,4) (m >= 1) from ``C`` (..., 6,6), block by block:
+    each step's noise carried to its block's start and summed (``_block_noise``), the sum
+    carried to the block's end once."""
+    m = U.shape[-3]
     D = None
     for s in range(0, m, BLOCK):
         e = min(m, s + BLOCK)
-        Dl = prefix_products(U[s:e])
-        R = Dl[:, :3, :3]
-        B = _skew(Dl[:, :3, 3]) @ R
-        A = _blocks(R, B, True)
-        S = (A @ Q[s:e] @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=0)
-        Ai, Ait = _adjoint_set(Dl[-1])[2:]
-        C = Ai @ (C + S) @ Ait
-        C = 0.5 * (C + C.T)
-        D = Dl[-1] if D is None else D @ Dl[-1]
+        Dl = prefix_products(U[..., s:e, :, :])
+        C = transport(C + _block_noise(Dl, Q[..., s:e, :, :]), Dl[..., -1, :, :])
+        C = 0.5 * (C + np.swapaxes(C, -1, -2))
+        D = Dl[..., -1, :, :] if D is None else D @ Dl[..., -1, :, :]
     return D, C
 
 
-def segments(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray, batch: int = 16384):
-    """Many chains of one timeline at once: for each segment ``(a_s, b_s)`` (``a_s < b_s``)
-    the prefixes of ``U[a_s+1] ... U[b_s]`` (``U[i]``: the step into index ``i``).
+def _block_noise(Dl: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``sum_i Ad(Dl_i) Q_i Ad(Dl_i)^T`` along the chain axis of (..., m,4,4), (..., m,6,6):
+    a block's step noises carried to its start (only ``Ad`` and its transpose are built)."""
+    R = Dl[..., :3, :3]
+    B = _skew(Dl[..., :3, 3]) @ R
+    A = _blocks(R, B, True)
+    return (A @ Q @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=-3)
 
-    Yields ``(g, D, C, valid)`` per group of segments: ``g`` their positions in ``a``,
-    ``D`` (len(g), L, 4,4) with ``D[s, j]`` the chain from ``a`` to ``a + 1 + j``, ``C``
-    its covariances (``chain``; None when ``Q`` is None: poses only), ``valid`` (len(g), L)
-    where ``j < b - a``.  Segments are grouped by length, padded to the next power of two
-    with identity steps of zero noise (which leave every prefix unchanged), at most
-    ``batch`` steps per group (bounds the memory)."""
-    a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
+
+def _padded_groups(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
+                   batch: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]]:
+    """The steps of segments ``(a_s, b_s)``, grouped by padded length (``_by_width``), at
+    most ``batch`` steps per group: ``(g, valid, Ug, Qg)`` with ``g`` the segments'
+    positions in ``a``, ``valid`` (len(g), L) where ``j < b - a``, ``Ug`` (len(g), L, 4,4)
+    padded with identity steps and ``Qg`` with zero noise (None when ``Q`` is None)."""
     m = b - a
-    if not len(m):
-        return
     for L, group in _by_width(m):
-        per = max(1, batch // int(L))
+        per = max(1, batch // L)
         j = np.arange(L)
         for s in range(0, len(group), per):
             g = group[s:s + per]
             valid = j[None, :] < m[g, None]
             idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
             Ug = np.where(valid[..., None, None], U[idx], np.eye(4))
-            if Q is None:
-                yield g, prefix_products(Ug), None, valid
-            else:
-                D, C = chain(Ug, np.where(valid[..., None, None], Q[idx], 0.0))
-                yield g, D, C, valid
+            Qg = None if Q is None else np.where(valid[..., None, None], Q[idx], 0.0)
+            yield g, valid, Ug, Qg
 
 
-def _by_width(m: np.ndarray):
+def segments(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
+             batch: int = 16384) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]]:
+    """Many chains of one timeline at once: for each segment ``(a_s, b_s)`` (``a_s < b_s``)
+    the prefixes of ``U[a_s+1] ... U[b_s]`` (``U[i]``: the step into index ``i``).
+
+    Yields ``(g, D, C, valid)`` per group of segments: ``g`` their positions in ``a``,
+    ``D`` (len(g), L, 4,4) with ``D[s, j]`` the chain from ``a`` to ``a + 1 + j``, ``C``
+    its covariances (``chain``; None when ``Q`` is None: poses only), ``valid`` (len(g), L)
+    where ``j < b - a``.  Segments are grouped by length, padded (to the next power of two
+    up to 16 steps, to the next multiple of 16 above: ``_by_width``) with identity steps of
+    zero noise (which leave every prefix unchanged), at most ``batch`` steps per group
+    (bounds the memory)."""
+    a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
+    for g, valid, Ug, Qg in _padded_groups(U, Q, a, b, batch):
+        if Qg is None:
+            yield g, prefix_products(Ug), None, valid
+        else:
+            D, C = chain(Ug, Qg)
+            yield g, D, C, valid
+
+
+def _by_width(m: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
     """Segments of lengths ``m`` grouped by the length they are padded to: the next power
     of two up to 16 steps, the next multiple of 16 above (a third fewer padded steps than
     powers of two for the one-second segments of a 1 Hz flight)."""
@@ -189,33 +218,12 @@ def compose_many(U: np.ndarray, Q: np.ndarray, a: np.ndarray, b: np.ndarray, C0:
                  batch: int = 16384) -> tuple[np.ndarray, np.ndarray]:
     """``compose`` of many segments ``(a_s, b_s)`` (``a_s < b_s``) of one timeline at once
     (``U[i]``: the step into index ``i``), each from its own ``C0[s]``: (D (k,4,4), C (k,6,6)).
-    Grouped and padded as ``segments``; each step's noise carried to its block's start and
-    summed, the sum carried to the end once (as ``compose``)."""
+    Grouped and padded as ``segments``, composed block by block as ``compose``."""
     a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
     D_out = np.empty((len(a), 4, 4))
     C_out = np.empty((len(a), 6, 6))
-    for L, group in _by_width(b - a):
-        per = max(1, batch // L)
-        j = np.arange(L)
-        for s in range(0, len(group), per):
-            g = group[s:s + per]
-            valid = j[None, :] < (b - a)[g, None]
-            idx = np.where(valid, a[g, None] + 1 + j[None, :], 0)
-            Ug = np.where(valid[..., None, None], U[idx], np.eye(4))
-            Qg = np.where(valid[..., None, None], Q[idx], 0.0)
-            C = np.array(C0[g], dtype=float)
-            D = None
-            for s0 in range(0, L, BLOCK):
-                e0 = min(L, s0 + BLOCK)
-                Dl = prefix_products(Ug[:, s0:e0])
-                R = Dl[..., :3, :3]
-                B = _skew(Dl[..., :3, 3]) @ R
-                A = _blocks(R, B, True)
-                S = (A @ Qg[:, s0:e0] @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=1)
-                C = transport(C + S, Dl[:, -1])
-                C = 0.5 * (C + np.swapaxes(C, -1, -2))
-                D = Dl[:, -1] if D is None else D @ Dl[:, -1]
-            D_out[g], C_out[g] = D, C
+    for g, _, Ug, Qg in _padded_groups(U, Q, a, b, batch):
+        D_out[g], C_out[g] = _compose_blocks(Ug, Qg, np.array(C0[g], dtype=float))
     return D_out, C_out
 
 

@@ -130,3 +130,17 @@ def test_compose_many_and_segments_equal_one_chain_at_a_time():
         D_ref, C_ref = compose(U[a[s] + 1:b[s] + 1], Q[a[s] + 1:b[s] + 1], C0[s])
         assert np.abs(D[s] - D_ref).max() < 1e-9
         assert np.abs(C[s] - C_ref).max() < 1e-12 * np.abs(C_ref).max()
+
+
+def test_compose_takes_one_chain_and_names_a_batch():
+    """``compose`` handles one chain: batched input is refused (``compose_many`` takes many)."""
+    from aeromap_fg.backend.compose import compose
+
+    U, Q = _random_chain(5)
+    D, C = compose(U, Q)
+    assert D.shape == (4, 4) and C.shape == (6, 6)
+    for bad in [(U[None], Q[None]), (U, Q[:4]), (U[0], Q[0])]:
+        with pytest.raises(ValueError, match="one chain"):
+            compose(*bad)
+    with pytest.raises(ValueError, match="one chain"):
+        compose(U, Q, np.zeros((2, 6, 6)))
