@@ -118,6 +118,27 @@ class _Est:
         return None
 
 
+def test_run_directory_copy_failures_are_one_line_input_errors(tmp_path, monkeypatch):
+    """A measurements file that is gone, or a copy the OS refuses, is an InputError naming
+    the file, as the other writers give (not an OSError traceback)."""
+    gt = write_tum(tmp_path / "gt.tum", np.arange(6) * 0.1, _poses(6, seed=5))
+    gone = tmp_path / "gone.csv"
+    with pytest.raises(InputError, match=r"measurements not found: .*gone\.csv"):
+        write_run_dir(tmp_path / "run1", label="ekf", result=_result(), config={}, inputs={"gt": gt},
+                      measurements=gone, copy_measurements=True)
+    assert not (tmp_path / "run1").exists()  # atomic: nothing left behind
+    m = tmp_path / "m.csv"
+    m.write_text("t_capture\n")
+
+    def refuse(src, dst, *args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(dst))
+
+    monkeypatch.setattr("aeromap_fg.io.rundir.shutil.copyfile", refuse)
+    with pytest.raises(InputError, match=r"cannot copy measurements .*m\.csv to .*measurements\.csv: Permission denied"):
+        write_run_dir(tmp_path / "run2", label="ekf", result=_result(), config={}, inputs={"gt": gt},
+                      measurements=m, copy_measurements=True)
+
+
 def test_run_directory_round_trip_and_copy(tmp_path):
     gt = write_tum(tmp_path / "flight" / "gt.tum", np.arange(6) * 0.1, _poses(6, seed=5))
     m = tmp_path / "m.csv"
