@@ -180,7 +180,8 @@ class Isam2Smoother(GraphSmoother):
 
     def smoothed_covariances(self):
         """Marginals of the smoothed output at ``smoothed_nees_samples`` keys spread over the
-        flight; kept until the next solver update (NEES and the run directory both ask)."""
+        flight; kept until the solver changes (an update, ``finish``: ``_solver_state``; NEES and the
+        run directory both ask)."""
         state = self._solver_state
         cached = getattr(self, "_smoothed_cov_cache", None)
         if cached is None or cached[0] != state:
