@@ -612,7 +612,7 @@ class Estimator:
         passes = gate.chi2 <= 0 or gamma < gate.chi2
         fix = {"t": float(m.t_capture), "k": k, "Z": Z, "R": R, "gamma": gamma, "event": event}
         accepted = False
-        if gate.chi2 <= 0 or not self.config.reacquire.enabled:
+        if not self.reacquires:
             if passes:
                 self._accept(fix)
                 accepted = True
@@ -659,14 +659,30 @@ class Estimator:
         top = 0.5 * (a + c) + math.hypot(0.5 * (a - c), b)  # larger eigenvalue of the 2x2 block
         return math.sqrt(max(top, 0.0))
 
-    def _is_lost(self, t: float, T_k: np.ndarray, P_k: np.ndarray, passes: bool) -> bool:
+    @property
+    def reacquires(self) -> bool:
+        """Whether ``add_pose`` re-acquires a lost estimate (``reacquire.enabled`` and the gate
+        on): otherwise every fix that passes the gate, or every fix without one, goes in."""
+        return bool(self.config.reacquire.enabled and self.config.gate.chi2 > 0)
+
+    def is_lost(self, t: float, T: np.ndarray, P: np.ndarray) -> bool:
+        """Whether a frame captured at ``t`` without a fix that passes the gate finds the
+        estimator lost at its prediction ``T``, ``P`` (the rule of ``add_pose``'s
+        re-acquisition, docs/reacquisition.md); changes no state."""
+        return self._lost_rule(t, T, P, passes=False)
+
+    def _lost_rule(self, t: float, T_k: np.ndarray, P_k: np.ndarray, passes: bool) -> bool:
         rc = self.config.reacquire
         # A wide prediction opens the gate to outliers: then only agreeing fixes count.  A
         # tight one that passes the gate is the gate's business (it ends a lost episode);
         # a refusal counts once refusals have lasted lost_after_s (or the episode began).
         wide = self.horizontal_sigma(T_k, P_k) > rc.lost_sigma_m
-        lost = wide or (not passes and (self._lost_since is not None
-                                        or t - self._t_last_accept >= rc.lost_after_s - TIME_TOL))
+        return bool(wide or (not passes and (self._lost_since is not None
+                                             or t - self._t_last_accept >= rc.lost_after_s - TIME_TOL)))
+
+    def _is_lost(self, t: float, T_k: np.ndarray, P_k: np.ndarray, passes: bool) -> bool:
+        """``_lost_rule``, opening a lost episode where it begins."""
+        lost = self._lost_rule(t, T_k, P_k, passes)
         if lost and self._lost_since is None:
             self._lost_since = t
             self.counts["lost_episodes"] += 1

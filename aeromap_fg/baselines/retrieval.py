@@ -20,12 +20,17 @@ ranked candidate positions, never a measurement: DEM-PnP decides.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from aeromap_fg.lie import make_T
 from aeromap_fg.types import PoseMeasurement
+
+if TYPE_CHECKING:
+    from aeromap_fg.flight import Camera
+    from aeromap_fg.site import Site
 
 
 @dataclass(frozen=True)
@@ -168,15 +173,22 @@ class WideRetrieval:
     region of any size is an array slice and one ``cv2.matchTemplate`` scores every
     position on the level's pixel grid; the best ``refine_factor * k`` separated peaks are
     scored again at half the pixel spacing in a small window, and the best ``k`` returned.
+
+    Limits: without a mask, the region's off-map pixels are zeros, so peaks near the map's
+    edge are possible (DEM-PnP then decides); and a candidate is the frame centre's ground
+    point, where the caller puts the body: exact for a nadir camera, off by
+    ``agl x tan(tilt)`` otherwise.
     """
 
-    def __init__(self, site, camera, config: WideRetrievalConfig = WideRetrievalConfig()):
+    def __init__(self, site: "Site", camera: "Camera", config: WideRetrievalConfig = WideRetrievalConfig()) -> None:
         self.site = site
         self.camera = camera
         self.config = config
         self._maps: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # level -> (gray map, [E, N, 1] = A @ [u, v, 1])
 
     def compared_side_m(self, image_shape: tuple[int, ...], agl_m: float) -> float:
+        """Side in metres of the ground compared: the frame's central square at the nadir
+        scale of ``agl_m`` (inside the image), at most ``max_side_m``."""
         metres_per_px = agl_m / float(self.camera.K[0, 0])
         return min(self.config.max_side_m, 0.98 * min(image_shape[:2]) * metres_per_px)
 

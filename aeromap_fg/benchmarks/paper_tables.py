@@ -16,7 +16,8 @@ estimator's covariance handed to the front end, delayed updates)::
     python -m aeromap_fg.benchmarks.paper_tables --online --flights 3 --work runs/paper_online  # the first 3
 
 write ``results/paper_tables/paper_tables_online.{md,json}`` (pooled rows, per-flight rows with the seconds
-above 50 m, and the offline rows of ``results/paper_tables/paper_tables.json`` for comparison).  With
+above 50 m, and the offline rows of ``results/paper_tables/paper_tables.json`` for comparison).
+``--wide-search`` turns the loop's lost mode on (``WideSearchConfig`` defaults).  With
 ``--online``, ``--flights N`` simulates only the sites of the first N flights; ``--work`` holds
 the job cache and the run directories (default: the output directory).  The world is
 simulated one site per cached job (``simulate_by_site``), so ``--workers 2`` simulates two
@@ -51,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--online", action="store_true", help="the trajectory rows in the online loop (aeromap-fg run)")
     parser.add_argument("--latency", default="1.0",
                         help="online: seconds from capture to arrival, or 'measured' (the front end's wall time)")
+    parser.add_argument("--wide-search", action="store_true",
+                        help="online: the loop's lost mode (a failed frame of a lost estimator searched up to 1 km wide; "
+                             "docs/online_frontend.md)")
     parser.add_argument("--work", help="online: world, cache and runs directory (default: --out)")
     parser.add_argument("--world", help="online: use this already simulated world directory as it is (no simulation)")
     parser.add_argument("--building-lift", choices=("drop", "dsm"), default="drop",
@@ -113,7 +117,8 @@ def main_online(args) -> int:
     lags = tuple(float(x) for x in args.lags.split(",") if x) if args.lags != "1,5,20" else (5.0,)
     config = OnlinePaperConfig(sim=sim, every=args.every, latency_s=latency, frontend_overrides=overrides, lags_s=lags,
                                world=args.world, max_flights=args.flights if args.world else None,
-                               odometry_noise_model=args.odometry_noise_model)
+                               odometry_noise_model=args.odometry_noise_model,
+                               wide_search={} if args.wide_search else None)
     out = Path(args.out)
     start = time.perf_counter()
     try:

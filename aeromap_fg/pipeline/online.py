@@ -6,33 +6,39 @@ right perturbation, body frame: ``aeromap_fg.types``) are the prior the front en
 localizes against, so that it can size its search region from the estimator's
 uncertainty; the resulting measurement
 reaches the estimator only after its processing latency (the measured wall time of the
-front end, or a configured constant), by which time more odometry has been applied, so
+front end, or a configured constant per ``localize`` call), by which time more odometry has been applied, so
 the estimator has to treat it as a delayed measurement.
 
 Lost mode (``WideSearchConfig``, off by default): when a frame fails and the estimator is
-lost by its own rule (``reacquire``: horizontal sigma above ``lost_sigma_m``, or no fix
-accepted for ``lost_after_s``), and its uncertainty reaches past the region the front end
+lost by its own rule (``Estimator.is_lost``: horizontal sigma above ``lost_sigma_m``, or
+no fix accepted for ``lost_after_s``), and its uncertainty reaches past the region the front end
 searched, the frame is searched again over a wide region (``WideRetrieval``: the
 retrieval baseline's coarse fix, up to ``max_radius_m``) and localized with a prior
 centred on each of the best few candidates in turn.  Only a DEM-PnP fix reaches the
-estimator, whose re-acquisition rule still decides (several fixes that agree).
+estimator, whose re-acquisition rule still decides (several fixes that agree): the lost
+mode refuses an estimator without one (``Estimator.reacquires``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import inspect
 import itertools
 import logging
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
 import numpy as np
 from tqdm import tqdm
 
-from aeromap_fg.errors import InputError
+from aeromap_fg.errors import ConfigError, InputError
 from aeromap_fg.types import Estimate, OdometryStep, PoseMeasurement
+
+if TYPE_CHECKING:
+    from aeromap_fg.flight import Flight
+    from aeromap_fg.frontend.localizer import Localizer
 
 log = logging.getLogger(__name__)
 
@@ -62,12 +68,32 @@ class WideSearchConfig:
     #: a candidate prior's horizontal 1-sigma, in units of the grid spacing it was found on
     candidate_sigma_grid: float = 2.0
 
+    def __post_init__(self) -> None:
+        bad = [f"{name}={getattr(self, name)!r}" for name in ("sigma_k", "max_radius_m", "candidate_sigma_grid")
+               if not getattr(self, name) > 0]
+        if not (isinstance(self.candidates, int) and self.candidates >= 1):
+            bad.append(f"candidates={self.candidates!r}")
+        if bad:
+            raise ConfigError(f"wide search: {', '.join(bad)} (sigma_k, max_radius_m, candidate_sigma_grid > 0; "
+                              "candidates >= 1)")
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "WideSearchConfig":
+        """From a config dict; an unknown key is a ``ConfigError``."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(f"wide search: unknown key(s) {unknown} (known: {sorted(known)})")
+        return cls(**values)
+
 
 @dataclass(frozen=True)
 class OnlineConfig:
     """Latency model of the online loop, and its lost mode."""
 
-    #: seconds from capture to arrival; ``None`` = the measured wall time of the front end
+    #: seconds from capture to arrival per ``localize`` call (a lost frame's wide search
+    #: makes 1 + candidates tried); ``None`` = the measured wall time of the front end,
+    #: the wide search included
     latency_s: float | None = None
     #: added to the measured latency (e.g. transport, scheduling)
     extra_latency_s: float = 0.0
@@ -83,13 +109,6 @@ class OnlineResult:
     latencies_s: list[float] = field(default_factory=list)
 
 
-def is_lost(estimator, prior: Estimate, t: float, t_last_accept: float) -> bool:
-    """The estimator's own lost rule (``reacquire``, docs/reacquisition.md) at a frame's prior."""
-    rc = estimator.config.reacquire
-    return (estimator.horizontal_sigma(prior.T_world_body, prior.cov_xi) > rc.lost_sigma_m
-            or t - t_last_accept >= rc.lost_after_s)
-
-
 def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], frames: Iterable, frame_time: Callable[[object], float],
                localize: LocalizeFn, config: OnlineConfig = OnlineConfig(), progress: bool = True,
                wide: WideFn | None = None) -> OnlineResult:
@@ -102,6 +121,10 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
     """
     if config.every < 1:
         raise InputError("every must be >= 1")
+    lost_mode = wide is not None and config.wide.enabled
+    if lost_mode and not estimator.reacquires:
+        raise ConfigError("the online loop's lost mode needs the estimator's re-acquisition (reacquire.enabled and "
+                          "gate.chi2 > 0): without it a wrong wide candidate would be accepted")
     frames = sorted(list(frames)[:: config.every], key=frame_time)
     steps = sorted(steps, key=lambda s: s.t_to)
     estimator.initialize(initial)
@@ -111,17 +134,14 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
     frame_iter = iter(frames)
     next_frame = next(frame_iter, None)
     t_now = initial.t
-    t_last_accept = initial.t
-    lost_mode = wide is not None and config.wide.enabled
 
     def deliver(until: float) -> None:
-        nonlocal t_last_accept
         while pending and pending[0][0] <= until + 1e-9:
             _, _, measurement = heapq.heappop(pending)
-            if estimator.add_pose(measurement):
-                t_last_accept = max(t_last_accept, measurement.t_capture)
+            estimator.add_pose(measurement)
 
-    def search_wide(frame, prior: Estimate, failed: PoseMeasurement) -> PoseMeasurement:
+    def search_wide(frame, prior: Estimate, failed: PoseMeasurement) -> tuple[PoseMeasurement, int]:
+        """The lost frame localized from each candidate in turn; and the candidates tried."""
         cpu = time.process_time()
         tried, out = 0, failed
         for rank, (T, cov) in enumerate(wide(frame, prior)):
@@ -132,7 +152,7 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
                 out = found
                 break
         _count(out, tried, 1000.0 * (time.process_time() - cpu))
-        return out
+        return out, tried
 
     def localize_due(t_state: float) -> None:
         nonlocal next_frame
@@ -140,13 +160,16 @@ def run_online(estimator, initial: Estimate, steps: Sequence[OdometryStep], fram
             prior = estimator.current()
             start = time.perf_counter()
             measurement = localize(next_frame, prior.T_world_body, prior_cov=prior.cov_xi)
+            calls = 1
             if lost_mode:
                 _mark(measurement, "prior", None)
                 _count(measurement, 0, 0.0)
-                if measurement.status != "ok" and is_lost(estimator, prior, frame_time(next_frame), t_last_accept):
-                    measurement = search_wide(next_frame, prior, measurement)
+                if measurement.status != "ok" and estimator.is_lost(frame_time(next_frame), prior.T_world_body,
+                                                                    prior.cov_xi):
+                    measurement, tried = search_wide(next_frame, prior, measurement)
+                    calls += tried
             wall = time.perf_counter() - start
-            latency = (wall if config.latency_s is None else config.latency_s) + config.extra_latency_s
+            latency = (wall if config.latency_s is None else config.latency_s * calls) + config.extra_latency_s
             arrival = measurement.t_capture + latency
             measurement = PoseMeasurement(measurement.t_capture, measurement.T_world_body, measurement.cov_xi, arrival,
                                           measurement.status, measurement.extras)
@@ -184,7 +207,7 @@ def _count(measurement: PoseMeasurement, tried: int, cpu_ms: float) -> None:
     _other(measurement).update(wide_candidates=tried, wide_cpu_ms=cpu_ms)
 
 
-def flight_wide_fn(flight, localizer, config: WideSearchConfig) -> WideFn:
+def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchConfig) -> WideFn:
     """The loop's ``wide`` for one flight: retrieval candidates (``WideRetrieval``) within
     ``sigma_k`` sigma of the prior (at most ``max_radius_m``), as priors for ``localizer``.
 

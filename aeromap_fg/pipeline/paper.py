@@ -11,6 +11,7 @@ sweep resumes; ``scheduler`` sends the jobs to a Dask cluster.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import shutil
@@ -58,7 +59,6 @@ TRAJECTORY = " [trajectory frames]"
 def subset_sim_config(preset: str = "terra3d", n_flights: int = 2, max_length_m: float | None = 600.0):
     """The first ``n_flights`` flights of a preset with only the sites they use, each capped
     at ``max_length_m``: the ``--quick`` world."""
-    import dataclasses
 
     from aeromap_fg.sim.config import load_sim_config
 
@@ -351,7 +351,6 @@ def simulate_by_site(sim, cache: Path, seed: int = 0, scheduler: str | None = No
     parallel and a world that shares sites with an earlier one reuses them.  Each site's random
     streams are named by site and flight (``aeromap_fg.sim.simulate.stream_seed``), so the sites
     are those of the whole world simulated at once.  Returns (world paths, record)."""
-    import dataclasses
 
     from aeromap_fg.config import to_dict
     from aeromap_fg.io.hashing import sha256_json
@@ -381,7 +380,8 @@ def online_job(params: dict, out_dir: Path) -> dict:
     """The online loop on one flight -> a run directory with the loop's ``measurements.csv``."""
     from aeromap_fg.pipeline.online import OnlineConfig, WideSearchConfig, run_flight_online
 
-    wide = WideSearchConfig(**{"enabled": True, **params["wide_search"]}) if params.get("wide_search") is not None \
+    wide = params.get("wide_search")
+    wide = WideSearchConfig.from_dict({k: v for k, v in wide.items() if k != "retrieval"}) if wide is not None \
         else WideSearchConfig()
     run = run_flight_online(params["site"], params["flight"], out_dir / "run", estimator=params["estimator"],
                             label=params["label"], backend=params["backend"], frontend=params["frontend"],
@@ -393,6 +393,19 @@ def online_job(params: dict, out_dir: Path) -> dict:
     stats = json.loads((run / "stats.json").read_text())
     return {"run": "run", "accepted": stats.get("accepted"), "rejected": stats.get("rejected"),
             "reanchors": stats.get("reanchors"), "wall_s": stats.get("wall_s"), "latency_s": stats.get("latency_s")}
+
+
+def _resolved_wide_search(values: dict | None) -> dict | None:
+    """The lost mode's resolved fields (``WideSearchConfig``, on) for a job key; None: off.
+    An unknown key or a bad value is a ``ConfigError`` here, before any job runs."""
+    if values is None:
+        return None
+    from aeromap_fg.baselines.retrieval import WideRetrievalConfig
+    from aeromap_fg.pipeline.online import WideSearchConfig
+
+    wide = dataclasses.asdict(WideSearchConfig.from_dict({"enabled": True, **values}))
+    # flight_wide_fn's retrieval runs on its defaults: they are part of what a loop computes
+    return {**wide, "retrieval": dataclasses.asdict(WideRetrievalConfig())}
 
 
 def lost_seconds(traj, gt, threshold_m: float = LOST_M) -> float:
@@ -420,14 +433,16 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
         world, world_record = simulate_by_site(config.sim, cache, seed=config.seed, scheduler=scheduler, workers=workers,
                                                progress=progress)
     flights = _flights(world, config.max_flights)
+    wide = _resolved_wide_search(config.wide_search)
     loop_label = {"ekf": "ours + EKF", "isam2": "ours + iSAM2"}.get(config.loop_estimator, f"ours + {config.loop_estimator}")
     stage1 = [Job("aeromap_fg.pipeline.paper:online_job",
                   {"site": str(site), "flight": str(flight), "estimator": config.loop_estimator, "label": loop_label,
                    "backend": config.backend, "frontend": config.frontend, "overrides": dict(config.frontend_overrides),
                    "odometry_seed": config.odometry_seed, "odometry_noise_model": config.odometry_noise_model,
                    "latency_s": config.latency_s, "every": config.every,
-                   # only when on, so that the loops without it keep their cache keys
-                   **({"wide_search": dict(config.wide_search)} if config.wide_search is not None else {}),
+                   # only when on, so that the loops without it keep their cache keys; resolved,
+                   # so that a change of a default recomputes
+                   **({"wide_search": wide} if wide is not None else {}),
                    "resolved": resolved_configs(config.frontend, config.frontend_overrides, config.backend)},
                   inputs=("site", "flight"), label=f"{name}/{loop_label}")
               for name, flight, site in flights]

@@ -173,3 +173,33 @@ def test_reanchor_statistics_and_config_errors():
         make_estimator("ekf", {"reacquire": {"min_fixes": 1}})
     with pytest.raises(ConfigError, match="unknown keys"):
         make_estimator("ekf", {"gate": {"lockout_after": 5}})
+
+
+def test_is_lost_follows_the_rule_and_changes_no_state():
+    # twins on 10 s without fixes (lost by lost_after_s; the first fix after it passes the
+    # gate and is accepted) and then a burst of outliers: one asked is_lost before every fix;
+    # both must end identical, fix by fix
+    from aeromap_fg.backend import make_estimator
+
+    gt, steps = _flight(40.0, 3)
+    meas = _measurements(gt, 5)
+    bad = meas[:20] + _burst(meas, 56, 20, 7)[40:]
+    asked, quiet = (make_estimator("ekf", load_backend_config("paper")) for _ in range(2))
+    answers = []
+    for est in (asked, quiet):
+        est.initialize(Estimate(gt.timestamps[0], gt.poses[0]))
+    queue = list(bad)
+    for step in steps:
+        for est in (asked, quiet):
+            est.add_odometry(step)
+        while queue and queue[0].t_capture <= step.t_to:
+            m = queue.pop(0)
+            now = asked.current()
+            answers.append(asked.is_lost(m.t_capture, now.T_world_body, now.cov_xi))
+            assert asked.add_pose(m) == quiet.add_pose(m)
+    assert True in answers and False in answers  # the rule was met, and not always
+    assert asked.stats()["lost_episodes"] == quiet.stats()["lost_episodes"] >= 1
+    assert [e.outcome for e in asked.events] == [e.outcome for e in quiet.events]
+    assert np.allclose(asked.trajectory("causal").positions, quiet.trajectory("causal").positions)
+    assert asked.reacquires and not make_estimator("ekf", {**_paper(), "reacquire": {"enabled": False}}).reacquires
+    assert not make_estimator("ekf", {**_paper(), "gate": {"chi2": 0.0}}).reacquires

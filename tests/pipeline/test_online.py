@@ -88,3 +88,69 @@ def test_the_front_end_sees_the_uncertainty_grow_while_no_fix_is_accepted():
                OnlineConfig(latency_s=0.2), progress=False)
     assert len(sigmas) == len(frames)
     assert np.all(np.diff(sigmas) > 0) and sigmas[-1] > 3 * sigmas[1]
+
+
+def _lost_frame_setup():
+    """A lost estimator (100 m horizontal sigma) whose prior search fails at t = 1 s, and two
+    wide candidates: the first fails too, the second is found."""
+    from aeromap_fg.backend.config import load_backend_config
+
+    gt = _circle(n=30)
+    steps = ref_odometry(gt, seed=1)
+    P0 = np.diag([1e-4] * 3 + [100.0 ** 2] * 3)
+    good, bad = gt.poses[10].copy(), gt.poses[10].copy()
+    bad[0, 3] += 300.0
+    calls = []
+
+    def localize(t, prior_T, prior_cov=None):
+        calls.append(prior_T)
+        if np.allclose(prior_T, good):
+            return PoseMeasurement(float(t), good, np.diag([1e-4] * 3 + [1.0] * 3), extras={})
+        return PoseMeasurement(float(t), np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, "too_few_matches", {})
+
+    wide = lambda frame, prior: [(bad, np.eye(6)), (good, np.eye(6))]
+    return load_backend_config("paper"), Estimate(0.0, gt.poses[0], P0), steps, localize, wide, calls
+
+
+def test_a_configured_latency_is_per_localize_call_the_wide_search_included():
+    from aeromap_fg.pipeline.online import WideSearchConfig
+
+    backend, initial, steps, localize, wide, calls = _lost_frame_setup()
+    config = OnlineConfig(latency_s=0.4, extra_latency_s=0.05, wide=WideSearchConfig(enabled=True))
+    result = run_online(make_estimator("ekf", backend), initial, steps, [1.0], lambda f: f, localize, config,
+                        progress=False, wide=wide)
+    (m,) = result.measurements
+    assert len(calls) == 3 and m.status == "ok" and m.extras["search"] == "wide" and m.extras["search_rank"] == 1
+    # the prior's search and two candidates: 3 calls of 0.4 s, then the extra
+    assert np.isclose(m.t_arrival - m.t_capture, 3 * 0.4 + 0.05) and np.allclose(result.latencies_s, [3 * 0.4 + 0.05])
+
+
+def test_the_lost_mode_refuses_an_estimator_that_does_not_reacquire():
+    import pytest
+
+    from aeromap_fg.config import to_dict
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.pipeline.online import WideSearchConfig
+
+    backend, initial, steps, localize, wide, _ = _lost_frame_setup()
+    config = OnlineConfig(latency_s=0.4, wide=WideSearchConfig(enabled=True))
+    for off in ({"reacquire": {"enabled": False}}, {"gate": {"chi2": 0.0}}):
+        est = make_estimator("ekf", {**to_dict(backend), **off})
+        with pytest.raises(ConfigError, match="re-acquisition"):
+            run_online(est, initial, steps, [1.0], lambda f: f, localize, config, progress=False, wide=wide)
+        # without the lost mode the same estimator runs
+        run_online(make_estimator("ekf", {**to_dict(backend), **off}), initial, steps, [1.0], lambda f: f, localize,
+                   OnlineConfig(latency_s=0.4), progress=False, wide=wide)
+
+
+def test_wide_search_config_refuses_unknown_keys_and_bad_values():
+    import pytest
+
+    from aeromap_fg.errors import ConfigError
+    from aeromap_fg.pipeline.online import WideSearchConfig
+
+    for bad in ({"sigma_k": 0.0}, {"candidates": 0}, {"max_radius_m": -1.0}, {"candidate_sigma_grid": 0.0},
+                {"radius": 5.0}):
+        with pytest.raises(ConfigError, match="wide search"):
+            WideSearchConfig.from_dict(bad)
+    assert WideSearchConfig.from_dict({"candidates": 2}).candidates == 2

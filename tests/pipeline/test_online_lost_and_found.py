@@ -24,6 +24,7 @@ from aeromap_fg.site import load_site
 from aeromap_fg.stages.fuse import initial_estimate
 from aeromap_fg.stages.localize import frontend_config
 from aeromap_fg.types import OdometryStep, PoseMeasurement
+from tests.pipeline._online_helpers import failed
 
 BLIND = (16.0, 46.0)  # the front end returns nothing for these 30 s of capture time
 BURST = (2.0, 18.0)  # its fixes replaced by outliers for these 16 s
@@ -65,14 +66,10 @@ def _run(flight, steps, wrap=lambda localize: localize):
     return est, online, causal, np.linalg.norm(causal.positions - ref[:, :3, 3], axis=1)
 
 
-def _failed(t: float) -> PoseMeasurement:
-    return PoseMeasurement(t, np.full((4, 4), np.nan), np.full((6, 6), np.nan), None, "too_few_matches")
-
-
 def _blinded(span: tuple[float, float]):
     """The front end wrapped to return nothing for frames captured in ``span``."""
     def wrap(localize):
-        return lambda frame, T, prior_cov=None: (_failed(frame.t) if span[0] <= frame.t < span[1]
+        return lambda frame, T, prior_cov=None: (failed(frame.t) if span[0] <= frame.t < span[1]
                                                   else localize(frame, T, prior_cov=prior_cov))
 
     return wrap

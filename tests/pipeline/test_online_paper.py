@@ -104,3 +104,32 @@ def test_the_lift_flags_become_front_end_overrides_only_off_their_default():
     assert both == {"building_lift": "dsm", "vegetation_lift": "dsm"}
     assert _lift(argparse.Namespace(building_lift="drop", vegetation_lift="dsm")) == {"vegetation_lift": "dsm"}
     assert LocalizerConfig.from_mapping(both).vegetation_lift == "dsm"
+
+
+def test_the_wide_search_flag_and_its_resolved_job_key(monkeypatch, tmp_path):
+    import dataclasses
+
+    import pytest
+
+    from aeromap_fg.baselines.retrieval import WideRetrievalConfig
+    from aeromap_fg.benchmarks import paper_tables
+    from aeromap_fg.errors import ConfigError, InputError
+    from aeromap_fg.pipeline import paper
+    from aeromap_fg.pipeline.online import WideSearchConfig
+
+    # the key holds every resolved field (a changed default recomputes), the retrieval's too
+    key = paper._resolved_wide_search({"candidates": 2})
+    assert key == {**dataclasses.asdict(WideSearchConfig(enabled=True, candidates=2)),
+                   "retrieval": dataclasses.asdict(WideRetrievalConfig())}
+    assert paper._resolved_wide_search(None) is None
+    with pytest.raises(ConfigError, match="unknown"):
+        paper._resolved_wide_search({"radius_m": 5.0})
+    seen = []
+
+    def record(config, work, **kwargs):
+        seen.append(config.wide_search)
+        raise InputError("stop here")
+
+    monkeypatch.setattr(paper, "run_paper_tables_online", record)
+    for flag, wide in (([], None), (["--wide-search"], {})):
+        assert paper_tables.main(["--online", "--out", str(tmp_path), *flag]) == 1 and seen[-1] == wide

@@ -24,6 +24,7 @@ from aeromap_fg.site import load_site
 from aeromap_fg.stages.fuse import initial_estimate
 from aeromap_fg.stages.localize import frontend_config
 from aeromap_fg.types import Estimate
+from tests.pipeline._online_helpers import failed
 
 OFF_M = 400.0
 SIGMA_M = 100.0  # what the estimator claims: a quarter of its error, as a drifted loop does
@@ -109,7 +110,7 @@ def test_the_loop_re_anchors_a_flight_put_400_m_off(wide_flight, tmp_path):
     wide_rows = [m for m in online.measurements if m.extras["wide_candidates"] > 0]
     assert wide_rows and all(0 < m.extras["wide_candidates"] <= config.wide.candidates for m in wide_rows)
     assert all(m.extras["wide_cpu_ms"] > 0.0 for m in wide_rows)
-    back = read_measurements(path)
+    back = read_measurements(path, include_failed=True)  # failed rows too: a lost frame searched wide in vain
     assert [m.extras.get("search") for m in back] == [m.extras["search"] for m in online.measurements]
 
 
@@ -119,7 +120,7 @@ def test_the_lost_mode_is_off_by_default_and_then_the_loop_never_searches_wide(w
     steps = list(ref_odometry(f.gt, seed=1))[:30]
     start = initial_estimate(f.gt, steps)
     initial = Estimate(start.t, _off(start.T_world_body), _claiming(_off(start.T_world_body), SIGMA_M))
-    blind = lambda frame, T, prior_cov=None: __import__("tests.pipeline.test_online_lost_and_found", fromlist=["_failed"])._failed(frame.t)
+    blind = lambda frame, T, prior_cov=None: failed(frame.t)
     online = run_online(make_estimator("ekf", load_backend_config("paper")), initial, steps, f.frames[:3], lambda fr: fr.t,
                         blind, OnlineConfig(latency_s=1.0), progress=False, wide=lambda fr, p: calls.append(fr) or [])
     assert calls == [] and all("search" not in m.extras for m in online.measurements)

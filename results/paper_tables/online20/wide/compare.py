@@ -2,16 +2,18 @@
 with it (paper_tables_online.json here), and the lost mode's work from the loop's measurements.
 
     python results/paper_tables/online20/wide/compare.py WORK > results/paper_tables/online20/wide/compare.md
+    python results/paper_tables/online20/wide/compare.py WORK NEW.json OLD.json   # other runs ("before" = OLD)
 
-WORK: the run's work directory (its runs_online/<flight>/ours-ekf/measurements.csv).
+WORK: the run's work directory (its runs_online/<flight>/ours-ekf/measurements.csv).  When NEW holds only some
+of OLD's flights, the pooled lines are left out and the seconds above 50 m are summed over NEW's flights.
 """
 import csv, json, sys
 from pathlib import Path
 
 here = Path(__file__).parent
-old = json.loads((here.parent / "paper_tables_online.json").read_text())
-new = json.loads((here / "paper_tables_online.json").read_text())
 work = Path(sys.argv[1])
+new = json.loads(Path(sys.argv[2] if len(sys.argv) > 2 else here / "paper_tables_online.json").read_text())
+old = json.loads(Path(sys.argv[3] if len(sys.argv) > 3 else here.parent / "paper_tables_online.json").read_text())
 EKF, ISAM = "ours + EKF/causal", "ours + iSAM2/smoothed"
 
 
@@ -39,6 +41,12 @@ for name in new["flights"]:
 print(f"| all | | | | | {totals[0]} | {totals[1]} ({totals[2]}) | {totals[3]:.1f} |")
 print()
 print("Cells (the tables' per-flight cells): % of poses within 50 m / mean 3D error (m) / seconds above 50 m.")
+if set(new["flights"]) != set(old["flights"]):
+    for label in (EKF, ISAM):
+        print(f"\n{label}, seconds above 50 m over these {len(new['flights'])} flights: "
+              f"{sum(old['per_flight'][f][label]['lost_s'] for f in new['flights']):.0f} -> "
+              f"{sum(new['per_flight'][f][label]['lost_s'] for f in new['flights']):.0f}")
+    sys.exit(0)
 for label in (EKF, ISAM):
     a, b = old["trajectory"][label], new["trajectory"][label]
     print(f"\n{label}: {100 * a['success_rate']:.2f} % -> {100 * b['success_rate']:.2f} % within 50 m, mean over the "

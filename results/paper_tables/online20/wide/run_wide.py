@@ -1,11 +1,12 @@
 """Issue 13, lost mode: all 20 terra3d flights in the online loop with the wide search, on the cached world of
 runs/paper_online20 (nothing re-simulated).
 
-    python results/paper_tables/online20/wide/run_wide.py WORK OUT ['{wide_search fields}']
+    python results/paper_tables/online20/wide/run_wide.py WORK OUT ['{wide_search fields}'] [--flights f01,f03,...]
 
 The configuration of the 20-flight run (docs/online_frontend.md: sift, building_lift dsm, every 3rd frame, 1 s
 latency, ref-odom density, backend paper) plus ``OnlinePaperConfig.wide_search`` (default fields when none are
-given), 2 workers.  The world directory handed to the tables is made of the cache's 8 site entries.
+given), 2 workers.  The world directory handed to the tables is made of the cache's 8 site entries
+(``--flights``: only the named flights, ``t3d_`` prefix optional).
 """
 import json, resource, sys, time
 from pathlib import Path
@@ -15,11 +16,20 @@ from aeromap_fg.pipeline.paper import OnlinePaperConfig, run_paper_tables_online
 
 CACHE = Path("/work/main/runs/paper_online20/cache")
 
-work, out = Path(sys.argv[1]), Path(sys.argv[2])
-wide = json.loads(sys.argv[3]) if len(sys.argv) > 3 else {}
+args = sys.argv[1:]
+only = None
+if "--flights" in args:
+    i = args.index("--flights")
+    only = {n if n.startswith("t3d_") else f"t3d_{n}" for n in args[i + 1].split(",")}
+    args = args[:i] + args[i + 2:]
+work, out = Path(args[0]), Path(args[1])
+wide = json.loads(args[2]) if len(args) > 2 else {}
 sites = {p.name: p for p in sorted(CACHE.glob("*/world/sites/*"))}
 flights = {p.name: p for p in sorted(CACHE.glob("*/world/flights/*"))}
 assert len(sites) == 8 and len(flights) == 20, (len(sites), len(flights))
+if only is not None:
+    assert only <= set(flights), sorted(only - set(flights))
+    flights = {n: p for n, p in flights.items() if n in only}
 world = work / "world"
 world.mkdir(parents=True, exist_ok=True)
 (world / "simulation.json").write_text(json.dumps({
