@@ -175,24 +175,26 @@ class GraphSmoother(Estimator):
     def _defer_causal(self, j0: int, j1: int) -> None:
         """The causal record of steps j0 .. j1-1 from the newest key (composed at the end),
         with the covariances ``_causal_cov_due`` names there."""
-        L = self._keys[-1]
-        self._rec_j0.append(j0)
-        self._rec_j1.append(j1)
-        self._rec_L.append(L)
-        self._rec_T.append(self._L_T)
+        L = self._defer_poses(j0, j1)
         for i in self._causal_cov_due(j0, j1):
             if self._L_P is None:
                 self._L_P = self._marginal(L)
             self._rec_cov.append((i, L, self._L_P))
             self._last_cov_record_t = self.times[i]
 
-    def _record_causal(self, force_cov: bool = False) -> None:
-        n = self.times.n - 1
+    def _defer_poses(self, j0: int, j1: int) -> int:
+        """Record that the causal poses j0 .. j1-1 are the newest key's estimate now composed
+        with the odometry from it (``_complete_causal``); returns that key."""
         L = self._keys[-1]
-        self._rec_j0.append(n)
-        self._rec_j1.append(n + 1)
+        self._rec_j0.append(j0)
+        self._rec_j1.append(j1)
         self._rec_L.append(L)
         self._rec_T.append(self._L_T)
+        return L
+
+    def _record_causal(self, force_cov: bool = False) -> None:
+        n = self.times.n - 1
+        L = self._defer_poses(n, n + 1)
         if self._cov_record_due(force_cov):
             if self._L_P is None:
                 self._L_P = self._marginal(L)
