@@ -144,39 +144,53 @@ class OdometryBlock:
         prev = np.r_[t_new, tt[:-1]]
         if (np.abs(tf - prev) > TIME_TOL * np.maximum(1.0, np.abs(prev))).any():
             return False
-        T = self.T
-        if not np.isfinite(T).all() or np.abs(T[:, 3] - _LAST_ROW).max() > 1e-9:
-            return False
-        R = T[:, :3, :3]
-        err = np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2))
-        if (err > 1e-5).any() or (np.linalg.det(R) < 0).any():
-            return False
-        for i in np.flatnonzero(err >= 1e-12):
-            T[i] = lie.orthonormalize(T[i])
-        C = self.cov
-        if not np.isfinite(C).all():
-            return False
-        # symmetric: compared above against below the diagonal (a transposed view of the
-        # whole array costs half a second on a long flight); exactly symmetric needs no averaging
-        up, low = C[:, _UPPER[0], _UPPER[1]], C[:, _UPPER[1], _UPPER[0]]
-        if not np.array_equal(up, low):
-            scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
-            if (np.abs(up - low).max(axis=1) > 1e-6 * scale).any():
+        if not self.cov.flags.writeable:  # symmetrised in place below
+            self.cov = self.cov.copy()
+        # chunk by chunk: the temporaries stay small (reused by the allocator), where whole
+        # arrays of a long flight would be fresh memory on each call (system time)
+        for s in range(0, m, VALID_CHUNK):
+            if not _valid_steps(self.T[s:s + VALID_CHUNK], self.cov[s:s + VALID_CHUNK]):
                 return False
-            C = 0.5 * (C + np.swapaxes(C, 1, 2))
-        try:
-            np.linalg.cholesky(C)
-        except np.linalg.LinAlgError:  # some only semi-definite: the one check decides each
-            for i in range(m):
-                try:
-                    np.linalg.cholesky(C[i])
-                except np.linalg.LinAlgError:
-                    try:
-                        C[i] = _validate_cov(C[i], "odometry", allow_psd=True)
-                    except InputError:
-                        return False
-        self.cov = C
         return True
+
+
+#: steps ``OdometryBlock.valid`` checks at once (temporaries of ~1 MB)
+VALID_CHUNK = 4096
+
+
+def _valid_steps(T: np.ndarray, C: np.ndarray) -> bool:
+    """``OdometryBlock.valid``'s checks of poses ``T`` (m,4,4) and covariances ``C`` (m,6,6),
+    normalising both in place (rotations off orthonormal by 1e-12 or more re-orthonormalised,
+    covariances not exactly symmetric averaged with their transpose)."""
+    if not np.isfinite(T).all() or np.abs(T[:, 3] - _LAST_ROW).max() > 1e-9:
+        return False
+    R = T[:, :3, :3]
+    err = np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2))
+    if (err > 1e-5).any() or (np.linalg.det(R) < 0).any():
+        return False
+    for i in np.flatnonzero(err >= 1e-12):
+        T[i] = lie.orthonormalize(T[i])
+    if not np.isfinite(C).all():
+        return False
+    # symmetric: compared above against below the diagonal; exactly symmetric needs no averaging
+    up, low = C[:, _UPPER[0], _UPPER[1]], C[:, _UPPER[1], _UPPER[0]]
+    if not np.array_equal(up, low):
+        scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
+        if (np.abs(up - low).max(axis=1) > 1e-6 * scale).any():
+            return False
+        C[...] = 0.5 * (C + np.swapaxes(C, 1, 2))
+    try:
+        np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:  # some only semi-definite: the one check decides each
+        for i in range(len(C)):
+            try:
+                np.linalg.cholesky(C[i])
+            except np.linalg.LinAlgError:
+                try:
+                    C[i] = _validate_cov(C[i], "odometry", allow_psd=True)
+                except InputError:
+                    return False
+    return True
 
 
 def _is_float_array(a) -> bool:
@@ -221,19 +235,42 @@ def valid_as_given(measurements: list[PoseMeasurement]) -> np.ndarray:
 
 
 class _Grow:
-    """Append-only array with amortised O(1) growth (the odometry timeline is long)."""
+    """Append-only array with amortised O(1) growth (the odometry timeline is long).
+
+    ``adopt`` lends it the rows it is about to be given (the odometry of a whole flight,
+    100 MB): appending exactly those rows, in order, then copies nothing; anything else
+    first copies what it holds into storage of its own."""
 
     def __init__(self, shape: tuple[int, ...], capacity: int = 1024):
         self._data = np.empty((capacity, *shape))
+        self._lent = False  # _data is an adopted array (never written here)
         self.n = 0
 
     def reserve(self, capacity: int) -> None:
-        if capacity > len(self._data):
-            data = np.empty((capacity, *self._data.shape[1:]))
-            data[: self.n] = self._data[: self.n]
-            self._data = data
+        if capacity > len(self._data) and not self._lent:
+            self._own(capacity)
+
+    def _own(self, capacity: int) -> None:
+        data = np.empty((max(capacity, self.n), *self._data.shape[1:]))
+        data[: self.n] = self._data[: self.n]
+        self._data, self._lent = data, False
+
+    def adopt(self, rows: np.ndarray) -> None:
+        """Take ``rows`` as the storage of the next ``len(rows)`` entries (only while empty,
+        of the same row shape and dtype; otherwise a no-op)."""
+        if self.n == 0 and rows.shape[1:] == self._data.shape[1:] and rows.dtype == self._data.dtype:
+            self._data, self._lent = rows, True
+
+    def _is_next(self, values: np.ndarray) -> bool:
+        """Whether ``values`` are the adopted rows from ``n`` on, in place."""
+        d = self._data
+        return (isinstance(values, np.ndarray) and values.strides == d.strides and values.dtype == d.dtype
+                and len(values) <= len(d) - self.n and values.shape[1:] == d.shape[1:]
+                and values.ctypes.data == d.ctypes.data + self.n * d.strides[0])
 
     def append(self, value: np.ndarray) -> None:
+        if self._lent:
+            self._own(2 * self.n + 1)
         if self.n == len(self._data):
             self._data = np.concatenate([self._data, np.empty_like(self._data)])
         self._data[self.n] = value
@@ -241,6 +278,11 @@ class _Grow:
 
     def extend(self, values: np.ndarray) -> None:
         m = len(values)
+        if self._lent:
+            if self._is_next(values):
+                self.n += m
+                return
+            self._own(max(2 * self.n, self.n + m))
         if self.n + m > len(self._data):
             self.reserve(max(2 * len(self._data), self.n + m))
         self._data[self.n:self.n + m] = values
@@ -252,6 +294,8 @@ class _Grow:
         return self._data[i]
 
     def __setitem__(self, i, value):
+        if self._lent:
+            self._own(len(self._data))
         self.view[i] = value
 
     @property
@@ -272,6 +316,8 @@ class Estimator:
     def __init__(self, config: BackendConfig):
         self.config = config
         self.times = _Grow(())
+        # the odometry timeline: times[i] for i = 0 .. n; increments[i] / inc_covs[i] are
+        # the step from index i to i + 1 (i = 0 .. n-1)
         self.increments = _Grow((4, 4))
         self.inc_covs = _Grow((6, 6))
         self.causal_poses = _Grow((4, 4))
@@ -310,8 +356,6 @@ class Estimator:
             raise InputError("initial estimate: non-finite time")
         self.times.append(float(initial.t))
         self._t_last_accept = float(initial.t)
-        self.increments.append(np.eye(4))
-        self.inc_covs.append(np.zeros((6, 6)))
         self._on_initialize(T0, P0)
         self._initialized = True
         self._record_causal(force_cov=True)
@@ -466,20 +510,38 @@ class Estimator:
         T, P = self._current(with_cov=True)
         return Estimate(float(self.times[self.times.n - 1]), T, P)
 
-    def trajectory(self, output: str = "causal") -> Trajectory:
-        """``causal``: each odometry time's estimate when it was newest; ``smoothed``: final."""
+    def trajectory(self, output: str = "causal", copy: bool = True) -> Trajectory:
+        """``causal``: each odometry time's estimate when it was newest; ``smoothed``: final.
+
+        ``copy=False``: the arrays may be the estimator's own record (no copy of a long
+        flight's poses), for a caller done with the estimator (``fuse``, after ``finish``)."""
         self._require_init()
+        times = self.times.view.copy() if copy else self.times.view
         if output == "causal":
             self._complete_causal()
-            return Trajectory(self.times.view.copy(), self.causal_poses.view.copy())
+            return Trajectory(times, self.causal_poses.view.copy() if copy else self.causal_poses.view)
         if output == "smoothed":
-            return Trajectory(self.times.view.copy(), self._smoothed_poses())
+            poses = self._smoothed_poses()
+            if copy and np.may_share_memory(poses, self.causal_poses.view):  # a filter's: its causal record
+                poses = poses.copy()
+            return Trajectory(times, poses)
         raise InputError(f"trajectory output must be 'causal' or 'smoothed', not {output!r}")
 
     def reserve(self, n_odometry: int) -> None:
         """Pre-allocate the timeline for ``n_odometry`` steps (avoids growth pauses online)."""
-        for arr in (self.times, self.increments, self.inc_covs, self.causal_poses):
+        for arr in (self.times, self.causal_poses):
             arr.reserve(n_odometry + 1)
+        for arr in (self.increments, self.inc_covs):
+            arr.reserve(n_odometry)
+
+    def adopt_odometry(self, T: np.ndarray, cov: np.ndarray) -> None:
+        """Lend the timeline the validated steps it is about to be given (``T`` (m,4,4),
+        ``cov`` (m,6,6), in order, from the first step on, as ``add_odometry_block``s of
+        slices of these arrays): it keeps them in place instead of copying them (no fresh
+        memory for a long flight's 100 MB).  The arrays must not change while the estimator
+        is in use; a step given otherwise makes it copy what it holds first."""
+        self.increments.adopt(T)
+        self.inc_covs.adopt(cov)
 
     def finish(self) -> None:
         """End of the flight: fixes still kept as evidence are refused (a smoother may add
@@ -557,14 +619,14 @@ class Estimator:
             return k, Z, R
         if dt > 0:  # capture inside step k (t_{k-1} -> t_k): move forward by the rest of it
             s = dt / (times[k] - times[k - 1])
-            D = lie.exp_se3(s * lie.log_se3(self.increments[k]))
-            Q = s * self.inc_covs[k]
+            D = lie.exp_se3(s * lie.log_se3(self.increments[k - 1]))
+            Q = s * self.inc_covs[k - 1]
             return k, Z @ D, lie.propagate_cov(R, D, Q)
         if k + 1 >= len(times):  # cannot happen: capture after the newest time is deferred
             return k, Z, R
         s = -dt / (times[k + 1] - times[k])  # capture inside step k+1: move back
-        D_inv = lie.inv_T(lie.exp_se3(s * lie.log_se3(self.increments[k + 1])))
-        Q = s * self.inc_covs[k + 1]
+        D_inv = lie.inv_T(lie.exp_se3(s * lie.log_se3(self.increments[k])))
+        Q = s * self.inc_covs[k]
         return k, Z @ D_inv, lie.propagate_cov(R, D_inv, Q)
 
     @staticmethod
@@ -838,7 +900,7 @@ class Estimator:
         """Composed increment and covariance from odometry index a to b (a <= b)."""
         if b <= a:
             return np.eye(4), np.zeros((6, 6))
-        D, C = compose(self.increments.view[a + 1:b + 1], self.inc_covs.view[a + 1:b + 1])
+        D, C = compose(self.increments.view[a:b], self.inc_covs.view[a:b])
         return _rigid(D), C
 
     # ------------------------------------------------------------------ hooks
@@ -866,6 +928,7 @@ class Estimator:
         raise NotImplementedError
 
     def _smoothed_poses(self) -> np.ndarray:
+        """The smoothed poses at every odometry time (may be the causal record itself)."""
         raise NotImplementedError
 
     def _extra_stats(self) -> dict:

@@ -80,8 +80,9 @@ def fuse(measurements: Sequence[PoseMeasurement], odometry_steps: Sequence[Odome
     finally:
         gc.unfreeze()
     estimator.finish()
-    causal = estimator.trajectory("causal")
-    smoothed = estimator.trajectory("smoothed")
+    # the finished estimator's record is the result: no copy of it (a long flight's poses)
+    causal = estimator.trajectory("causal", copy=False)
+    smoothed = estimator.trajectory("smoothed", copy=False)
     wall = time.perf_counter() - t0
     stats = estimator.stats()
     stats["wall_s"] = wall
@@ -136,6 +137,8 @@ def _replay(measurements, odometry_steps, estimator: Estimator, progress: bool) 
     # validate the whole run once (as arrays); each block then only checks that it continues
     checked = block.valid(float(t_from[0]))
     T, cov = block.T, block.cov  # (normalised in place by valid)
+    if checked:  # the blocks below are slices of these: the timeline keeps them in place
+        estimator.adopt_odometry(T, cov)
     bar = tqdm(total=len(kinds), disable=not progress, desc=f"fuse {estimator.name}", unit="ev", mininterval=1.0)
     # runs of odometry events: [starts[r], ends[r]) in event order (odometry events are in index order)
     is_odo = kinds == 0

@@ -94,11 +94,10 @@ def write_covariances(path: str | Path, timestamps: np.ndarray, covariances: np.
     covariances = np.asarray(covariances, dtype=float).reshape(-1, 36)
     if len(timestamps) != len(covariances):
         raise ValueError(f"{len(timestamps)} timestamps for {len(covariances)} covariances")
-    buf = _io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(COV_HEADER)
-    for t, c in zip(timestamps, covariances):
-        writer.writerow([format_float(t), *map(format_float, c)])
-    write_text(path, buf.getvalue())
+    # the lines csv.writer would write (no field of a float's repr needs quoting), joined
+    # directly: a third less time on a long flight's file
+    rows = np.column_stack([timestamps, covariances]).tolist()
+    lines = [",".join(COV_HEADER), *(",".join(map(format_float, r)) for r in rows)]
+    write_text(path, "\n".join(lines) + "\n")
     return path
 

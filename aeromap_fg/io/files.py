@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,20 @@ def write_text(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path
+
+
+def copy_file(src: str | Path, dst: str | Path, what: str = "file") -> Path:
+    """Copy the bytes of ``src`` to ``dst`` (``shutil.copyfile``); an OS failure is an
+    InputError naming the file (as ``write_text``): ``src`` missing, ``dst`` not writable."""
+    try:
+        shutil.copyfile(src, dst)
+    except FileNotFoundError as exc:
+        if not Path(src).exists():
+            raise InputError(f"{what} not found: {src}") from None
+        raise InputError(f"cannot write {dst}: {os_reason(exc)}") from None
+    except OSError as exc:
+        raise InputError(f"cannot copy {what} {src} to {dst}: {os_reason(exc)}") from None
+    return Path(dst)
 
 
 def write_json(path: str | Path, obj: Any, *, indent: int = 1, **dumps_options: Any) -> Path:

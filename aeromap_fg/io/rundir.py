@@ -23,7 +23,7 @@ import numpy as np
 
 from aeromap_fg.errors import InputError
 from aeromap_fg.io.covariance import read_covariances, write_covariances
-from aeromap_fg.io.files import os_reason, read_text, write_text
+from aeromap_fg.io.files import copy_file, os_reason, read_text, write_text
 from aeromap_fg.io.hashing import sha256_path
 from aeromap_fg.io.outdir import atomic_output_dir
 from aeromap_fg.io.trajectory import Trajectory, read_tum, tum_text, write_tum_text
@@ -102,7 +102,7 @@ def write_run_files(directory: str | Path, *, label: str, result, config: Any, i
             if covs is not None and len(covs[0]):
                 path = directory / f"{output}_cov.csv"
                 if written is not None and all(np.array_equal(a, b) for a, b in zip(covs, written[0])):
-                    _copy_file(written[1], path)  # a filter's: the causal file's bytes, formatted once
+                    copy_file(written[1], path)  # a filter's: the causal file's bytes, formatted once
                 else:
                     write_covariances(path, *covs)
                 written = (covs, path)
@@ -110,7 +110,7 @@ def write_run_files(directory: str | Path, *, label: str, result, config: Any, i
     measurements_ref = None
     if measurements is not None:
         if copy_measurements:
-            _copy_file(measurements, directory / "measurements.csv", what="measurements")
+            copy_file(measurements, directory / "measurements.csv", what="measurements")
             measurements_ref = "measurements.csv"
         else:
             measurements_ref = rel(measurements)
@@ -128,18 +128,6 @@ def write_run_files(directory: str | Path, *, label: str, result, config: Any, i
     }
     write_text(directory / RUN_FILE, json.dumps(info, indent=2, default=str))
     return directory
-
-
-def _copy_file(src: str | Path, dst: str | Path, what: str = "file") -> None:
-    """``shutil.copyfile``; an OS failure is an InputError naming the file (as ``write_text``)."""
-    try:
-        shutil.copyfile(src, dst)
-    except FileNotFoundError as exc:
-        if not Path(src).exists():
-            raise InputError(f"{what} not found: {src}") from None
-        raise InputError(f"cannot write {dst}: {os_reason(exc)}") from None
-    except OSError as exc:
-        raise InputError(f"cannot copy {what} {src} to {dst}: {os_reason(exc)}") from None
 
 
 def copy_run_dir(src: str | Path, dst: str | Path) -> Path:

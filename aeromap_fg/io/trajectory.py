@@ -93,10 +93,13 @@ def write_tum(path: str | Path, timestamps: np.ndarray, poses: np.ndarray, heade
 def tum_text(timestamps: np.ndarray, poses: np.ndarray) -> bytes:
     """The rows of a TUM file (no header) for poses (N, 4, 4) and their timestamps."""
     timestamps = np.asarray(timestamps, dtype=float).reshape(-1)
-    rows = tum_rows_from_poses(poses)
-    if len(rows) != len(timestamps):
+    poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
+    if len(poses) != len(timestamps):
         raise ValueError("timestamps and poses differ in length")
-    return format_fixed(np.column_stack([timestamps, rows]), _TUM_DECIMALS)
+    # chunk by chunk (quaternions included): small temporaries, reused by the allocator,
+    # where a long flight's whole arrays would be fresh memory (system time)
+    return b"".join(format_fixed(np.column_stack([timestamps[s:s + _CHUNK], tum_rows_from_poses(poses[s:s + _CHUNK])]),
+                                 _TUM_DECIMALS) for s in range(0, len(poses), _CHUNK))
 
 
 def write_tum_text(path: str | Path, rows: bytes, header: str | None = None) -> Path:
@@ -105,7 +108,9 @@ def write_tum_text(path: str | Path, rows: bytes, header: str | None = None) -> 
     comment = "" if header is None else "".join(f"# {h}\n" for h in header.splitlines())
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(comment.encode() + rows)
+        with open(path, "wb") as fh:  # the rows as they are (not copied behind the header)
+            fh.write(comment.encode())
+            fh.write(rows)
     except OSError as exc:
         raise InputError(f"cannot write {path}: {os_reason(exc)}") from None
     return path

@@ -145,7 +145,7 @@ def test_deferred_causal_record_equals_the_step_by_step_composition():
     for j0, j1, L, T_L in records[::3]:
         T = T_L.copy()
         for j in range(L + 1, j1):
-            T = T @ est.increments[j]
+            T = T @ est.increments[j - 1]
             if j >= j0 and j < j1 - 1:  # the block's last index may be re-recorded after a measurement
                 assert np.abs(res.causal.poses[j] - T).max() < 1e-9
     t, P = est.causal_covariances()
@@ -154,7 +154,7 @@ def test_deferred_causal_record_equals_the_step_by_step_composition():
     for i, L, P_L in covs:
         ref = P_L
         for j in range(L + 1, i + 1):
-            ref = lie.propagate_cov(ref, est.increments[j], est.inc_covs[j])
+            ref = lie.propagate_cov(ref, est.increments[j - 1], est.inc_covs[j - 1])
         assert np.abs(by_index[i] - ref).max() <= 1e-9 * np.abs(ref).max()
 
 
@@ -174,8 +174,8 @@ def test_smoothed_poses_between_keys_are_the_conditional_mean_of_each_segment(ke
     for a, b in zip(keys[:-1], keys[1:]):
         F, C = [est_k[a]], [np.zeros((6, 6))]
         for i in range(a + 1, b + 1):
-            F.append(F[-1] @ est.increments[i])
-            C.append(lie.propagate_cov(C[-1], est.increments[i], est.inc_covs[i]))
+            F.append(F[-1] @ est.increments[i - 1])
+            C.append(lie.propagate_cov(C[-1], est.increments[i - 1], est.inc_covs[i - 1]))
         w = np.linalg.solve(C[-1] + 1e-12 * np.eye(6), lie.log_se3(lie.inv_T(F[-1]) @ est_k[b]))
         for i in range(a + 1, b):
             D_ib = lie.inv_T(F[i - a]) @ F[-1]
@@ -340,3 +340,75 @@ def test_isam2_smoothed_covariances_are_refreshed_when_the_solver_changes(window
     calls = []
     est._smoothed_marginals = lambda: calls.append(1)
     assert np.array_equal(est.smoothed_covariances()[1], P_final) and not calls  # reused
+
+
+def test_timeline_adopts_the_validated_block_without_a_copy_and_copies_on_anything_else():
+    """``_Grow.adopt``: appending the lent rows in order copies nothing; any other row makes
+    it copy what it holds into storage of its own, never writing the lent array."""
+    from aeromap_fg.backend.base import _Grow
+
+    rows = np.arange(40.0).reshape(10, 2, 2)
+    lent = rows.copy()
+    g = _Grow((2, 2))
+    g.reserve(10)
+    g.adopt(lent)
+    g.extend(lent[:4])
+    g.extend(lent[4:7])
+    assert g.n == 7 and np.shares_memory(g.view, lent)
+    g.extend(np.full((2, 2, 2), -1.0))  # not the lent rows 7, 8: copied out first
+    assert not np.shares_memory(g.view, lent)
+    assert np.array_equal(g.view[:7], rows[:7]) and (g.view[7:] == -1).all()
+    assert np.array_equal(lent, rows)
+    g2 = _Grow((2, 2))
+    g2.adopt(lent)
+    g2.extend(lent[:3])
+    g2[1] = np.zeros((2, 2))  # a write: into its own copy
+    assert np.array_equal(lent, rows) and (g2[1] == 0).all() and np.array_equal(g2[2], rows[2])
+
+
+@pytest.mark.parametrize("name", ["ekf", "fixed-lag"])
+def test_fuse_keeps_the_odometry_block_in_place_and_returns_its_record(name, monkeypatch):
+    """``fuse`` lends the estimator its validated block (the timeline is the block's arrays)
+    and returns the finished record without copies: the same run as with copies."""
+    from aeromap_fg.backend import base
+
+    gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0), outliers=0.1)
+    block = base.OdometryBlock.from_steps(steps)
+    est, res = run(name, gt, block, meas)
+    assert np.shares_memory(est.increments.view, block.T) and np.shares_memory(est.inc_covs.view, block.cov)
+    assert np.shares_memory(res.causal.poses, est.causal_poses.view)
+    copied = est.trajectory("causal")
+    assert not np.shares_memory(copied.poses, est.causal_poses.view)
+    assert not np.shares_memory(est.trajectory("smoothed").poses, est.causal_poses.view)
+    monkeypatch.setattr(base.Estimator, "adopt_odometry", lambda self, T, cov: None)
+    est2, res2 = run(name, gt, base.OdometryBlock.from_steps(steps), meas)
+    assert not np.shares_memory(est2.increments.view, block.T)
+    assert np.array_equal(res.causal.poses, res2.causal.poses)
+    assert np.array_equal(res.smoothed.poses, res2.smoothed.poses)
+
+
+def test_block_validation_in_chunks_normalises_and_refuses_as_one_array(monkeypatch):
+    """``OdometryBlock.valid`` checks ``VALID_CHUNK`` steps at a time: a step off orthonormal
+    or slightly asymmetric in a later chunk is normalised as ``add_odometry`` does it, and a
+    bad step in a later chunk refuses the block (the steps are then given one by one)."""
+    from aeromap_fg import lie
+    from aeromap_fg.backend import base
+    from aeromap_fg.io.covariance import check_covariance
+
+    monkeypatch.setattr(base, "VALID_CHUNK", 8)
+    _, steps, _ = scenario(duration_s=3.0)
+    block = base.OdometryBlock.from_steps(steps)
+    T, C = block.T.copy(), block.cov.copy()
+    block.T[13, :3, :3] *= 1.0 + 1e-9
+    block.cov[21, 0, 1] *= 1.0 + 1e-9
+    assert block.valid(steps[0].t_from)
+    off = T[13].copy()
+    off[:3, :3] *= 1.0 + 1e-9
+    assert np.array_equal(block.T[13], lie.orthonormalize(off)) and np.array_equal(block.T[:13], T[:13])
+    bad_cov = C[21].copy()
+    bad_cov[0, 1] *= 1.0 + 1e-9
+    assert np.array_equal(block.cov[21], check_covariance(bad_cov, "x", semidefinite=True))
+    assert np.array_equal(block.cov[:21], C[:21])
+    bad = base.OdometryBlock.from_steps(steps)
+    bad.cov[19] = -np.eye(6)
+    assert not bad.valid(steps[0].t_from)

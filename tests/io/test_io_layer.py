@@ -161,3 +161,12 @@ def test_run_directory_round_trip_and_copy(tmp_path):
     (moved / "run.json").write_text(json.dumps({"flight": "x"}))
     with pytest.raises(InputError, match="needs a string 'estimator'"):
         read_run_info(moved)
+
+
+def test_copy_file_copies_the_bytes_and_names_a_missing_source(tmp_path):
+    from aeromap_fg.io.files import copy_file
+
+    (tmp_path / "a.csv").write_bytes(b"t,x\n1,2\n")
+    assert copy_file(tmp_path / "a.csv", tmp_path / "b.csv").read_bytes() == b"t,x\n1,2\n"
+    with pytest.raises(InputError, match=r"measurements not found: .*gone\.csv"):
+        copy_file(tmp_path / "gone.csv", tmp_path / "c.csv", what="measurements")

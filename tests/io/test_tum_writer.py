@@ -120,3 +120,39 @@ def test_run_directory_trajectories_are_byte_identical_to_the_percent_writer(tmp
     for name, c in (("causal", cov), ("smoothed", cov if smoothed_same else other_cov)):
         write_covariances(ref_dir / "x.csv", *c)
         assert (tmp_path / f"{name}_cov.csv").read_bytes() == (ref_dir / "x.csv").read_bytes()
+
+
+def test_tum_text_in_chunks_is_the_whole_array_formatted_at_once():
+    """``tum_text`` converts and formats chunk by chunk (its quaternions too): the bytes of
+    the whole array's quaternions formatted by ``%``, across several chunks."""
+    from aeromap_fg.io.trajectory import _CHUNK, tum_text
+
+    t, poses = _flight(2 * _CHUNK + 77, seed=5)
+    assert tum_text(t, poses) == _reference(np.column_stack([t, lie.tum_rows_from_poses(poses)]))
+    assert tum_text(t[:0], poses[:0]) == b""
+    with pytest.raises(ValueError):
+        tum_text(t[:-1], poses)
+
+
+def test_covariance_csv_is_byte_identical_to_the_csv_writer(tmp_path):
+    """``write_covariances`` joins the fields itself: the bytes ``csv.writer`` wrote before,
+    on values whose shortest repr takes every form (exponents, negatives, integers)."""
+    import csv
+    import io
+
+    from aeromap_fg.io.covariance import COV_HEADER, format_float, read_covariances
+
+    rng = np.random.default_rng(9)
+    A = rng.normal(size=(50, 6, 6)) * 10.0 ** rng.integers(-12, 6, (50, 1, 1))
+    covs = A @ np.swapaxes(A, 1, 2) + 1e-9 * np.eye(6)
+    covs[0] = np.eye(6)  # integral values: "1.0", "0.0"
+    t = 1.7e9 + np.cumsum(rng.uniform(0.01, 2.0, 50))
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COV_HEADER)
+    for ti, c in zip(t, covs.reshape(-1, 36)):
+        w.writerow([format_float(ti), *map(format_float, c)])
+    path = write_covariances(tmp_path / "c.csv", t, covs)
+    assert path.read_bytes() == buf.getvalue().encode()
+    back_t, back = read_covariances(path)
+    assert np.array_equal(back_t, t) and np.array_equal(back, covs)

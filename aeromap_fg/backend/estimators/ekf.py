@@ -39,7 +39,7 @@ class DelayedStateEKF(Estimator):
         self._repropagated_steps = 0
 
     def _on_odometry(self, n: int) -> None:
-        inc, Q = self.increments[n], self.inc_covs[n]
+        inc, Q = self.increments[n - 1], self.inc_covs[n - 1]
         self._T.append(self._T[-1] @ inc)
         self._P.append(lie.propagate_cov(self._P[-1], inc, Q))
         self._trim(n)
@@ -98,7 +98,7 @@ class DelayedStateEKF(Estimator):
         for end in [*marks, n]:
             if end > start:
                 a, b = start + 1 - self._first, end + 1 - self._first
-                D, C = chain(self.increments.view[start + 1:end + 1], self.inc_covs.view[start + 1:end + 1],
+                D, C = chain(self.increments.view[start:end], self.inc_covs.view[start:end],
                              self._P[a - 1])
                 self._T[a:b] = list(self._T[a - 1] @ D)
                 self._P[a:b] = list(C)
@@ -129,7 +129,7 @@ class DelayedStateEKF(Estimator):
         return self._T[-1], (self._P[-1].copy() if with_cov else None)
 
     def _smoothed_poses(self) -> np.ndarray:
-        return self.causal_poses.view.copy()
+        return self.causal_poses.view  # (``trajectory`` copies it unless told not to)
 
     def smoothed_covariances(self):
         return self.causal_covariances()

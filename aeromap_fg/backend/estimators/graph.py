@@ -71,11 +71,11 @@ class PendingChain:
             return self._D, self._C
         inc, covs = self._inc.view, self._covs.view
         if k > self.end:  # extend from the end
-            D, C = compose(inc[self.end + 1:k + 1], covs[self.end + 1:k + 1], self._C)
+            D, C = compose(inc[self.end:k], covs[self.end:k], self._C)
             self.end, self._D, self._C = k, self._D @ D, C
             return self._D, self._C
         # before the end (a measurement captured before one gated earlier): from the start
-        D, C = compose(inc[self.start + 1:k + 1], covs[self.start + 1:k + 1])
+        D, C = compose(inc[self.start:k], covs[self.start:k])
         return D, C
 
     def restart(self, k: int) -> None:
@@ -232,7 +232,10 @@ class GraphSmoother(Estimator):
             key_of = np.full(n, -1)  # the key each index is recorded against
             key_of[js] = L_j
             u = np.flatnonzero(last > keys)
-            for g, D, _, valid in segments(self.increments.view, None, keys[u], last[u], self.BRIDGE_BATCH):
+            # segments (and compose_many) index the step into an index; the timeline keeps the
+            # step out of it (increments[i]: i -> i + 1): every segment's ends shifted by one
+            for g, D, _, valid in segments(self.increments.view, None, keys[u] - 1, last[u] - 1,
+                                           self.BRIDGE_BATCH):
                 k = keys[u[g], None]
                 idx = np.minimum(k + 1 + np.arange(D.shape[1])[None, :], n - 1)
                 mine = valid & (key_of[idx] == k)  # prefixes recorded against this key
@@ -244,7 +247,7 @@ class GraphSmoother(Estimator):
             L = np.asarray([c[1] for c in self._rec_cov], dtype=int)
             covs = np.asarray([c[2] for c in self._rec_cov]).reshape(-1, 6, 6).copy()
             moved = np.flatnonzero(i > L)
-            _, covs[moved] = compose_many(self.increments.view, self.inc_covs.view, L[moved], i[moved],
+            _, covs[moved] = compose_many(self.increments.view, self.inc_covs.view, L[moved] - 1, i[moved] - 1,
                                           covs[moved], self.BRIDGE_BATCH)
             for k, c in zip(i.tolist(), covs):
                 if self.causal_cov_index and self.causal_cov_index[-1] == k:
@@ -381,12 +384,12 @@ class GraphSmoother(Estimator):
         self._bridges(keys[:-1], keys[1:], T_keys[:-1], T_keys[1:], out)
         last = keys[-1]
         if last + 1 < n:  # after the newest key: dead reckoning, as causal
-            out[last + 1:] = T_keys[-1] @ prefix_products(self.increments.view[last + 1:n])
+            out[last + 1:] = T_keys[-1] @ prefix_products(self.increments.view[last:n - 1])
         out[:keys[0]] = T_keys[0]
         return out
 
     #: steps (segments x padded length) composed at once by ``_bridges``: bounds its memory
-    BRIDGE_BATCH = 16384
+    BRIDGE_BATCH = 2048
 
     def _bridges(self, a: np.ndarray, b: np.ndarray, T_a: np.ndarray, T_b: np.ndarray, out: np.ndarray) -> None:
         """Poses strictly between two smoothed keys, for every segment (a, b): the
@@ -399,8 +402,8 @@ class GraphSmoother(Estimator):
         Segments are composed together, grouped by length (padded with identity steps of
         zero noise, which leave every prefix unchanged: ``compose.segments``).
         """
-        todo = np.flatnonzero(b - a > 1)
-        for g, D, C, valid in segments(self.increments.view, self.inc_covs.view, a[todo], b[todo],
+        todo = np.flatnonzero(b - a > 1)  # (segment ends shifted by one: see _complete_causal)
+        for g, D, C, valid in segments(self.increments.view, self.inc_covs.view, a[todo] - 1, b[todo] - 1,
                                        self.BRIDGE_BATCH):
             g = todo[g]
             # padded: D[:, -1], C[:, -1] are the whole segment's

@@ -54,6 +54,8 @@ class Isam2Smoother(GraphSmoother):
         w = self.config.isam2.causal_window_s
         self._final_solve_s: float | None = None  # time of the final solve (``finish``)
         self._window: KeyWindow | None = None
+        # (solver state, smoothed marginals): ``smoothed_covariances`` computes them once per state
+        self._smoothed_cov_cache: tuple[int, tuple[np.ndarray, np.ndarray]] | None = None
         if w is None:
             self._isam = gtsam.ISAM2(self._params())
         else:
@@ -183,7 +185,7 @@ class Isam2Smoother(GraphSmoother):
         flight; kept until the solver changes (an update, ``finish``: ``_solver_state``; NEES and the
         run directory both ask)."""
         state = self._solver_state
-        cached = getattr(self, "_smoothed_cov_cache", None)
+        cached = self._smoothed_cov_cache
         if cached is None or cached[0] != state:
             self._smoothed_cov_cache = (state, self._smoothed_marginals())
         t, P = self._smoothed_cov_cache[1]
