@@ -165,7 +165,7 @@ def _valid_steps(T: np.ndarray, C: np.ndarray) -> bool:
     if not np.isfinite(T).all() or np.abs(T[:, 3] - _LAST_ROW).max() > 1e-9:
         return False
     R = T[:, :3, :3]
-    err = np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2))
+    err = np.abs(R.swapaxes(1, 2) @ R - _I3).max(axis=(1, 2))
     if (err > 1e-5).any() or (np.linalg.det(R) < 0).any():
         return False
     for i in np.flatnonzero(err >= 1e-12):
@@ -178,7 +178,7 @@ def _valid_steps(T: np.ndarray, C: np.ndarray) -> bool:
         scale = np.maximum(np.abs(C).max(axis=(1, 2)), 1e-300)
         if (np.abs(up - low).max(axis=1) > 1e-6 * scale).any():
             return False
-        C[...] = 0.5 * (C + np.swapaxes(C, 1, 2))
+        C[...] = 0.5 * (C + C.swapaxes(1, 2))
     try:
         np.linalg.cholesky(C)
     except np.linalg.LinAlgError:  # some only semi-definite: the one check decides each
@@ -219,9 +219,9 @@ def valid_as_given(measurements: list[PoseMeasurement]) -> np.ndarray:
     ok &= np.isfinite(T).all(axis=(1, 2)) & np.isfinite(C).all(axis=(1, 2))
     T, C = np.where(ok[:, None, None], T, np.eye(4)), np.where(ok[:, None, None], C, np.eye(6))
     R = T[:, :3, :3]
-    ok &= np.abs(np.swapaxes(R, 1, 2) @ R - _I3).max(axis=(1, 2)) < 1e-12
+    ok &= np.abs(R.swapaxes(1, 2) @ R - _I3).max(axis=(1, 2)) < 1e-12
     ok &= (np.abs(T[:, 3] - _LAST_ROW).max(axis=1) <= 1e-9) & (np.linalg.det(R) > 0)
-    ok &= (C == np.swapaxes(C, 1, 2)).all(axis=(1, 2))
+    ok &= (C == C.swapaxes(1, 2)).all(axis=(1, 2))
     # positive definite: Cholesky of the lot, or where that fails, one by one
     try:
         np.linalg.cholesky(np.where(ok[:, None, None], C, np.eye(6)))

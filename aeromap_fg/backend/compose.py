@@ -55,8 +55,10 @@ def adjoints_inv(T: np.ndarray) -> np.ndarray:
 def transport(C: np.ndarray, T: np.ndarray) -> np.ndarray:
     """``Ad(T^-1) C Ad(T^-1)^T`` for each pose of (..., 4,4): a covariance at the start of
     ``T`` carried to its end (``C`` broadcasts: one (6,6) for all poses, or one each)."""
-    _, _, Ai, Ait = _adjoint_set(T)
-    return Ai @ C @ Ait
+    R = T[..., :3, :3]
+    B = _skew(T[..., :3, 3]) @ R
+    # only the two blocks it needs (``_adjoint_set``'s Ad(T^-1) and its transpose)
+    return _blocks(R.swapaxes(-1, -2), B.swapaxes(-1, -2), True) @ C @ _blocks(R, B, False)
 
 
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
@@ -88,7 +90,7 @@ def _adjoint_set(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     contiguous because numpy's batched matmul is several times slower on a transposed view."""
     R = T[..., :3, :3]
     B = _skew(T[..., :3, 3]) @ R
-    Rt, Bt = np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2)
+    Rt, Bt = R.swapaxes(-1, -2), B.swapaxes(-1, -2)
     return _blocks(R, B, True), _blocks(Rt, Bt, False), _blocks(Rt, Bt, True), _blocks(R, B, False)
 
 
@@ -111,7 +113,7 @@ def chain(U: np.ndarray, Q: np.ndarray, C0: np.ndarray | None = None) -> tuple[n
         if C_prev is not None:
             S += C_prev[..., None, :, :]
         Cb = Ai @ S @ Ait
-        C[..., s:e, :, :] = 0.5 * (Cb + np.swapaxes(Cb, -1, -2))
+        C[..., s:e, :, :] = 0.5 * (Cb + Cb.swapaxes(-1, -2))
         D[..., s:e, :, :] = Dl if D_prev is None else D_prev[..., None, :, :] @ Dl
         D_prev, C_prev = D[..., e - 1, :, :], C[..., e - 1, :, :]
     return D, C
@@ -150,7 +152,7 @@ def _compose_blocks(U: np.ndarray, Q: np.ndarray, C: np.ndarray) -> tuple[np.nda
         e = min(m, s + BLOCK)
         Dl = prefix_products(U[..., s:e, :, :])
         C = transport(C + _block_noise(Dl, Q[..., s:e, :, :]), Dl[..., -1, :, :])
-        C = 0.5 * (C + np.swapaxes(C, -1, -2))
+        C = 0.5 * (C + C.swapaxes(-1, -2))
         D = Dl[..., -1, :, :] if D is None else D @ Dl[..., -1, :, :]
     return D, C
 
@@ -161,7 +163,7 @@ def _block_noise(Dl: np.ndarray, Q: np.ndarray) -> np.ndarray:
     R = Dl[..., :3, :3]
     B = _skew(Dl[..., :3, 3]) @ R
     A = _blocks(R, B, True)
-    return (A @ Q @ _blocks(np.swapaxes(R, -1, -2), np.swapaxes(B, -1, -2), False)).sum(axis=-3)
+    return (A @ Q @ _blocks(R.swapaxes(-1, -2), B.swapaxes(-1, -2), False)).sum(axis=-3)
 
 
 def _padded_groups(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
@@ -251,7 +253,7 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
 
 def inv(T: np.ndarray) -> np.ndarray:
     """Batched rigid inverse of (..., 4,4)."""
-    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    Rt = T[..., :3, :3].swapaxes(-1, -2)
     out = np.zeros_like(T)
     out[..., :3, :3] = Rt
     out[..., :3, 3] = -(Rt @ T[..., :3, 3:4])[..., 0]

@@ -413,7 +413,7 @@ class GraphSmoother(Estimator):
             w = self._closure_weights(C[:, -1], err)
             # inner poses i = a+1 .. b-1 are the chain's prefixes 0 .. m-2
             Ai = adjoints_inv(batch_inv(D[:, :-1]) @ D[:, -1:])  # Ad(D_ib^-1)
-            xi = (C[:, :-1] @ (np.swapaxes(Ai, -1, -2) @ w[:, None, :, None]))[..., 0]
+            xi = (C[:, :-1] @ (Ai.swapaxes(-1, -2) @ w[:, None, :, None]))[..., 0]
             inner = valid[:, 1:]  # prefix j is an inner pose where j + 1 < m
             poses = F[:, :-1][inner] @ batch_exp(xi[inner])
             out[(a[g, None] + 1 + np.arange(D.shape[1] - 1)[None, :])[inner]] = poses
