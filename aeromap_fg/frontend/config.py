@@ -111,6 +111,10 @@ class LocalizerConfig:
     # size on each side (fewer tile keypoints: the learned matcher's cost falls with N x M);
     # negative = the whole tile
     screen_crop_margin: float = -1.0
+    # ... only where the screening similarity scales the frame within this band (else the whole
+    # tile): at one GSD the right placement scales by about 1 (the adapter's or the altitude
+    # prior's error aside)
+    screen_crop_scale_band: tuple = (0.0, math.inf)
     min_footprint_on_map: float = 0.25  # fraction of the prior footprint on the map, else prior_outside_map
     # matching resolution (see match_gsd_m): at most match_scale x the UAV resolution, the map
     # upsampled at most map_upsample_max times, the UAV image at least min_match_image_px wide
@@ -141,6 +145,10 @@ class LocalizerConfig:
     map_feature_chunk_px: int = 512
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)
+    # the tile's pixels rounded to a multiple of this (1: none); XFeat cuts an image to multiples
+    # of 32 by resampling it, so the fast preset's 64 spares that resample at both the matching
+    # and the (half) screening resolution
+    tile_px_multiple: int = 1
     # plausible heights above the DEM; a prior below min_agl_m is localized at a height its
     # vertical k-sigma (search_sigma_k) reaches, or refused (search.plausible_agl)
     min_agl_m: float = 5.0  # metres above the DEM
@@ -194,6 +202,14 @@ class LocalizerConfig:
         if not (0 < lo <= 1 <= hi < math.inf):
             raise ConfigError(f"frontend.adapter_scale_band must satisfy 0 < low <= 1 <= high, got {band!r}")
         self.adapter_scale_band = (lo, hi)
+        band = self.screen_crop_scale_band
+        try:
+            lo, hi = (float(b) for b in band)
+        except (TypeError, ValueError):
+            raise ConfigError(f"frontend.screen_crop_scale_band must be [low, high], got {band!r}") from None
+        if not (0 <= lo <= 1 <= hi):
+            raise ConfigError(f"frontend.screen_crop_scale_band must satisfy 0 <= low <= 1 <= high, got {band!r}")
+        self.screen_crop_scale_band = (lo, hi)
         for name in _POSITIVE:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -206,6 +222,8 @@ class LocalizerConfig:
         if not (math.isfinite(self.map_psf_sigma_px) and self.map_psf_sigma_px >= 0) or self.clahe_cell_px < 8:
             raise ConfigError(f"frontend.map_psf_sigma_px must be >= 0 and clahe_cell_px >= 8, got "
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
+        if self.tile_px_multiple < 1:
+            raise ConfigError(f"frontend.tile_px_multiple must be >= 1, got {self.tile_px_multiple}")
         if self.map_feature_chunk_px < 64:
             raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
         if not math.isfinite(self.screen_crop_margin):

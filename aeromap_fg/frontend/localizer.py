@@ -120,6 +120,17 @@ def turn_frame(image: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
     return out, cv2.invertAffineTransform(M)
 
 
+def valid_at(tile, kt: np.ndarray) -> np.ndarray:
+    """``tile.valid_mask[kt[:, 1], kt[:, 0]]`` (integer tile pixels ``kt``, (N, 2) as (u, v)),
+    evaluated at those pixels only, with the mask's own arithmetic (the whole mask of a
+    1,024 px tile costs about 40 ms, a frame's matches a fraction of one)."""
+    ut, vt = kt[:, 0].astype(float), kt[:, 1].astype(float)
+    a, g = tile.tile_to_map, tile.grid
+    u = a[0, 0] * ut + a[0, 1] * vt + a[0, 2]
+    v = a[1, 0] * ut + a[1, 1] * vt + a[1, 2]
+    return (u >= -0.5) & (u <= g.width - 0.5) & (v >= -0.5) & (v <= g.height - 0.5)
+
+
 @dataclass(frozen=True)
 class MatchingFrame:
     """A UAV frame at the matching resolution: the image, its factors back to full
@@ -294,8 +305,9 @@ class Localizer:
                               lambda: self.map_features.features_in((e0, n0), side, px, yaw, cap),
                               lambda: self.map_features.features_in((e0, n0), side, spx, yaw, cap))
         tile = self.site.tile((e0, n0), side, px, yaw_rad=yaw)
+        screen_tile = lambda: self.site.tile((e0, n0), side, spx, yaw_rad=yaw).image  # noqa: E731
         return SearchTile(tile, tile.tile_to_map, lambda: self.matcher.tile_features(tile.image),
-                          lambda: self.matcher.tile_features(self.site.tile((e0, n0), side, spx, yaw_rad=yaw).image))
+                          lambda: self.matcher.strongest_features(screen_tile(), self.config.screen_keypoints, tile=True))
 
     def _uses_features(self) -> bool:
         """Match through ``features`` / ``match_features`` (a tile detected once per frame); a
@@ -314,6 +326,16 @@ class Localizer:
         m = self.config.screen_crop_margin
         keep = np.all((pts >= [-m * w, -m * h]) & (pts <= [(1 + m) * w, (1 + m) * h]), axis=1)
         return feats.subset(keep)
+
+    def _crop_trusted(self, placed: np.ndarray | None) -> bool:
+        """Whether a screened hypothesis is registered cropped (``_crop``): the crop is on and the
+        screening similarity ``placed`` scales the frame within ``screen_crop_scale_band`` (both
+        images are at one GSD, so the right placement scales by about 1; a placement far from it
+        is a wrong one, and cropping to it only hides the tile's other ground)."""
+        if self.config.screen_crop_margin < 0 or placed is None:
+            return False
+        lo, hi = self.config.screen_crop_scale_band
+        return lo <= math.sqrt(abs(float(np.linalg.det(placed[:, :2])))) <= hi
 
     def _matches(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float, placed: np.ndarray | None = None) -> Matches:
         """Matches of the frame turned clockwise by ``turn_deg`` against ``tile`` (its features
@@ -338,7 +360,7 @@ class Localizer:
         if len(matches) and tile.tile is not None:  # (cached features lie on the map by construction)
             px = frame.geometry.px
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
-            matches = matches.subset(tile.tile.valid_mask[kt[:, 1], kt[:, 0]])
+            matches = matches.subset(valid_at(tile.tile, kt))
         return matches
 
     def _register(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float = 0.0,
@@ -383,8 +405,8 @@ class Localizer:
         resolution (both images at it and, for the right hypothesis, turned alike); and that
         similarity (turned screening frame pixels -> screening tile pixels; None without one)."""
         cfg = self.config
-        m = self.matcher.screen_matches(self.matcher.uav_features(frame.turned(turn_deg, "screen")[0]), tile.features("screen"),
-                                        cfg.screen_keypoints)
+        uav = self.matcher.uav_features(frame.turned(turn_deg, "screen")[0], cfg.screen_keypoints)
+        m = self.matcher.screen_matches(uav, tile.features("screen"), cfg.screen_keypoints)
         if len(m) < 3:
             return 0, None
         cv2.setRNGSeed(cfg.seed)
@@ -448,10 +470,9 @@ class Localizer:
                 score, placed = self._screen_score(frame, *hypothesis(i, offset))
                 scored.append((score, -len(scored), i, offset, placed))
         ms_screen = 1000 * (time.perf_counter() - ts)
-        crop = cfg.screen_crop_margin >= 0
         best = sorted(scored, key=lambda h: h[:2], reverse=True)[: min(cfg.screen_registrations, cfg.max_registrations - len(tried))]
         for _, _, i, offset, placed in best:
-            tried.append((offset, register(i, offset, placed if crop else None)))
+            tried.append((offset, register(i, offset, placed if self._crop_trusted(placed) else None)))
             if tried[-1][1].n_inliers >= enough:
                 break
         return tried, centres_used(), ms_screen

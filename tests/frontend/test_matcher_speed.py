@@ -174,3 +174,19 @@ def test_timing_bench_rows_and_table(tiny_world, tmp_path):
     with pytest.raises(ConfigError):
         bench.parse_size("640by480")
     assert bench.main(["--conditions", "sideways", "--sizes", "320x240"]) == 2
+
+
+@pytest.mark.learned
+def test_xfeat_screening_features_are_the_strongest_of_the_full_detection(naip_2015):
+    # the screening reads only the budget's strongest: cutting the sort there must give exactly them
+    learned_or_skip()
+    _, tile, _ = warped_pair(naip_2015, 0.0, 1.0, size=256)
+    xf = make_matcher("xfeat-lighterglue", runtime="onnx", top_k=1024, tile_top_k=2048)
+    for budget, is_tile in ((200, True), (300, False)):
+        full = (xf.tile_features(tile) if is_tile else xf.features(tile)).strongest(budget)
+        cut = xf.strongest_features(tile, budget, tile=is_tile)
+        assert len(cut) == budget and np.array_equal(cut.points, full.points)
+        assert np.array_equal(cut.descriptors, full.descriptors) and np.array_equal(cut.scores, full.scores)
+    # a UAV image's screening features are cached apart from its full ones
+    assert len(xf.uav_features(tile, 300)) == 300 and len(xf.uav_features(tile)) == 1024
+    assert len(xf.uav_features(tile, 300)) == 300 and xf.uav_cache.hits == 1

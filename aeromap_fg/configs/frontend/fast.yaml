@@ -23,3 +23,4 @@ yaw_check_turns: frame
 screen_registrations: 2
 max_search_tiles: 25
 screen_crop_margin: 0.25
+tile_px_multiple: 64

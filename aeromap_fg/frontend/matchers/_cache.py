@@ -29,8 +29,9 @@ class LastImageCache:
         # blake2b of a 640 x 480 RGB image costs about 1 ms, a feature extraction 50-1000 ms
         return image.shape, image.dtype.str, hashlib.blake2b(memoryview(image).cast("B"), digest_size=16).digest()
 
-    def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any]) -> Any:
-        key = self.key(image)
+    def get(self, image: np.ndarray, compute: Callable[[np.ndarray], Any], tag: Any = None) -> Any:
+        """``compute(image)``, kept under the image and ``tag`` (what else the value depends on)."""
+        key = (*self.key(image), tag)
         if key in self._values:
             self.hits += 1
             self._values.move_to_end(key)

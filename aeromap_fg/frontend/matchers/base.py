@@ -107,9 +107,17 @@ class Matcher(ABC):
         # a plug-in matcher written before the cache moved here may still assign its own
         self.__dict__["_uav_cache"] = cache
 
-    def uav_features(self, rgb: np.ndarray) -> Features:
-        """``features`` of a UAV image, reused while the image is among the last few seen."""
-        return self.uav_cache.get(as_rgb(rgb), self.features)
+    def uav_features(self, rgb: np.ndarray, budget: int | None = None) -> Features:
+        """``features`` of a UAV image (with ``budget``: its ``strongest_features``), reused while
+        the image is among the last few seen."""
+        if budget is None:
+            return self.uav_cache.get(as_rgb(rgb), self.features)
+        return self.uav_cache.get(as_rgb(rgb), lambda im: self.strongest_features(im, budget), ("strongest", int(budget)))
+
+    def strongest_features(self, rgb: np.ndarray, budget: int, tile: bool = False) -> Features:
+        """The ``budget`` strongest ``features`` (``tile``: ``tile_features``) of an image, all that
+        ``screen_matches`` reads (a matcher whose detector can stop at the budget overrides it)."""
+        return (self.tile_features(rgb) if tile else self.features(rgb)).strongest(budget)
 
     def similarity(self, d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
         """``d0 @ d1.T`` (a torch matcher overrides it: its one thread beats OpenBLAS's pool

@@ -100,6 +100,11 @@ class XFeatLighterGlueMatcher(Matcher):
         """XFeat keypoints of a map tile (at most ``tile_top_k``)."""
         return self._features(as_rgb(rgb), self.tile_top_k)
 
+    def strongest_features(self, rgb: np.ndarray, budget: int, tile: bool = False) -> Features:
+        """The ``budget`` strongest keypoints, exactly those of ``features`` / ``tile_features``
+        (the same sort, cut earlier: the descriptors of the rest are never sampled)."""
+        return self._features(as_rgb(rgb), min(int(budget), self.tile_top_k if tile else self.top_k))
+
     def _features(self, rgb: np.ndarray, top_k: int) -> Features:
         torch = self.torch
         F = torch.nn.functional
@@ -113,8 +118,10 @@ class XFeatLighterGlueMatcher(Matcher):
             H32, W32 = (H // 32) * 32, (W // 32) * 32
             if H32 < 32 or W32 < 32:
                 return none
-            # resized before the gray mean, in this order, as the package does (bit-identical in torch)
-            x = F.interpolate(x, (H32, W32), mode="bilinear", align_corners=False)
+            # resized before the gray mean, in this order, as the package does (bit-identical in torch);
+            # at its own size a bilinear resize is the identity, bit for bit, so it is skipped
+            if (H32, W32) != (H, W):
+                x = F.interpolate(x, (H32, W32), mode="bilinear", align_corners=False)
             M1, K1h, H1, mkpts = self.dense(x)
             if mkpts.shape[1] == 0:
                 return none
