@@ -166,7 +166,7 @@ def _block_noise(Dl: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return (A @ Q @ _blocks(R.swapaxes(-1, -2), B.swapaxes(-1, -2), False)).sum(axis=-3)
 
 
-def _padded_groups(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
+def padded_groups(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
                    batch: int) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]]:
     """The steps of segments ``(a_s, b_s)``, grouped by padded length (``_by_width``), at
     most ``batch`` steps per group: ``(g, valid, Ug, Qg)`` with ``g`` the segments'
@@ -185,6 +185,27 @@ def _padded_groups(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.nda
             yield g, valid, Ug, Qg
 
 
+def conditional_offsets(D: np.ndarray, Q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``xi_p = Ad(D_p^-1) sum_{q<=p} Ad(D_q) Q_q Ad(D_q)^T v`` for the prefixes ``D``
+    (k, L, 4,4) of k chains, their steps' noise ``Q`` (k, L, 6,6) and one ``v`` (k, 6) per
+    chain: (k, L, 6).
+
+    ``C_p Ad(D_p)^T v`` with ``C_p`` the chain's covariance at prefix p (``chain``), since
+    ``C_p = Ad(D_p^-1) S_p Ad(D_p^-1)^T`` and ``Ad(D_p^-1)^T Ad(D_p)^T = I``: the noise carried
+    to the chain's start acts on a vector per step, so no 6x6 covariance is formed per
+    step (``Ad`` applied as its 3x3 blocks ``R`` and ``B = t^ R``)."""
+    R = D[..., :3, :3]
+    Rt = R.swapaxes(-1, -2)
+    B = _skew(D[..., :3, 3]) @ R
+    Bt = B.swapaxes(-1, -2)
+    vr, vt = v[:, None, :3, None], v[:, None, 3:, None]
+    u = np.concatenate([Rt @ vr + Bt @ vt, Rt @ vt], axis=-2)  # Ad(D_q)^T v
+    y = Q @ u
+    z = np.concatenate([R @ y[..., :3, :], B @ y[..., :3, :] + R @ y[..., 3:, :]], axis=-2)  # Ad(D_q) Q_q u
+    S = np.cumsum(z, axis=1)
+    return np.concatenate([Rt @ S[..., :3, :], Bt @ S[..., :3, :] + Rt @ S[..., 3:, :]], axis=-2)[..., 0]
+
+
 def segments(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
              batch: int = 16384) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]]:
     """Many chains of one timeline at once: for each segment ``(a_s, b_s)`` (``a_s < b_s``)
@@ -198,7 +219,7 @@ def segments(U: np.ndarray, Q: np.ndarray | None, a: np.ndarray, b: np.ndarray,
     zero noise (which leave every prefix unchanged), at most ``batch`` steps per group
     (bounds the memory)."""
     a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
-    for g, valid, Ug, Qg in _padded_groups(U, Q, a, b, batch):
+    for g, valid, Ug, Qg in padded_groups(U, Q, a, b, batch):
         if Qg is None:
             yield g, prefix_products(Ug), None, valid
         else:
@@ -224,7 +245,7 @@ def compose_many(U: np.ndarray, Q: np.ndarray, a: np.ndarray, b: np.ndarray, C0:
     a, b = np.asarray(a, dtype=int), np.asarray(b, dtype=int)
     D_out = np.empty((len(a), 4, 4))
     C_out = np.empty((len(a), 6, 6))
-    for g, _, Ug, Qg in _padded_groups(U, Q, a, b, batch):
+    for g, _, Ug, Qg in padded_groups(U, Q, a, b, batch):
         D_out[g], C_out[g] = _compose_blocks(Ug, Qg, np.array(C0[g], dtype=float))
     return D_out, C_out
 

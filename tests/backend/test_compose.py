@@ -144,3 +144,21 @@ def test_compose_takes_one_chain_and_names_a_batch():
             compose(*bad)
     with pytest.raises(ValueError, match="one chain"):
         compose(U, Q, np.zeros((2, 6, 6)))
+
+
+@pytest.mark.parametrize("m", [3, 64, 300])
+def test_conditional_offsets_are_the_chain_covariance_times_the_transported_vector(m):
+    """``conditional_offsets`` (noise carried as vectors) equals ``C_p Ad(D_p)^T v`` with
+    ``C_p`` the prefix covariance of ``chain`` and ``Ad(D_p)`` from ``lie.adjoint``."""
+    from aeromap_fg.backend.compose import conditional_offsets, prefix_products
+
+    U, Q = _random_chain(m, seed=m + 1)
+    U2, Q2 = _random_chain(m, seed=m + 2)
+    D = prefix_products(np.stack([U, U2]))
+    v = np.random.default_rng(m).normal(size=(2, 6))
+    xi = conditional_offsets(D, np.stack([Q, Q2]), v)
+    for k, (u, q) in enumerate(((U, Q), (U2, Q2))):
+        _, C = chain(u, q)
+        for p in range(m):
+            ref = C[p] @ lie.adjoint(D[k, p]).T @ v[k]
+            assert np.abs(xi[k, p] - ref).max() <= 1e-9 * max(np.abs(ref).max(), 1e-12)

@@ -33,7 +33,8 @@ import numpy as np
 
 from aeromap_fg import lie
 from aeromap_fg.backend.base import Estimator, _Grow, _rigid
-from aeromap_fg.backend.compose import adjoints_inv, compose, compose_many, prefix_products, segments, transport
+from aeromap_fg.backend.compose import (adjoints_inv, compose, compose_many, conditional_offsets, padded_groups,
+                                        prefix_products, segments, transport)
 from aeromap_fg.backend.compose import exp_se3 as batch_exp
 from aeromap_fg.backend.compose import inv as batch_inv
 
@@ -111,6 +112,7 @@ class GraphSmoother(Estimator):
         self._keys: list[int] = [0]
         self._seg: dict[int, tuple[int, int]] = {}  # key a -> (next key b, factor index)
         self._seg_extra: dict[int, np.ndarray] = {}  # key b -> re-anchoring covariance added to (a, b)
+        self._seg_cov: dict[int, tuple[int, np.ndarray]] = {}  # key b -> (a, odometry covariance of (a, b))
         self._pend = PendingChain(0, self.increments, self.inc_covs)
         # the causal record, composed at the end (``_complete_causal``): poses j0 .. j1-1 are
         # ``T_L @ D_Lj`` (key L's estimate then), covariances ``propagate_cov(P_L, D_Li, C_Li)``
@@ -143,6 +145,7 @@ class GraphSmoother(Estimator):
         return idx
 
     def _between(self, a: int, b: int, D: np.ndarray, Q: np.ndarray):
+        self._seg_cov[b] = (a, Q)  # (the smoothed output's bridges use it)
         extra = self._seg_extra.get(b)
         if extra is not None:
             Q = Q + extra
@@ -402,21 +405,44 @@ class GraphSmoother(Estimator):
         Segments are composed together, grouped by length (padded with identity steps of
         zero noise, which leave every prefix unchanged: ``compose.segments``).
         """
-        todo = np.flatnonzero(b - a > 1)  # (segment ends shifted by one: see _complete_causal)
-        for g, D, C, valid in segments(self.increments.view, self.inc_covs.view, a[todo] - 1, b[todo] - 1,
-                                       self.BRIDGE_BATCH):
-            g = todo[g]
-            # padded: D[:, -1], C[:, -1] are the whole segment's
-            F = T_a[g, None] @ D
-            E = batch_inv(F[:, -1]) @ T_b[g]
+        todo = np.flatnonzero(b - a > 1)
+        if not len(todo):
+            return
+        C_ab = self._segment_covs(a[todo], b[todo])
+        # (segment ends shifted by one: see _complete_causal)
+        for g, valid, U, Q in padded_groups(self.increments.view, self.inc_covs.view, a[todo] - 1, b[todo] - 1,
+                                            self.BRIDGE_BATCH):
+            s = todo[g]
+            D = prefix_products(U)  # padded: D[:, -1] is the whole segment's
+            F = T_a[s, None] @ D
+            E = batch_inv(F[:, -1]) @ T_b[s]
             err = np.asarray([lie.log_se3(x) for x in E]).reshape(-1, 6)
-            w = self._closure_weights(C[:, -1], err)
+            w = self._closure_weights(C_ab[g], err)
+            # C_ai Ad(D_ib^-1)^T w = C_ai Ad(D_ai)^T v with v = Ad(D_ab^-1)^T w (D_ib^-1 = D_ab^-1 D_ai)
+            v = (adjoints_inv(D[:, -1]).swapaxes(-1, -2) @ w[..., None])[..., 0]
+            xi = conditional_offsets(D[:, :-1], Q[:, :-1], v)
             # inner poses i = a+1 .. b-1 are the chain's prefixes 0 .. m-2
-            Ai = adjoints_inv(batch_inv(D[:, :-1]) @ D[:, -1:])  # Ad(D_ib^-1)
-            xi = (C[:, :-1] @ (Ai.swapaxes(-1, -2) @ w[:, None, :, None]))[..., 0]
             inner = valid[:, 1:]  # prefix j is an inner pose where j + 1 < m
             poses = F[:, :-1][inner] @ batch_exp(xi[inner])
-            out[(a[g, None] + 1 + np.arange(D.shape[1] - 1)[None, :])[inner]] = poses
+            out[(a[s, None] + 1 + np.arange(D.shape[1] - 1)[None, :])[inner]] = poses
+
+    def _segment_covs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The pre-integrated odometry covariance of each segment (a, b): the one its factor was
+        given (before any re-anchoring widening), composed anew for a pair that is no
+        factor's segment."""
+        out = np.empty((len(a), 6, 6))
+        missing = []
+        for i, (ai, bi) in enumerate(zip(a.tolist(), b.tolist())):
+            rec = self._seg_cov.get(bi)
+            if rec is not None and rec[0] == ai:
+                out[i] = rec[1]
+            else:
+                missing.append(i)
+        if missing:
+            m = np.asarray(missing)
+            _, out[m] = compose_many(self.increments.view, self.inc_covs.view, a[m] - 1, b[m] - 1,
+                                     np.zeros((len(m), 6, 6)), self.BRIDGE_BATCH)
+        return out
 
     @staticmethod
     def _closure_weights(C_ab: np.ndarray, err: np.ndarray) -> np.ndarray:
