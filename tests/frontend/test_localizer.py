@@ -692,6 +692,15 @@ def test_screened_registration_crops_the_tile_to_the_placed_footprint(relief_wor
         sizes[margin] = loc.matcher.tile_sizes
     assert len(sizes[-1.0]) == len(sizes[0.1]) == 1  # north-up: only the best screened hypothesis, registered once
     assert sizes[0.1][0] < 0.8 * sizes[-1.0][0]  # the tile holds the search region, more than the footprint
+    # the guard: a placement scaled outside screen_crop_scale_band is registered on the whole tile
+    # (a band of exactly 1 refuses every real similarity)
+    loc = Localizer(site, camera, {**cfg, "screen_crop_scale_band": (1.0, 1.0)}, matcher=Counting())
+    assert loc.localize(img, 0.0, g, prior).status == "ok" and loc.matcher.tile_sizes == sizes[-1.0]
+    loc = Localizer(site, camera, {**cfg, "screen_crop_scale_band": (0.8, 1.25)}, matcher=Counting())
+    similarity = lambda k: np.array([[k, 0.0, 3.0], [0.0, k, 4.0]])  # noqa: E731
+    assert loc._crop_trusted(similarity(1.1)) and not loc._crop_trusted(similarity(0.7)) and not loc._crop_trusted(None)
+    with pytest.raises(ConfigError, match="screen_crop_scale_band"):
+        LocalizerConfig(screen_crop_scale_band=(1.1, 2.0))
     import aeromap_fg.frontend.localizer as localizer_module
 
     resizes = []
