@@ -20,7 +20,7 @@ ranked candidate positions, never a measurement: DEM-PnP decides.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Sequence
 
 import cv2
 import numpy as np
@@ -59,6 +59,16 @@ def disk(n: int) -> np.ndarray:
     """Compare only the disk inscribed in the frame: rotation leaves the corners empty."""
     yy, xx = np.mgrid[:n, :n] + 0.5 - n / 2.0
     return (np.hypot(xx, yy) <= n / 2.0).astype(np.float32)
+
+
+def _yawed(T: np.ndarray, yaw_rad: float) -> np.ndarray:
+    """``T`` turned by ``yaw_rad`` about the world's up axis (its position unchanged)."""
+    if yaw_rad == 0.0:
+        return T
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    out = np.array(T, dtype=float)
+    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ out[:3, :3]
+    return out
 
 
 def uav_descriptor(image: np.ndarray, camera, T_world_camera: np.ndarray, agl_m: float, side_m: float, n_px: int) -> np.ndarray:
@@ -164,6 +174,9 @@ class Candidate:
     n: float
     score: float
     grid_m: float
+    #: the hypothesis it was found at: height above the DEM (nadir scale) and heading offset (rad)
+    agl_m: float | None = None
+    yaw_offset_rad: float = 0.0
 
 
 class WideRetrieval:
@@ -232,41 +245,64 @@ class WideRetrieval:
                    k: int) -> list[Candidate]:
         """The ``k`` best separated positions of the frame's centre within ``radius_m`` of
         ``centre_en`` (heading and nadir scale from the prior pose), best first."""
+        return self.candidates_over(image, T_world_camera, [agl_m], [0.0], centre_en, radius_m, k)
+
+    def candidates_over(self, image: np.ndarray, T_world_camera: np.ndarray, agls_m: Sequence[float],
+                        yaw_offsets_rad: Sequence[float], centre_en, radius_m: float, k: int) -> list[Candidate]:
+        """As ``candidates``, with the frame compared at every (height, heading) hypothesis: each
+        height above the DEM in ``agls_m`` (the nadir scale) and each heading offset (radians,
+        about the up axis) of the prior camera.  The peaks of all hypotheses compete on their
+        NCC score; a peak within the separation (a square, as on one grid) of a better one is
+        dropped; each candidate carries the hypothesis it was found at.  With one hypothesis
+        the result is ``candidates``'s."""
         cfg = self.config
-        side_m = self.compared_side_m(image.shape, agl_m)
-        gsd = self.site.grid.gsd_m
-        # the coarsest half-octave level with at least descriptor_px pixels across the compared side
-        level = max(0, int(np.floor(2.0 * np.log2(side_m / cfg.descriptor_px / gsd))))
-        m_per_px = gsd * 2.0 ** (level / 2.0)
-        size = int(round(side_m / m_per_px))
         e0, n0 = (float(x) for x in centre_en)
         T_wc = np.asarray(T_world_camera, float)
-        coarse = self._scores(level, uav_descriptor(image, self.camera, T_wc, agl_m, side_m, size), e0, n0, radius_m)
-        if coarse is None:
-            return []
-        scores, E, N = coarse
-        scores = np.where(np.hypot(E[None, :] - e0, N[:, None] - n0) <= radius_m, scores, -1.0)
-        sep = max(1, int(round(cfg.peak_separation * side_m / m_per_px)))
-        peaks = []
-        for _ in range(max(1, cfg.refine_factor) * k):
-            i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
-            if scores[i, j] <= -1.0:
-                break
-            peaks.append((float(E[j]), float(N[i]), float(scores[i, j])))
-            scores[max(0, i - sep):i + sep + 1, max(0, j - sep):j + sep + 1] = -1.0
-        if level >= 2:  # refine each peak one octave finer, within two coarse pixels
-            fine = level - 2
-            fine_size = int(round(side_m / (m_per_px / 2.0)))
-            desc = uav_descriptor(image, self.camera, T_wc, agl_m, side_m, fine_size)
-            refined = []
-            for e, n, s in peaks:
-                out = self._scores(fine, desc, e, n, 2.0 * m_per_px)
-                if out is None:
-                    refined.append((e, n, s))
+        n_keep = max(1, cfg.refine_factor) * k
+        pooled = []  # (score, e, n, level, side_m, agl, yaw offset)
+        for agl_m in agls_m:
+            side_m = self.compared_side_m(image.shape, agl_m)
+            gsd = self.site.grid.gsd_m
+            # the coarsest half-octave level with at least descriptor_px pixels across the compared side
+            level = max(0, int(np.floor(2.0 * np.log2(side_m / cfg.descriptor_px / gsd))))
+            m_per_px = gsd * 2.0 ** (level / 2.0)
+            size = int(round(side_m / m_per_px))
+            for yaw in yaw_offsets_rad:
+                T = _yawed(T_wc, yaw)
+                coarse = self._scores(level, uav_descriptor(image, self.camera, T, agl_m, side_m, size), e0, n0, radius_m)
+                if coarse is None:
                     continue
-                fs, fE, fN = out
-                i, j = np.unravel_index(int(np.argmax(fs)), fs.shape)
-                refined.append((float(fE[j]), float(fN[i]), float(fs[i, j])))
-            peaks, m_per_px = refined, m_per_px / 2.0
-        peaks.sort(key=lambda p: -p[2])
-        return [Candidate(e, n, s, m_per_px) for e, n, s in peaks[:k]]
+                scores, E, N = coarse
+                scores = np.where(np.hypot(E[None, :] - e0, N[:, None] - n0) <= radius_m, scores, -1.0)
+                sep = max(1, int(round(cfg.peak_separation * side_m / m_per_px)))
+                for _ in range(n_keep):
+                    i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
+                    if scores[i, j] <= -1.0:
+                        break
+                    pooled.append((float(scores[i, j]), float(E[j]), float(N[i]), level, side_m, sep * m_per_px,
+                                   float(agl_m), float(yaw)))
+                    scores[max(0, i - sep):i + sep + 1, max(0, j - sep):j + sep + 1] = -1.0
+        # all hypotheses' peaks, best first; within one hypothesis the grid already kept them apart
+        pooled.sort(key=lambda p: -p[0])
+        peaks = []
+        for p in pooled:
+            if len(peaks) == n_keep:
+                break
+            if all(max(abs(p[1] - q[1]), abs(p[2] - q[2])) > max(p[5], q[5]) for q in peaks):
+                peaks.append(p)
+        out, fine_desc = [], {}
+        for score, e, n, level, side_m, _, agl_m, yaw in peaks:
+            m_per_px = self.site.grid.gsd_m * 2.0 ** (level / 2.0)
+            if level >= 2:  # refine each peak one octave finer, within two coarse pixels
+                if (agl_m, yaw) not in fine_desc:
+                    fine_desc[agl_m, yaw] = uav_descriptor(image, self.camera, _yawed(T_wc, yaw), agl_m, side_m,
+                                                           int(round(side_m / (m_per_px / 2.0))))
+                fine = self._scores(level - 2, fine_desc[agl_m, yaw], e, n, 2.0 * m_per_px)
+                if fine is not None:
+                    fs, fE, fN = fine
+                    i, j = np.unravel_index(int(np.argmax(fs)), fs.shape)
+                    e, n, score = float(fE[j]), float(fN[i]), float(fs[i, j])
+                m_per_px /= 2.0
+            out.append(Candidate(e, n, score, m_per_px, agl_m, yaw))
+        out.sort(key=lambda c: -c.score)
+        return out[:k]

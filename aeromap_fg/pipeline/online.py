@@ -67,15 +67,49 @@ class WideSearchConfig:
     candidates: int = 3
     #: a candidate prior's horizontal 1-sigma, in units of the grid spacing it was found on
     candidate_sigma_grid: float = 2.0
+    #: heights above the DEM compared: within height_sigma_k x the prior's vertical 1-sigma of
+    #: its own (a dead-reckoned height drifts: f18's was 2-3x the true one; the retrieval's
+    #: scale needs it within about 10 %), one every height_step (a ratio); 0: the prior's only
+    height_sigma_k: float = 3.0
+    height_step: float = 1.15
+    #: headings compared: within yaw_sigma_k x the prior's heading 1-sigma (at most 180 deg),
+    #: one every yaw_step_deg (the retrieval's NCC holds about 8 deg); 0: the prior's only
+    yaw_sigma_k: float = 2.0
+    yaw_step_deg: float = 7.0
+    #: a candidate prior's height above the DEM, as a fraction of the height it was found at:
+    #: DEM-PnP tolerates a prior well below the true height (0.7x), not above it (1.2x fails)
+    candidate_agl_factor: float = 0.85
 
     def __post_init__(self) -> None:
-        bad = [f"{name}={getattr(self, name)!r}" for name in ("sigma_k", "max_radius_m", "candidate_sigma_grid")
+        bad = [f"{name}={getattr(self, name)!r}" for name in ("sigma_k", "max_radius_m", "candidate_sigma_grid",
+                                                               "yaw_step_deg", "candidate_agl_factor")
                if not getattr(self, name) > 0]
+        bad += [f"{name}={getattr(self, name)!r}" for name in ("height_sigma_k", "yaw_sigma_k")
+                if not getattr(self, name) >= 0]
+        if not self.height_step > 1:
+            bad.append(f"height_step={self.height_step!r}")
         if not (isinstance(self.candidates, int) and self.candidates >= 1):
             bad.append(f"candidates={self.candidates!r}")
         if bad:
-            raise ConfigError(f"wide search: {', '.join(bad)} (sigma_k, max_radius_m, candidate_sigma_grid > 0; "
-                              "candidates >= 1)")
+            raise ConfigError(f"wide search: {', '.join(bad)} (sigma_k, max_radius_m, candidate_sigma_grid, "
+                              "yaw_step_deg, candidate_agl_factor > 0; height_sigma_k, yaw_sigma_k >= 0; height_step > 1; candidates >= 1)")
+
+    def heights(self, agl_m: float, sigma_up_m: float, min_agl_m: float) -> list[float]:
+        """The heights above the DEM compared for a prior ``agl_m`` above it (1-sigma ``sigma_up_m``):
+        ``agl_m x height_step**i`` within the band, the prior's own first."""
+        reach = self.height_sigma_k * sigma_up_m if np.isfinite(sigma_up_m) else 0.0
+        lo, hi = max(agl_m - reach, min_agl_m), agl_m + reach
+        step = np.log(self.height_step)
+        down = int(np.floor(np.log(agl_m / lo) / step)) if lo < agl_m else 0
+        up = int(np.floor(np.log(hi / agl_m) / step))
+        return sorted((agl_m * self.height_step ** i for i in range(-down, up + 1)), key=lambda h: abs(h - agl_m))
+
+    def yaw_offsets(self, sigma_yaw_rad: float) -> list[float]:
+        """The heading offsets (radians) compared for a prior heading of 1-sigma ``sigma_yaw_rad``: 0 first."""
+        reach = min(np.degrees(self.yaw_sigma_k * sigma_yaw_rad), 180.0) if np.isfinite(sigma_yaw_rad) else 0.0
+        n = int(np.floor(reach / self.yaw_step_deg + 1e-9))
+        offsets = [0.0] + [s * i * self.yaw_step_deg for i in range(1, n + 1) for s in (1, -1)]
+        return [float(np.radians(d)) for d in offsets if -180.0 < d <= 180.0]
 
     @classmethod
     def from_dict(cls, values: dict) -> "WideSearchConfig":
@@ -207,18 +241,40 @@ def _count(measurement: PoseMeasurement, tried: int, cpu_ms: float) -> None:
     _other(measurement).update(wide_candidates=tried, wide_cpu_ms=cpu_ms)
 
 
-def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchConfig) -> WideFn:
+def flight_image_reader(flight: "Flight") -> Callable[[object], np.ndarray]:
+    """``read(frame)``: the frame's decoded image, the last one kept, so that a lost frame's
+    searches (the prior's, the wide retrieval, each candidate) decode it once.  An
+    unreadable image raises ``UnreadableImage`` on every call."""
+    last: list = [None, None]
+
+    def read(frame):
+        if last[0] is not frame:
+            last[:] = [None, None]
+            image = flight.read_image(frame)
+            last[:] = [frame, image]
+        return last[1]
+
+    return read
+
+
+def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchConfig,
+                   read: Callable[[object], np.ndarray] | None = None) -> WideFn:
     """The loop's ``wide`` for one flight: retrieval candidates (``WideRetrieval``) within
     ``sigma_k`` sigma of the prior (at most ``max_radius_m``), as priors for ``localizer``.
 
-    Nothing is searched where the wide radius does not reach past the localizer's own
-    search radius, and candidates inside that radius (ground already searched) are skipped.
+    The frame is compared at the prior's height and heading, and at the others within the
+    prior's uncertainty that ``config`` names (``heights``, ``yaw_offsets``); a candidate's
+    prior takes the height and heading it was found at.  Nothing is searched where the wide
+    radius does not reach past the localizer's own search radius, and candidates inside that
+    radius (ground already searched) are skipped.  ``read``: the frame's image
+    (``flight_image_reader``).
     """
     from aeromap_fg.backend.base import Estimator
     from aeromap_fg.baselines.retrieval import WideRetrieval
     from aeromap_fg.flight import UnreadableImage
 
     retrieval = WideRetrieval(localizer.site, flight.camera)
+    read = read or flight_image_reader(flight)
 
     def wide(frame, prior: Estimate) -> list:
         T, P = prior.T_world_body, prior.cov_xi
@@ -231,25 +287,33 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
         if agl <= 1.0:
             return []
         try:
-            image = flight.read_image(frame)
+            image = read(frame)
         except UnreadableImage:
             return []
+        R = T[:3, :3]
+        C = R @ P[3:, 3:] @ R.T  # world-frame position covariance
+        W = R @ P[:3, :3] @ R.T  # world-frame rotation covariance: [2, 2] is the heading's
+        heights = config.heights(agl, float(np.sqrt(max(C[2, 2], 0.0))), float(localizer.config.min_agl_m))
+        yaws = config.yaw_offsets(float(np.sqrt(max(W[2, 2], 0.0))))
         T_wc = T @ localizer.camera.T_body_camera(frame.gimbal_rpy_deg)
         out = []
-        for c in retrieval.candidates(image, T_wc, agl, (e0, n0), radius, config.candidates):
+        for c in retrieval.candidates_over(image, T_wc, heights, yaws, (e0, n0), radius, config.candidates):
             if np.hypot(c.e - e0, c.n - n0) <= narrow:
                 continue
             Tc = T.copy()
-            Tc[:2, 3] = (c.e, c.n)
+            Tc[:3, 3] = (c.e, c.n, u0 + (config.candidate_agl_factor * c.agl_m - agl))
+            if c.yaw_offset_rad:
+                cz, sz = np.cos(c.yaw_offset_rad), np.sin(c.yaw_offset_rad)
+                Tc[:3, :3] = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]]) @ R
+            Rc = Tc[:3, :3]
             # the prior's rotation and height uncertainty, the horizontal one from the grid
             s2 = (config.candidate_sigma_grid * c.grid_m) ** 2
-            R = T[:3, :3]
-            C = R @ P[3:, 3:] @ R.T
-            C[:2, :] = 0.0
-            C[:, :2] = 0.0
-            C[0, 0] = C[1, 1] = s2
+            Cc = C.copy()
+            Cc[:2, :] = 0.0
+            Cc[:, :2] = 0.0
+            Cc[0, 0] = Cc[1, 1] = s2
             Pc = np.array(P, dtype=float)
-            Pc[3:, 3:] = R.T @ C @ R
+            Pc[3:, 3:] = Rc.T @ Cc @ Rc
             Pc[:3, 3:] = 0.0
             Pc[3:, :3] = 0.0
             out.append((Tc, Pc))
@@ -258,18 +322,19 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
     return wide
 
 
-def flight_localize_fn(flight, localizer) -> LocalizeFn:
-    """The loop's ``localize`` for one flight's frames: reads the frame's image and hands the
-    localizer the prior covariance where its ``localize`` takes one; an unreadable image is
-    one failed row, not the end of the flight."""
+def flight_localize_fn(flight, localizer, read: Callable[[object], np.ndarray] | None = None) -> LocalizeFn:
+    """The loop's ``localize`` for one flight's frames: reads the frame's image (``read``:
+    ``flight_image_reader``) and hands the localizer the prior covariance where its
+    ``localize`` takes one; an unreadable image is one failed row, not the end of the flight."""
     from aeromap_fg.flight import UnreadableImage
     from aeromap_fg.stages.localize import unreadable_frame
 
     takes_cov = "prior_cov" in inspect.signature(localizer.localize).parameters
+    read = read or flight_image_reader(flight)
 
     def localize(frame, prior_T, prior_cov=None):
         try:
-            image = flight.read_image(frame)
+            image = read(frame)
         except UnreadableImage as exc:
             return unreadable_frame(frame.t, str(exc))
         if takes_cov:
@@ -318,8 +383,9 @@ def run_flight_online(site_path, flight_path, out_dir, *, estimator: str = "ekf"
     backend_config = load_backend_config(backend, backend_overrides)
     est = make_estimator(estimator, backend_config)
     localizer = Localizer(site, flight.camera, frontend_config(frontend, frontend_overrides))
-    localize = flight_localize_fn(flight, localizer)
-    wide = flight_wide_fn(flight, localizer, config.wide) if config.wide.enabled else None
+    read = flight_image_reader(flight)  # one decode per frame, shared by both searches
+    localize = flight_localize_fn(flight, localizer, read)
+    wide = flight_wide_fn(flight, localizer, config.wide, read) if config.wide.enabled else None
 
     start = time.perf_counter()
     online = run_online(est, initial_estimate(reference, steps), steps, flight.frames, lambda f: f.t, localize, config,

@@ -18,8 +18,8 @@ from aeromap_fg.flight import load_flight
 from aeromap_fg.frontend.localizer import Localizer
 from aeromap_fg.lie import interpolate_poses
 from aeromap_fg.odometry import ref_odometry
-from aeromap_fg.pipeline.online import (WIDE_COLUMNS, OnlineConfig, WideSearchConfig, flight_localize_fn, flight_wide_fn,
-                                        run_online)
+from aeromap_fg.pipeline.online import (WIDE_COLUMNS, OnlineConfig, WideSearchConfig, flight_image_reader,
+                                        flight_localize_fn, flight_wide_fn, run_online)
 from aeromap_fg.site import load_site
 from aeromap_fg.stages.fuse import initial_estimate
 from aeromap_fg.stages.localize import frontend_config
@@ -78,6 +78,81 @@ def test_the_wide_search_finds_a_frame_whose_prior_is_400_m_off(wide_flight):
         assert 1.0 < Localizer.search_radius_m(localizer, T, P) < 40.0
     # nothing searched where the wide radius (5 sigma) does not reach past the prior's own search (at least 5 m)
     assert flight_wide_fn(f, localizer, config)(frame, Estimate(frame.t, prior.T_world_body, _claiming(truth, 1.0))) == []
+
+
+def _yawed(T: np.ndarray, deg: float) -> np.ndarray:
+    out = np.array(T, dtype=float)
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ out[:3, :3]
+    return out
+
+
+def test_the_wide_search_compares_the_heights_and_headings_a_drifted_prior_allows(wide_flight):
+    """f18's tail: a dead-reckoned prior 400 m off is also far too high (2.2x the height above
+    the DEM) and 15 deg off in heading, claiming about 1/2.5 of each offset.  The retrieval at
+    the prior's own height and heading, and DEM-PnP from there, find nothing; the ladders do."""
+    f, localizer = wide_flight
+    frame = f.frames[0]
+    truth = interpolate_poses(f.gt.timestamps, f.gt.poses, np.array([frame.t]))[0][0]
+    T = _yawed(_off(truth), 15.0)
+    agl = truth[2, 3] - localizer.ground_height(*truth[:2, 3])
+    T[2, 3] = localizer.ground_height(*T[:2, 3]) + 2.2 * agl
+    P = np.diag([np.radians(8.0) ** 2] * 3 + [0.0] * 3)
+    P[3:, 3:] = T[:3, :3].T @ np.diag([SIGMA_M ** 2, SIGMA_M ** 2, (1.2 * agl / 2.5) ** 2]) @ T[:3, :3]
+    prior = Estimate(frame.t, T, P)
+    localize = flight_localize_fn(f, localizer)
+
+    def errors(config: WideSearchConfig) -> list[float]:
+        found = [localize(frame, Tc, prior_cov=Pc) for Tc, Pc in flight_wide_fn(f, localizer, config)(frame, prior)]
+        return [float(np.linalg.norm(m.T_world_body[:2, 3] - truth[:2, 3])) for m in found if m.status == "ok"]
+
+    own = errors(WideSearchConfig(enabled=True, height_sigma_k=0.0, yaw_sigma_k=0.0, candidate_agl_factor=1.0))
+    assert not any(e < 3.0 for e in own), own
+    ladders = errors(WideSearchConfig(enabled=True))
+    assert ladders and min(ladders) < 3.0, ladders
+
+
+def test_the_height_and_heading_ladders_span_the_prior_s_uncertainty():
+    c = WideSearchConfig(enabled=True, height_sigma_k=3.0, height_step=1.25, yaw_sigma_k=2.0, yaw_step_deg=10.0)
+    h = c.heights(400.0, 100.0, 5.0)  # the band 100-700 m
+    assert h[0] == 400.0
+    assert sorted(h) == pytest.approx([400.0 * 1.25 ** i for i in range(-6, 3)])
+    assert min(c.heights(400.0, 100.0, 200.0)) >= 200.0  # never below the localizer's lowest plausible height
+    assert c.heights(400.0, float("nan"), 5.0) == [400.0]
+    assert WideSearchConfig(height_sigma_k=0.0).heights(400.0, 100.0, 5.0) == [400.0]
+    assert np.degrees(c.yaw_offsets(np.radians(12.0))) == pytest.approx([0.0, 10.0, -10.0, 20.0, -20.0])
+    around = np.degrees(c.yaw_offsets(np.radians(150.0)))  # capped at a half turn, +-180 once
+    assert len(around) == 36 and len(set(np.round(around % 360.0, 6))) == 36
+    assert WideSearchConfig(yaw_sigma_k=0.0).yaw_offsets(np.radians(30.0)) == [0.0]
+    for bad in ({"height_step": 1.0}, {"height_sigma_k": -1.0}, {"yaw_step_deg": 0.0}, {"candidate_agl_factor": 0.0}):
+        with pytest.raises(Exception, match="wide search"):
+            WideSearchConfig(**bad)
+
+
+def test_a_lost_frame_is_decoded_once_for_all_its_searches(wide_flight):
+    f, localizer = wide_flight
+    frame = f.frames[0]
+    truth = interpolate_poses(f.gt.timestamps, f.gt.poses, np.array([frame.t]))[0][0]
+    prior = Estimate(frame.t, _off(truth), _claiming(_off(truth), SIGMA_M))
+    decoded = []
+
+    class Counting:
+        camera = f.camera
+
+        @staticmethod
+        def read_image(fr):
+            decoded.append(fr.t)
+            return f.read_image(fr)
+
+    read = flight_image_reader(Counting)
+    localize = flight_localize_fn(Counting, localizer, read)
+    localize(frame, prior.T_world_body, prior_cov=prior.cov_xi)
+    candidates = flight_wide_fn(Counting, localizer, WideSearchConfig(enabled=True), read)(frame, prior)
+    for T, P in candidates:
+        localize(frame, T, prior_cov=P)
+    assert candidates and decoded == [frame.t]
+    localize(f.frames[1], prior.T_world_body, prior_cov=prior.cov_xi)
+    assert decoded == [frame.t, f.frames[1].t]
 
 
 def test_the_loop_re_anchors_a_flight_put_400_m_off(wide_flight, tmp_path):
