@@ -261,15 +261,22 @@ class _Grow:
         if self.n == 0 and rows.shape[1:] == self._data.shape[1:] and rows.dtype == self._data.dtype:
             self._data, self._lent = rows, True
 
-    def _is_next(self, values: np.ndarray) -> bool:
-        """Whether ``values`` are the adopted rows from ``n`` on, in place."""
+    def _is_next(self, values: np.ndarray, rows: bool = True) -> bool:
+        """Whether ``values`` are the adopted rows from ``n`` on (``rows=False``: the one row
+        ``n``), in place."""
         d = self._data
-        return (isinstance(values, np.ndarray) and values.strides == d.strides and values.dtype == d.dtype
-                and len(values) <= len(d) - self.n and values.shape[1:] == d.shape[1:]
+        lead = 1 if rows else 0
+        return (isinstance(values, np.ndarray) and values.dtype == d.dtype
+                and values.strides[lead:] == d.strides[1:] and values.shape[lead:] == d.shape[1:]
+                and (not rows or values.strides[0] == d.strides[0])
+                and (len(values) if rows else 1) <= len(d) - self.n
                 and values.ctypes.data == d.ctypes.data + self.n * d.strides[0])
 
     def append(self, value: np.ndarray) -> None:
         if self._lent:
+            if self._is_next(value, rows=False):
+                self.n += 1
+                return
             self._own(2 * self.n + 1)
         if self.n == len(self._data):
             self._data = np.concatenate([self._data, np.empty_like(self._data)])

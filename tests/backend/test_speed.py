@@ -353,7 +353,8 @@ def test_timeline_adopts_the_validated_block_without_a_copy_and_copies_on_anythi
     g.reserve(10)
     g.adopt(lent)
     g.extend(lent[:4])
-    g.extend(lent[4:7])
+    g.append(lent[4])  # a single row in place too (a step after which a deferred measurement is ready)
+    g.extend(lent[5:7])
     assert g.n == 7 and np.shares_memory(g.view, lent)
     g.extend(np.full((2, 2, 2), -1.0))  # not the lent rows 7, 8: copied out first
     assert not np.shares_memory(g.view, lent)
@@ -362,19 +363,28 @@ def test_timeline_adopts_the_validated_block_without_a_copy_and_copies_on_anythi
     g2 = _Grow((2, 2))
     g2.adopt(lent)
     g2.extend(lent[:3])
+    g2.append(lent[4])  # not row 3: copied
+    assert not np.shares_memory(g2.view, lent) and np.array_equal(g2[3], rows[4])
     g2[1] = np.zeros((2, 2))  # a write: into its own copy
     assert np.array_equal(lent, rows) and (g2[1] == 0).all() and np.array_equal(g2[2], rows[2])
 
 
-@pytest.mark.parametrize("name", ["ekf", "fixed-lag"])
-def test_fuse_keeps_the_odometry_block_in_place_and_returns_its_record(name, monkeypatch):
+@pytest.mark.parametrize("name,delay", [("ekf", (0.2, 1.0)), ("fixed-lag", (0.2, 1.0)), ("isam2", 0.0)])
+def test_fuse_keeps_the_odometry_block_in_place_and_returns_its_record(name, delay, monkeypatch):
     """``fuse`` lends the estimator its validated block (the timeline is the block's arrays)
-    and returns the finished record without copies: the same run as with copies."""
+    and returns the finished record without copies: the same run as with copies.  Without
+    delay, measurements captured between two steps wait for the next one (deferred): that
+    step is appended alone, in place too."""
     from aeromap_fg.backend import base
 
-    gt, steps, meas = scenario(duration_s=30.0, delay=(0.2, 1.0), outliers=0.1)
+    import dataclasses
+
+    gt, steps, meas = scenario(duration_s=30.0, delay=delay, outliers=0.1)
+    if delay == 0.0:  # captured (and arriving) between two odometry steps
+        meas = [dataclasses.replace(m, t_capture=m.t_capture + 0.05, t_arrival=m.t_capture + 0.05) for m in meas]
     block = base.OdometryBlock.from_steps(steps)
     est, res = run(name, gt, block, meas)
+    assert (est.counts["deferred"] > 0) == (delay == 0.0)
     assert np.shares_memory(est.increments.view, block.T) and np.shares_memory(est.inc_covs.view, block.cov)
     assert np.shares_memory(res.causal.poses, est.causal_poses.view)
     copied = est.trajectory("causal")
