@@ -13,7 +13,10 @@
 # wide prior is searched as up to 25 tiles at the matching resolution rather than 9 coarser ones
 # (which lost weak frames).  A screened hypothesis is registered against the tile's keypoints
 # inside the footprint its screening similarity placed, a quarter of the frame's size around it
-# (LighterGlue's cost falls with the keypoints, and the search region's others only distract).
+# (LighterGlue's cost falls with the keypoints, and the search region's others only distract),
+# but only where that similarity scales the frame by 0.75-1.33 (both images are at one GSD: a
+# placement far from scale 1 is a wrong one, and cropping to it hides the rest of the tile;
+# right ones scaled 0.79-1.08 on the tuning split).
 # Chosen on lowalt's tuning split; held-out rows and the targets it misses:
 # results/frontend_timing/fast_learned/README.md, last sections.
 matcher: xfeat-lighterglue
@@ -23,4 +26,4 @@ yaw_check_turns: frame
 screen_registrations: 2
 max_search_tiles: 25
 screen_crop_margin: 0.25
-tile_px_multiple: 64
+screen_crop_scale_band: [0.75, 1.33]
