@@ -1,6 +1,6 @@
 """The screened hypotheses behind each frame of a single-frame bench run (the crop guard's tuning).
 
-    python results/frontend_timing/fast_learned/guard/diag.py OUT.json BENCH_ARGS...
+    python results/frontend_timing/fast_learned/guarded/tuning/diag.py OUT.json BENCH_ARGS...
 
 Runs ``aeromap_fg.benchmarks.single_frame flights BENCH_ARGS --out OUT.json`` in this process
 with the localizer's screening and registration observed (nothing changed), and writes
