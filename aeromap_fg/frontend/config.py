@@ -146,8 +146,8 @@ class LocalizerConfig:
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)
     # the tile's pixels rounded to a multiple of this (1: none); XFeat cuts an image to multiples
-    # of 32 by resampling it, so the fast preset's 64 spares that resample at both the matching
-    # and the (half) screening resolution
+    # of 32 by resampling it, so 64 spares that resample at both the matching and the (half)
+    # screening resolution (not in fast: it lost tuning frames, results/frontend_timing/fast_learned/README.md)
     tile_px_multiple: int = 1
     # plausible heights above the DEM; a prior below min_agl_m is localized at a height its
     # vertical k-sigma (search_sigma_k) reaches, or refused (search.plausible_agl)
