@@ -470,17 +470,14 @@ def run_paper_tables_online(config: OnlinePaperConfig, work_dir: str | Path, sch
     return _online_summary(work, config, flights, s1, s2, world_record)
 
 
-def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2, world_record: dict) -> dict:
+def evaluate_online_runs(runs: Path, out: Path) -> tuple[dict, dict[str, dict], dict[str, float]]:
+    """The online tables' evaluation of the run directories ``runs/<flight>/<method>``
+    (written under ``out``): the evaluation (pooled ``methods`` and per-``flights``), the
+    per-flight rows (within 50 m, mean, seconds above 50 m) and the seconds above 50 m per method."""
     from aeromap_fg.evaluation.runs import evaluate_runs, find_runs, load_run
     from aeromap_fg.io.trajectory import read_tum
 
-    runs = work / "runs_online"
-    if runs.exists():
-        shutil.rmtree(runs)
-    for r in [*s1.results, *s2.results]:
-        name, label = r.job.label.split("/", 1)
-        copy_run_dir(r.out_dir / "run", runs / name / _slug(label))
-    trajectory = evaluate_runs(runs, work / "trajectory_online", lengths=[100, 200, 500, 1000], success_m=LOST_M)
+    trajectory = evaluate_runs(runs, out, lengths=[100, 200, 500, 1000], success_m=LOST_M)
     per_flight: dict[str, dict] = {}
     lost_total: dict[str, float] = {}
     for path in find_runs(runs):
@@ -494,6 +491,17 @@ def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2, worl
                    "duration_s": float(gt.timestamps[-1] - gt.timestamps[0])}
             per_flight.setdefault(run.flight, {})[method] = row
             lost_total[method] = lost_total.get(method, 0.0) + row["lost_s"]
+    return trajectory, per_flight, lost_total
+
+
+def _online_summary(work: Path, config: OnlinePaperConfig, flights, s1, s2, world_record: dict) -> dict:
+    runs = work / "runs_online"
+    if runs.exists():
+        shutil.rmtree(runs)
+    for r in [*s1.results, *s2.results]:
+        name, label = r.job.label.split("/", 1)
+        copy_run_dir(r.out_dir / "run", runs / name / _slug(label))
+    trajectory, per_flight, lost_total = evaluate_online_runs(runs, work / "trajectory_online")
     from aeromap_fg.io.measurements import read_measurements
 
     loop = {}
