@@ -58,7 +58,8 @@ def test_online_run_cli(world, tmp_path):
     assert header.endswith(",search,search_rank,wide_candidates,wide_cpu_ms")  # the lost mode's columns
     assert yaml.safe_load((tmp_path / "online" / "config.yaml").read_text())["online"]["wide"]["enabled"] is True
     ms = read_measurements(tmp_path / "online" / "measurements.csv", include_failed=True)
-    assert ms and all(abs(m.t_arrival - m.t_capture - 0.5) < 1e-6 for m in ms)
+    # a configured latency counts each localize call: the prior's search, then each wide candidate tried
+    assert ms and all(abs(m.t_arrival - m.t_capture - 0.5 * (1 + m.extras.other["wide_candidates"])) < 1e-6 for m in ms)
     assert sum(m.status == "ok" for m in ms) >= len(ms) // 2
     metrics = json.loads((tmp_path / "online" / "metrics.json").read_text())
     assert metrics["isam2/causal"]["success_rate"] > 0.9
