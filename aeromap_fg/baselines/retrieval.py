@@ -61,7 +61,7 @@ def disk(n: int) -> np.ndarray:
     return (np.hypot(xx, yy) <= n / 2.0).astype(np.float32)
 
 
-def _yawed(T: np.ndarray, yaw_rad: float) -> np.ndarray:
+def turned_about_up(T: np.ndarray, yaw_rad: float) -> np.ndarray:
     """``T`` turned by ``yaw_rad`` about the world's up axis (its position unchanged)."""
     if yaw_rad == 0.0:
         return T
@@ -268,7 +268,7 @@ class WideRetrieval:
             m_per_px = gsd * 2.0 ** (level / 2.0)
             size = int(round(side_m / m_per_px))
             for yaw in yaw_offsets_rad:
-                T = _yawed(T_wc, yaw)
+                T = turned_about_up(T_wc, yaw)
                 coarse = self._scores(level, uav_descriptor(image, self.camera, T, agl_m, side_m, size), e0, n0, radius_m)
                 if coarse is None:
                     continue
@@ -295,7 +295,7 @@ class WideRetrieval:
             m_per_px = self.site.grid.gsd_m * 2.0 ** (level / 2.0)
             if level >= 2:  # refine each peak one octave finer, within two coarse pixels
                 if (agl_m, yaw) not in fine_desc:
-                    fine_desc[agl_m, yaw] = uav_descriptor(image, self.camera, _yawed(T_wc, yaw), agl_m, side_m,
+                    fine_desc[agl_m, yaw] = uav_descriptor(image, self.camera, turned_about_up(T_wc, yaw), agl_m, side_m,
                                                            int(round(side_m / (m_per_px / 2.0))))
                 fine = self._scores(level - 2, fine_desc[agl_m, yaw], e, n, 2.0 * m_per_px)
                 if fine is not None:

@@ -270,7 +270,7 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
     (``flight_image_reader``).
     """
     from aeromap_fg.backend.base import Estimator
-    from aeromap_fg.baselines.retrieval import WideRetrieval
+    from aeromap_fg.baselines.retrieval import WideRetrieval, turned_about_up
     from aeromap_fg.flight import UnreadableImage
 
     retrieval = WideRetrieval(localizer.site, flight.camera)
@@ -302,9 +302,7 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
                 continue
             Tc = T.copy()
             Tc[:3, 3] = (c.e, c.n, u0 + (config.candidate_agl_factor * c.agl_m - agl))
-            if c.yaw_offset_rad:
-                cz, sz = np.cos(c.yaw_offset_rad), np.sin(c.yaw_offset_rad)
-                Tc[:3, :3] = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]]) @ R
+            Tc = turned_about_up(Tc, c.yaw_offset_rad)
             Rc = Tc[:3, :3]
             # the prior's rotation and height uncertainty, the horizontal one from the grid
             s2 = (config.candidate_sigma_grid * c.grid_m) ** 2
