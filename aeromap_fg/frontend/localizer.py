@@ -120,17 +120,6 @@ def turn_frame(image: np.ndarray, deg: float) -> tuple[np.ndarray, np.ndarray]:
     return out, cv2.invertAffineTransform(M)
 
 
-def valid_at(tile, kt: np.ndarray) -> np.ndarray:
-    """``tile.valid_mask[kt[:, 1], kt[:, 0]]`` (integer tile pixels ``kt``, (N, 2) as (u, v)),
-    evaluated at those pixels only, with the mask's own arithmetic (the whole mask of a
-    1,024 px tile costs about 40 ms, a frame's matches a fraction of one)."""
-    ut, vt = kt[:, 0].astype(float), kt[:, 1].astype(float)
-    a, g = tile.tile_to_map, tile.grid
-    u = a[0, 0] * ut + a[0, 1] * vt + a[0, 2]
-    v = a[1, 0] * ut + a[1, 1] * vt + a[1, 2]
-    return (u >= -0.5) & (u <= g.width - 0.5) & (v >= -0.5) & (v <= g.height - 0.5)
-
-
 @dataclass(frozen=True)
 class MatchingFrame:
     """A UAV frame at the matching resolution: the image, its factors back to full
@@ -360,7 +349,7 @@ class Localizer:
         if len(matches) and tile.tile is not None:  # (cached features lie on the map by construction)
             px = frame.geometry.px
             kt = np.round(matches.kpts_tile).astype(int).clip(0, px - 1)
-            matches = matches.subset(valid_at(tile.tile, kt))
+            matches = matches.subset(tile.tile.valid_at(kt))
         return matches
 
     def _register(self, frame: "MatchingFrame", tile: "SearchTile", turn_deg: float = 0.0,

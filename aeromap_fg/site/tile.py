@@ -88,16 +88,22 @@ class MapTile:
         """Site (E, N) (N, 2) to tile pixels (N, 2)."""
         return _apply(np.linalg.inv(self.tile_to_enu), en)
 
+    def valid_at(self, uv: np.ndarray) -> np.ndarray:
+        """True where tile pixel ``uv`` ((N, 2) as (u, v)) has its centre inside the map; the
+        mask at those pixels only (a frame's matches cost a fraction of the whole mask)."""
+        uv = np.asarray(uv, dtype=float)
+        ut, vt, a, g = uv[..., 0], uv[..., 1], self.tile_to_map, self.grid
+        # elementwise, not a matrix product: every caller rounds a pixel the same way at the map edge
+        u = a[0, 0] * ut + a[0, 1] * vt + a[0, 2]
+        v = a[1, 0] * ut + a[1, 1] * vt + a[1, 2]
+        return (u >= -0.5) & (u <= g.width - 0.5) & (v >= -0.5) & (v <= g.height - 0.5)
+
     @property
     def valid_mask(self) -> np.ndarray:
         """True where the tile pixel's centre falls inside the map (outside pixels are filled with 0)."""
         if "valid" not in self._cache:
             ut, vt = np.meshgrid(np.arange(self.out_px, dtype=float), np.arange(self.out_px, dtype=float))
-            a = self.tile_to_map
-            u = a[0, 0] * ut + a[0, 1] * vt + a[0, 2]
-            v = a[1, 0] * ut + a[1, 1] * vt + a[1, 2]
-            g = self.grid
-            self._cache["valid"] = (u >= -0.5) & (u <= g.width - 0.5) & (v >= -0.5) & (v <= g.height - 0.5)
+            self._cache["valid"] = self.valid_at(np.stack([ut, vt], axis=-1))
         return self._cache["valid"]
 
 

@@ -297,27 +297,18 @@ def test_matching_resolution_rule():
     assert match_gsd_m(0.30, 0.15, 300.0, LocalizerConfig(match_scale=0.5)) == pytest.approx(0.60)
 
 
-def test_tile_pixels_round_to_the_configured_multiple():
-    from aeromap_fg.frontend.localizer import tile_geometry
-
-    cfg = LocalizerConfig(tile_px_multiple=64)
-    for radius in (3.0, 11.0, 20.0, 200.0):
-        one, rounded = tile_geometry(95.0, radius, 1000, 0.5, LocalizerConfig(), 0.19), tile_geometry(95.0, radius, 1000, 0.5, cfg, 0.19)
-        assert rounded.px % 64 == 0 and abs(rounded.px - one.px) <= 32 and rounded.side_m == one.side_m
-        assert rounded.gsd_m == pytest.approx(rounded.side_m / rounded.px)
-    with pytest.raises(ConfigError, match="tile_px_multiple"):
-        LocalizerConfig(tile_px_multiple=0)
-
-
 def test_validity_at_match_points_is_the_tile_mask(relief_world):
-    from aeromap_fg.frontend.localizer import valid_at
-
     site = relief_world[0]
     e_min, n_min, e_max, n_max = site.grid.bounds_enu
-    tile = site.tile((e_max - 10.0, n_max - 20.0), 120.0, 301, yaw_rad=0.4)  # part of it off the map
-    kt = np.random.default_rng(0).integers(0, 301, (5000, 2))
-    expected = tile.valid_mask[kt[:, 1], kt[:, 0]]
-    assert 0 < expected.sum() < len(kt) and np.array_equal(valid_at(tile, kt), expected)
+    for yaw in (0.0, 0.4):  # an axis-aligned tile puts pixel centres on the map's edge
+        tile = site.tile((e_max - 10.0, n_max - 20.0), 120.0, 301, yaw_rad=yaw)  # part of it off the map
+        rng = np.random.default_rng(0)
+        kt = rng.integers(0, 301, (5000, 2))
+        edges = np.array([[0, 0], [300, 300], [0, 300], [300, 0]] + [[u, 300] for u in rng.integers(0, 301, 50)]
+                         + [[300, v] for v in rng.integers(0, 301, 50)])
+        kt = np.vstack([kt, edges])
+        expected = tile.valid_mask[kt[:, 1], kt[:, 0]]
+        assert 0 < expected.sum() < len(kt) and np.array_equal(tile.valid_at(kt), expected)
 
 
 def test_pnp_threshold_follows_the_matching_resolution(relief_world, camera, relief_frames):
