@@ -145,10 +145,6 @@ class LocalizerConfig:
     map_feature_chunk_px: int = 512
     min_tile_px: int = 128  # the matched tile's pixels are clipped to [min_tile_px, max_tile_px]
     max_tile_px: int = 1024  # (a larger search region: search_mode)
-    # the tile's pixels rounded to a multiple of this (1: none); XFeat cuts an image to multiples
-    # of 32 by resampling it, so 64 spares that resample at both the matching and the (half)
-    # screening resolution (not in fast: it lost tuning frames, results/frontend_timing/fast_learned/README.md)
-    tile_px_multiple: int = 1
     # plausible heights above the DEM; a prior below min_agl_m is localized at a height its
     # vertical k-sigma (search_sigma_k) reaches, or refused (search.plausible_agl)
     min_agl_m: float = 5.0  # metres above the DEM
@@ -222,8 +218,6 @@ class LocalizerConfig:
         if not (math.isfinite(self.map_psf_sigma_px) and self.map_psf_sigma_px >= 0) or self.clahe_cell_px < 8:
             raise ConfigError(f"frontend.map_psf_sigma_px must be >= 0 and clahe_cell_px >= 8, got "
                               f"{self.map_psf_sigma_px}, {self.clahe_cell_px}")
-        if self.tile_px_multiple < 1:
-            raise ConfigError(f"frontend.tile_px_multiple must be >= 1, got {self.tile_px_multiple}")
         if self.map_feature_chunk_px < 64:
             raise ConfigError(f"frontend.map_feature_chunk_px must be >= 64, got {self.map_feature_chunk_px}")
         if not math.isfinite(self.screen_crop_margin):

@@ -103,14 +103,12 @@ class TileGeometry:
 def tile_geometry(width_m: float, radius_m: float, image_width_px: int, map_gsd_m: float, config: "LocalizerConfig",
                   gsd_m: float | None = None) -> TileGeometry:
     """Side = ``footprint_margin`` x footprint width + 2 x ``radius_m``, at ``gsd_m`` (default
-    ``match_gsd_m``), the pixels rounded to the nearest multiple of ``tile_px_multiple`` and
-    clipped to [min_tile_px, max_tile_px] (the GSD follows)."""
+    ``match_gsd_m``), the pixels rounded and clipped to [min_tile_px, max_tile_px] (the GSD follows)."""
     uav_gsd = width_m / int(image_width_px)
     if gsd_m is None:
         gsd_m = match_gsd_m(uav_gsd, map_gsd_m, width_m, config)
     side = config.footprint_margin * width_m + 2 * radius_m
-    step = int(config.tile_px_multiple)
-    px = int(min(max(config.min_tile_px, step * max(1, round(side / gsd_m / step))), max(config.max_tile_px, config.min_tile_px)))
+    px = int(min(max(config.min_tile_px, 1, round(side / gsd_m)), max(config.max_tile_px, config.min_tile_px)))
     return TileGeometry(side, px, side / px, uav_gsd / (side / px))
 
 
