@@ -152,3 +152,22 @@ def test_a_matcher_may_still_assign_its_own_uav_cache():
     image = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
     first = m.uav_features(image)
     assert m.uav_features(image) is first and m.uav_cache.hits == 1 and m.uav_cache.capacity == 1
+
+
+def test_base_budgeted_uav_features_detect_once():
+    """Without its own ``strongest_features``, the budgeted UAV features are the full ones cut,
+    detected once for both (as at ``screen_gsd_factor`` 1, where both read the same image)."""
+    from aeromap_fg.frontend.matchers.sift import SiftMatcher
+
+    class Counting(SiftMatcher):
+        calls = 0
+
+        def features(self, rgb):
+            Counting.calls += 1
+            return super().features(rgb)
+
+    m = Counting()
+    image = np.random.default_rng(0).integers(0, 255, (96, 96, 3), dtype=np.uint8)
+    cut, full = m.uav_features(image, 20), m.uav_features(image)
+    assert Counting.calls == 1 and len(full) > 20 and len(cut) == 20
+    assert np.array_equal(cut.points, full.strongest(20).points)

@@ -112,6 +112,9 @@ class Matcher(ABC):
         the image is among the last few seen."""
         if budget is None:
             return self.uav_cache.get(as_rgb(rgb), self.features)
+        if type(self).strongest_features is Matcher.strongest_features:
+            # the default cuts the full features: cut the cached ones rather than detect again
+            return self.uav_features(rgb).strongest(budget)
         return self.uav_cache.get(as_rgb(rgb), lambda im: self.strongest_features(im, budget), ("strongest", int(budget)))
 
     def strongest_features(self, rgb: np.ndarray, budget: int, tile: bool = False) -> Features:
