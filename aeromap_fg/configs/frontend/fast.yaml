@@ -14,9 +14,10 @@
 # (which lost weak frames).  A screened hypothesis is registered against the tile's keypoints
 # inside the footprint its screening similarity placed, a quarter of the frame's size around it
 # (LighterGlue's cost falls with the keypoints, and the search region's others only distract),
-# but only where that similarity scales the frame by 0.75-1.33 (both images are at one GSD: a
-# placement far from scale 1 is a wrong one, and cropping to it hides the rest of the tile;
-# right ones scaled 0.79-1.08 on the tuning split).
+# but only where that similarity scales the frame by about 1 (screen_crop_scale_band: both
+# images are at one GSD, so a placement far from scale 1 is a wrong one, and cropping to it
+# would hide the rest of the tile).  The band is a bound on implausible crops, wide of the
+# scales right placements had (results/frontend_timing/fast_learned/README.md).
 # Chosen on lowalt's tuning split; held-out rows and the targets it misses:
 # results/frontend_timing/fast_learned/README.md, last sections.
 matcher: xfeat-lighterglue

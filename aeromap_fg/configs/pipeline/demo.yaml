@@ -3,7 +3,7 @@ sim: default                 # simulation preset (configs/sim/) or YAML path
 seed: 0                      # world seed
 frontend: default            # front-end preset (configs/frontend/) or YAML path
 frontend_overrides:          # SIFT: needs no torch and keeps the demo within minutes on a CPU
-  matcher: sift              # (ALIKED + LightGlue: 100% vs SIFT 70% on rectified NAIP pairs, 3 s vs 0.1 s per pair on this CPU: results/registration/README.md)
+  matcher: sift              # (ALIKED + LightGlue registers more pairs but costs far more CPU per pair: results/registration/README.md)
 prior_sigma_m: 20.0          # coarse prior for the offline front end: gt + N(0, sigma^2) per axis
 heading_sigma_deg: 5.0
 prior_seed: 0
