@@ -5,7 +5,7 @@ mkdir -p $out
 for S in $seeds; do
 for cond in heading nohead s50; do
   case $cond in heading) extra="";; nohead) extra="--set no_heading=true";; s50) extra="--prior-sigma 50";; esac
-  case $S in 10|11) fl=/tmp/h2/lowalt_s$S;; *) fl=/tmp/lowalt_s$S;; esac
+  case $S in 8|9|10|11) fl=/tmp/h2/lowalt_s$S;; *) fl=/tmp/lowalt_s$S;; esac
   f=$out/${preset}_s${S}_${cond}
   [ -s $f.json ] && continue
   uptime > $f.load
