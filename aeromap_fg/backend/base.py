@@ -30,6 +30,10 @@ Subclasses implement the ``_hook`` methods.  Adding an estimator::
         ...  # implement _on_initialize, _on_odometry, _predict, _apply, _widen,
              # _current, _oldest_index, _smoothed_poses
 
+``_on_odometry(n)`` is called after index ``n`` is appended; the step that reached it is
+``increments[n - 1]`` with covariance ``inc_covs[n - 1]`` (``increments[i]`` is the step
+from index i to i + 1).
+
 or expose the class in the ``aeromap_fg.estimators`` entry-point group of a package.
 """
 
@@ -296,9 +300,12 @@ class _Grow:
         self.n += m
 
     def __getitem__(self, i):
-        if isinstance(i, int) and i >= self.n:
-            raise IndexError(i)
-        return self._data[i]
+        if isinstance(i, (int, np.integer)):
+            # normalised over the rows held: on adopted storage a negative index would
+            # otherwise count from the end of rows not yet appended
+            i = range(self.n)[i]  # IndexError out of range
+            return self._data[i]
+        return self.view[i]
 
     def __setitem__(self, i, value):
         if self._lent:
@@ -915,6 +922,8 @@ class Estimator:
         raise NotImplementedError
 
     def _on_odometry(self, n: int) -> None:
+        """Hook: odometry index ``n`` was appended (``times[n]``); its step from ``n - 1`` is
+        ``increments[n - 1]`` / ``inc_covs[n - 1]`` (``increments[i]`` is the step out of index i)."""
         raise NotImplementedError
 
     def _predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -369,6 +369,22 @@ def test_timeline_adopts_the_validated_block_without_a_copy_and_copies_on_anythi
     assert np.array_equal(lent, rows) and (g2[1] == 0).all() and np.array_equal(g2[2], rows[2])
 
 
+def test_timeline_indexes_only_the_rows_it_holds():
+    """A negative index counts from the last row appended, not from the end of adopted
+    storage (rows not yet appended); out of range is an IndexError."""
+    from aeromap_fg.backend.base import _Grow
+
+    rows = np.arange(40.0).reshape(10, 2, 2)
+    g = _Grow((2, 2))
+    g.adopt(rows)
+    g.extend(rows[:3])
+    assert np.array_equal(g[-1], rows[2]) and np.array_equal(g[np.int64(-3)], rows[0])
+    assert len(g[1:]) == 2 and np.array_equal(g[1:], rows[1:3])
+    for i in (3, -4, np.int64(9)):
+        with pytest.raises(IndexError):
+            g[i]
+
+
 @pytest.mark.parametrize("name,delay", [("ekf", (0.2, 1.0)), ("fixed-lag", (0.2, 1.0)), ("isam2", 0.0)])
 def test_fuse_keeps_the_odometry_block_in_place_and_returns_its_record(name, delay, monkeypatch):
     """``fuse`` lends the estimator its validated block (the timeline is the block's arrays)
