@@ -245,12 +245,12 @@ class WideRetrieval:
                    k: int) -> list[Candidate]:
         """The ``k`` best separated positions of the frame's centre within ``radius_m`` of
         ``centre_en`` (heading and nadir scale from the prior pose), best first."""
-        return self.candidates_over(image, T_world_camera, [agl_m], [0.0], centre_en, radius_m, k)
+        return self.candidates_over(image, T_world_camera, [(agl_m, 0.0)], centre_en, radius_m, k)
 
-    def candidates_over(self, image: np.ndarray, T_world_camera: np.ndarray, agls_m: Sequence[float],
-                        yaw_offsets_rad: Sequence[float], centre_en, radius_m: float, k: int) -> list[Candidate]:
-        """As ``candidates``, with the frame compared at every (height, heading) hypothesis: each
-        height above the DEM in ``agls_m`` (the nadir scale) and each heading offset (radians,
+    def candidates_over(self, image: np.ndarray, T_world_camera: np.ndarray, hypotheses: Sequence[tuple[float, float]],
+                        centre_en, radius_m: float, k: int) -> list[Candidate]:
+        """As ``candidates``, with the frame compared at every (height, heading) hypothesis of
+        ``hypotheses``: a height above the DEM (the nadir scale) and a heading offset (radians,
         about the up axis) of the prior camera.  The peaks of all hypotheses compete on their
         NCC score; a peak within the separation (a square, as on one grid) of a better one is
         dropped; each candidate carries the hypothesis it was found at.  With one hypothesis
@@ -260,28 +260,27 @@ class WideRetrieval:
         T_wc = np.asarray(T_world_camera, float)
         n_keep = max(1, cfg.refine_factor) * k
         pooled = []  # (score, e, n, level, side_m, agl, yaw offset)
-        for agl_m in agls_m:
+        for agl_m, yaw in hypotheses:
             side_m = self.compared_side_m(image.shape, agl_m)
             gsd = self.site.grid.gsd_m
             # the coarsest half-octave level with at least descriptor_px pixels across the compared side
             level = max(0, int(np.floor(2.0 * np.log2(side_m / cfg.descriptor_px / gsd))))
             m_per_px = gsd * 2.0 ** (level / 2.0)
             size = int(round(side_m / m_per_px))
-            for yaw in yaw_offsets_rad:
-                T = turned_about_up(T_wc, yaw)
-                coarse = self._scores(level, uav_descriptor(image, self.camera, T, agl_m, side_m, size), e0, n0, radius_m)
-                if coarse is None:
-                    continue
-                scores, E, N = coarse
-                scores = np.where(np.hypot(E[None, :] - e0, N[:, None] - n0) <= radius_m, scores, -1.0)
-                sep = max(1, int(round(cfg.peak_separation * side_m / m_per_px)))
-                for _ in range(n_keep):
-                    i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
-                    if scores[i, j] <= -1.0:
-                        break
-                    pooled.append((float(scores[i, j]), float(E[j]), float(N[i]), level, side_m, sep * m_per_px,
-                                   float(agl_m), float(yaw)))
-                    scores[max(0, i - sep):i + sep + 1, max(0, j - sep):j + sep + 1] = -1.0
+            T = turned_about_up(T_wc, yaw)
+            coarse = self._scores(level, uav_descriptor(image, self.camera, T, agl_m, side_m, size), e0, n0, radius_m)
+            if coarse is None:
+                continue
+            scores, E, N = coarse
+            scores = np.where(np.hypot(E[None, :] - e0, N[:, None] - n0) <= radius_m, scores, -1.0)
+            sep = max(1, int(round(cfg.peak_separation * side_m / m_per_px)))
+            for _ in range(n_keep):
+                i, j = np.unravel_index(int(np.argmax(scores)), scores.shape)
+                if scores[i, j] <= -1.0:
+                    break
+                pooled.append((float(scores[i, j]), float(E[j]), float(N[i]), level, side_m, sep * m_per_px,
+                               float(agl_m), float(yaw)))
+                scores[max(0, i - sep):i + sep + 1, max(0, j - sep):j + sep + 1] = -1.0
         # all hypotheses' peaks, best first; within one hypothesis the grid already kept them apart
         pooled.sort(key=lambda p: -p[0])
         peaks = []

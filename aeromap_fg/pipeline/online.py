@@ -68,16 +68,24 @@ class WideSearchConfig:
     #: a candidate prior's horizontal 1-sigma, in units of the grid spacing it was found on
     candidate_sigma_grid: float = 2.0
     #: heights above the DEM compared: within height_sigma_k x the prior's vertical 1-sigma of
-    #: its own (a dead-reckoned height drifts: f18's was 2-3x the true one; the retrieval's
-    #: scale needs it within about 10 %), one every height_step (a ratio); 0: the prior's only
+    #: its own and within a factor max_agl_ratio of it (the retrieval's scale is a ratio; the
+    #: factor bounds the ladder however large a sigma the prior claims), one every height_step
+    #: (a ratio); 0: the prior's only
     height_sigma_k: float = 3.0
     height_step: float = 1.15
+    max_agl_ratio: float = 3.0
     #: headings compared: within yaw_sigma_k x the prior's heading 1-sigma (at most 180 deg),
-    #: one every yaw_step_deg (the retrieval's NCC holds about 8 deg); 0: the prior's only
+    #: one every yaw_step_deg (about the width of the retrieval's NCC peak in heading); 0: the
+    #: prior's only
     yaw_sigma_k: float = 2.0
     yaw_step_deg: float = 7.0
+    #: at most this many (height, heading) hypotheses per lost frame, the most likely under the
+    #: prior first: each costs one retrieval, and a prior claiming a wide vertical and heading
+    #: uncertainty would otherwise make hundreds
+    max_hypotheses: int = 120
     #: a candidate prior's height above the DEM, as a fraction of the height it was found at:
-    #: DEM-PnP tolerates a prior well below the true height (0.7x), not above it (1.2x fails)
+    #: DEM-PnP recovers from a prior below the true height better than from one above it
+    #: (docs/online_frontend.md)
     candidate_agl_factor: float = 0.85
 
     def __post_init__(self) -> None:
@@ -86,22 +94,25 @@ class WideSearchConfig:
                if not getattr(self, name) > 0]
         bad += [f"{name}={getattr(self, name)!r}" for name in ("height_sigma_k", "yaw_sigma_k")
                 if not getattr(self, name) >= 0]
-        if not self.height_step > 1:
-            bad.append(f"height_step={self.height_step!r}")
-        if not (isinstance(self.candidates, int) and self.candidates >= 1):
-            bad.append(f"candidates={self.candidates!r}")
+        bad += [f"{name}={getattr(self, name)!r}" for name in ("height_step", "max_agl_ratio")
+                if not getattr(self, name) > 1]
+        bad += [f"{name}={getattr(self, name)!r}" for name in ("candidates", "max_hypotheses")
+                if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1)]
         if bad:
             raise ConfigError(f"wide search: {', '.join(bad)} (sigma_k, max_radius_m, candidate_sigma_grid, "
-                              "yaw_step_deg, candidate_agl_factor > 0; height_sigma_k, yaw_sigma_k >= 0; height_step > 1; candidates >= 1)")
+                              "yaw_step_deg, candidate_agl_factor > 0; height_sigma_k, yaw_sigma_k >= 0; "
+                              "height_step, max_agl_ratio > 1; candidates, max_hypotheses >= 1)")
 
     def heights(self, agl_m: float, sigma_up_m: float, min_agl_m: float) -> list[float]:
         """The heights above the DEM compared for a prior ``agl_m`` above it (1-sigma ``sigma_up_m``):
-        ``agl_m x height_step**i`` within the band, the prior's own first."""
+        ``agl_m x height_step**i`` within ``height_sigma_k`` sigma, within a factor ``max_agl_ratio``
+        and at least ``min_agl_m`` (and 1 m), the prior's own first."""
         reach = self.height_sigma_k * sigma_up_m if np.isfinite(sigma_up_m) else 0.0
-        lo, hi = max(agl_m - reach, min_agl_m), agl_m + reach
+        lo = max(agl_m - reach, agl_m / self.max_agl_ratio, min_agl_m, 1.0)
+        hi = min(agl_m + reach, agl_m * self.max_agl_ratio)
         step = np.log(self.height_step)
-        down = int(np.floor(np.log(agl_m / lo) / step)) if lo < agl_m else 0
-        up = int(np.floor(np.log(hi / agl_m) / step))
+        down = int(np.floor(np.log(agl_m / lo) / step + 1e-9)) if lo < agl_m else 0
+        up = int(np.floor(np.log(hi / agl_m) / step + 1e-9)) if hi > agl_m else 0
         return sorted((agl_m * self.height_step ** i for i in range(-down, up + 1)), key=lambda h: abs(h - agl_m))
 
     def yaw_offsets(self, sigma_yaw_rad: float) -> list[float]:
@@ -110,6 +121,19 @@ class WideSearchConfig:
         n = int(np.floor(reach / self.yaw_step_deg + 1e-9))
         offsets = [0.0] + [s * i * self.yaw_step_deg for i in range(1, n + 1) for s in (1, -1)]
         return [float(np.radians(d)) for d in offsets if -180.0 < d <= 180.0]
+
+    def hypotheses(self, agl_m: float, sigma_up_m: float, sigma_yaw_rad: float,
+                   min_agl_m: float) -> list[tuple[float, float]]:
+        """The (height above the DEM, heading offset in radians) pairs compared: every ``heights``
+        with every ``yaw_offsets``, nearest the prior in its own sigmas first (the prior's own
+        first), at most ``max_hypotheses``."""
+        def sigmas(x: float, sigma: float) -> float:
+            return x / sigma if x and np.isfinite(sigma) and sigma > 0 else 0.0
+
+        pairs = [(h, y) for h in self.heights(agl_m, sigma_up_m, min_agl_m) for y in self.yaw_offsets(sigma_yaw_rad)]
+        # a stable sort: among equally likely pairs the ladders' own order (the smaller offset first)
+        pairs.sort(key=lambda p: sigmas(p[0] - agl_m, sigma_up_m) ** 2 + sigmas(p[1], sigma_yaw_rad) ** 2)
+        return pairs[:self.max_hypotheses]
 
     @classmethod
     def from_dict(cls, values: dict) -> "WideSearchConfig":
@@ -263,11 +287,12 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
     ``sigma_k`` sigma of the prior (at most ``max_radius_m``), as priors for ``localizer``.
 
     The frame is compared at the prior's height and heading, and at the others within the
-    prior's uncertainty that ``config`` names (``heights``, ``yaw_offsets``); a candidate's
-    prior takes the height and heading it was found at.  Nothing is searched where the wide
-    radius does not reach past the localizer's own search radius, and candidates inside that
-    radius (ground already searched) are skipped.  ``read``: the frame's image
-    (``flight_image_reader``).
+    prior's uncertainty that ``config`` names (``hypotheses``); a candidate's prior takes the
+    heading it was found at and its height above the ground under it.  Only the ground the
+    localizer already searched is skipped: where the prior's own hypothesis alone is compared
+    and the wide radius does not reach past the localizer's search radius, nothing is searched,
+    and the prior's own hypothesis's candidates inside that radius are dropped.  ``read``: the
+    frame's image (``flight_image_reader``).
     """
     from aeromap_fg.backend.base import Estimator
     from aeromap_fg.baselines.retrieval import WideRetrieval, turned_about_up
@@ -280,28 +305,29 @@ def flight_wide_fn(flight: "Flight", localizer: "Localizer", config: WideSearchC
         T, P = prior.T_world_body, prior.cov_xi
         narrow = localizer.search_radius_m(T, P)
         radius = min(config.sigma_k * Estimator.horizontal_sigma(T, P), config.max_radius_m)
-        if radius <= narrow:
-            return []
         e0, n0, u0 = (float(x) for x in T[:3, 3])
         agl = u0 - localizer.ground_height(e0, n0)
         if agl <= 1.0:
+            return []
+        R = T[:3, :3]
+        C = R @ P[3:, 3:] @ R.T  # world-frame position covariance
+        W = R @ P[:3, :3] @ R.T  # world-frame rotation covariance: [2, 2] is the heading's
+        hypotheses = config.hypotheses(agl, float(np.sqrt(max(C[2, 2], 0.0))), float(np.sqrt(max(W[2, 2], 0.0))),
+                                       float(localizer.config.min_agl_m))
+        own = hypotheses[0]
+        if len(hypotheses) == 1 and radius <= narrow:
             return []
         try:
             image = read(frame)
         except UnreadableImage:
             return []
-        R = T[:3, :3]
-        C = R @ P[3:, 3:] @ R.T  # world-frame position covariance
-        W = R @ P[:3, :3] @ R.T  # world-frame rotation covariance: [2, 2] is the heading's
-        heights = config.heights(agl, float(np.sqrt(max(C[2, 2], 0.0))), float(localizer.config.min_agl_m))
-        yaws = config.yaw_offsets(float(np.sqrt(max(W[2, 2], 0.0))))
         T_wc = T @ localizer.camera.T_body_camera(frame.gimbal_rpy_deg)
         out = []
-        for c in retrieval.candidates_over(image, T_wc, heights, yaws, (e0, n0), radius, config.candidates):
-            if np.hypot(c.e - e0, c.n - n0) <= narrow:
-                continue
+        for c in retrieval.candidates_over(image, T_wc, hypotheses, (e0, n0), radius, config.candidates):
+            if (c.agl_m, c.yaw_offset_rad) == own and np.hypot(c.e - e0, c.n - n0) <= narrow:
+                continue  # the localizer's own search around the prior covered it
             Tc = T.copy()
-            Tc[:3, 3] = (c.e, c.n, u0 + (config.candidate_agl_factor * c.agl_m - agl))
+            Tc[:3, 3] = (c.e, c.n, localizer.ground_height(c.e, c.n) + config.candidate_agl_factor * c.agl_m)
             Tc = turned_about_up(Tc, c.yaw_offset_rad)
             Rc = Tc[:3, :3]
             # the prior's rotation and height uncertainty, the horizontal one from the grid

@@ -113,7 +113,8 @@ def test_the_wide_search_compares_the_heights_and_headings_a_drifted_prior_allow
 
 
 def test_the_height_and_heading_ladders_span_the_prior_s_uncertainty():
-    c = WideSearchConfig(enabled=True, height_sigma_k=3.0, height_step=1.25, yaw_sigma_k=2.0, yaw_step_deg=10.0)
+    c = WideSearchConfig(enabled=True, height_sigma_k=3.0, height_step=1.25, max_agl_ratio=10.0, yaw_sigma_k=2.0,
+                         yaw_step_deg=10.0)
     h = c.heights(400.0, 100.0, 5.0)  # the band 100-700 m
     assert h[0] == 400.0
     assert sorted(h) == pytest.approx([400.0 * 1.25 ** i for i in range(-6, 3)])
@@ -124,9 +125,32 @@ def test_the_height_and_heading_ladders_span_the_prior_s_uncertainty():
     around = np.degrees(c.yaw_offsets(np.radians(150.0)))  # capped at a half turn, +-180 once
     assert len(around) == 36 and len(set(np.round(around % 360.0, 6))) == 36
     assert WideSearchConfig(yaw_sigma_k=0.0).yaw_offsets(np.radians(30.0)) == [0.0]
-    for bad in ({"height_step": 1.0}, {"height_sigma_k": -1.0}, {"yaw_step_deg": 0.0}, {"candidate_agl_factor": 0.0}):
+    for bad in ({"height_step": 1.0}, {"height_sigma_k": -1.0}, {"yaw_step_deg": 0.0}, {"candidate_agl_factor": 0.0},
+                {"max_agl_ratio": 1.0}, {"max_hypotheses": 0}, {"max_hypotheses": 2.5}):
         with pytest.raises(Exception, match="wide search"):
             WideSearchConfig(**bad)
+
+
+def test_the_ladders_are_bounded_by_a_height_ratio_and_a_number_of_hypotheses():
+    """An f18-like prior (385 m above the DEM, 200 m vertical and 19 deg heading 1-sigma) made
+    38 heights down to the localizer's 5 m and 418 retrievals per frame before the bounds."""
+    c = WideSearchConfig(enabled=True, max_agl_ratio=3.0, max_hypotheses=120)
+    h = c.heights(385.0, 200.0, 5.0)
+    assert 385.0 / 3.0 - 1e-6 <= min(h) and max(h) <= 385.0 + 3.0 * 200.0 and len(h) == 14
+    assert len(c.yaw_offsets(np.radians(19.0))) == 11
+    pairs = c.hypotheses(385.0, 200.0, np.radians(19.0), 5.0)
+    assert len(pairs) == 120 and pairs[0] == (385.0, 0.0) and len(set(pairs)) == 120
+    # the most likely under the prior first: the dropped pairs are the farthest in its sigmas
+    d2 = lambda p: ((p[0] - 385.0) / 200.0) ** 2 + (p[1] / np.radians(19.0)) ** 2
+    kept = [d2(p) for p in pairs]
+    dropped = [d2((a, y)) for a in h for y in c.yaw_offsets(np.radians(19.0)) if (a, y) not in pairs]
+    assert kept == sorted(kept) and len(dropped) == 14 * 11 - 120 and min(dropped) >= max(kept)
+    # within the band, the ratio bound acts alone where the sigma reaches further
+    assert WideSearchConfig(max_agl_ratio=1.5).heights(100.0, 1000.0, 5.0) == pytest.approx(
+        sorted([100.0 * 1.15 ** i for i in (-2, -1, 0, 1, 2)], key=lambda a: abs(a - 100.0)))
+    # a localizer that allows any height: the ladder stops at 1 m, not at a division by zero
+    assert min(WideSearchConfig(max_agl_ratio=1e6).heights(2.0, 100.0, 0.0)) >= 1.0
+    assert WideSearchConfig(height_sigma_k=0.0, yaw_sigma_k=0.0).hypotheses(400.0, 100.0, 0.3, 5.0) == [(400.0, 0.0)]
 
 
 def test_a_lost_frame_is_decoded_once_for_all_its_searches(wide_flight):
@@ -199,3 +223,43 @@ def test_the_lost_mode_is_off_by_default_and_then_the_loop_never_searches_wide(w
     online = run_online(make_estimator("ekf", load_backend_config("paper")), initial, steps, f.frames[:3], lambda fr: fr.t,
                         blind, OnlineConfig(latency_s=1.0), progress=False, wide=lambda fr, p: calls.append(fr) or [])
     assert calls == [] and all("search" not in m.extras for m in online.measurements)
+
+
+def test_a_candidate_s_prior_is_its_height_above_its_own_ground_and_only_the_prior_s_own_ground_is_skipped(monkeypatch):
+    """A 10 % slope: 1 km from the prior the ground is 100 m higher.  A candidate's prior height
+    is the height it was found at above the ground under it; within the localizer's own search
+    radius only the prior's own hypothesis was searched, so a candidate there at another height
+    is kept, and the ladders search even where the wide radius does not pass the narrow one."""
+    from types import SimpleNamespace
+
+    import aeromap_fg.baselines.retrieval as retrieval
+    from aeromap_fg.baselines.retrieval import Candidate
+
+    ground = lambda e, n: 0.1 * e
+    localizer = SimpleNamespace(site=None, search_radius_m=lambda T, P: 150.0, ground_height=ground,
+                                config=SimpleNamespace(min_agl_m=5.0), camera=SimpleNamespace(T_body_camera=lambda g: np.eye(4)))
+    flight = SimpleNamespace(camera=None, read_image=lambda fr: np.zeros((8, 8)))
+    seen = []
+
+    class Fixed:
+        def __init__(self, site, camera):
+            pass
+
+        def candidates_over(self, image, T_wc, hypotheses, centre, radius, k):
+            seen.append((list(hypotheses), radius))
+            own, other = hypotheses[0], hypotheses[1]
+            return [Candidate(1000.0, 0.0, 0.9, 10.0, *own), Candidate(50.0, 0.0, 0.8, 10.0, *own),
+                    Candidate(60.0, 0.0, 0.7, 10.0, *other)]
+
+    monkeypatch.setattr(retrieval, "WideRetrieval", Fixed)
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 400.0)  # 400 m above its ground
+    P = np.diag([np.radians(10.0) ** 2] * 3 + [25.0 ** 2] * 2 + [100.0 ** 2])  # 5 x 25 m < the 150 m searched
+    config = WideSearchConfig(enabled=True, candidate_agl_factor=0.85)
+    out = flight_wide_fn(flight, localizer, config)(SimpleNamespace(gimbal_rpy_deg=None), Estimate(0.0, T, P))
+    (hyps, radius), = seen
+    assert radius < 150.0 and len(hyps) > 1 and hyps[0] == (400.0, 0.0)
+    assert [tuple(Tc[:2, 3]) for Tc, _ in out] == [(1000.0, 0.0), (60.0, 0.0)]  # (50, 0) at the prior's own: searched
+    far, near = (Tc[2, 3] for Tc, _ in out)
+    assert far == pytest.approx(ground(1000.0, 0.0) + 0.85 * 400.0)  # 100 m of slope: not the prior's ground
+    assert near == pytest.approx(ground(60.0, 0.0) + 0.85 * hyps[1][0])
