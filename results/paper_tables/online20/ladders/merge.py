@@ -62,4 +62,4 @@ if diagnosed:
                         "the change measured here, so they are not held out for it; the held-out evidence is the other "
                         "flights. The pooled rows include them.\n\n## Continuous trajectories", 1)
 (out / "paper_tables_online.md").write_text(page)
-print("merged", {r["commit"]: len(r["flights"]) for r in summary["runs"]})
+print("merged", [(r["commit"], len(r["flights"])) for r in summary["runs"]])
