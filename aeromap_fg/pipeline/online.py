@@ -97,7 +97,8 @@ class WideSearchConfig:
         bad += [f"{name}={getattr(self, name)!r}" for name in ("height_step", "max_agl_ratio")
                 if not getattr(self, name) > 1]
         bad += [f"{name}={getattr(self, name)!r}" for name in ("candidates", "max_hypotheses")
-                if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1)]
+                if not (isinstance(getattr(self, name), int) and not isinstance(getattr(self, name), bool)
+                        and getattr(self, name) >= 1)]
         if bad:
             raise ConfigError(f"wide search: {', '.join(bad)} (sigma_k, max_radius_m, candidate_sigma_grid, "
                               "yaw_step_deg, candidate_agl_factor > 0; height_sigma_k, yaw_sigma_k >= 0; "

@@ -309,6 +309,13 @@ def test_validity_at_match_points_is_the_tile_mask(relief_world):
         kt = np.vstack([kt, edges])
         expected = tile.valid_mask[kt[:, 1], kt[:, 0]]
         assert 0 < expected.sum() < len(kt) and np.array_equal(tile.valid_at(kt), expected)
+        # an independent reference (the mask is built on valid_at): the pixel centre in ENU inside the
+        # map's extent, away from the edge where rounding decides
+        en = tile.tile_px_to_enu(kt.astype(float))
+        inside = (en[:, 0] >= e_min) & (en[:, 0] <= e_max) & (en[:, 1] >= n_min) & (en[:, 1] <= n_max)
+        clear = np.min(np.abs(np.stack([en[:, 0] - e_min, en[:, 0] - e_max, en[:, 1] - n_min, en[:, 1] - n_max])),
+                       axis=0) > 1e-6
+        assert clear.sum() > 4000 and np.array_equal(tile.valid_at(kt)[clear], inside[clear])
 
 
 def test_pnp_threshold_follows_the_matching_resolution(relief_world, camera, relief_frames):

@@ -126,7 +126,8 @@ def test_the_height_and_heading_ladders_span_the_prior_s_uncertainty():
     assert len(around) == 36 and len(set(np.round(around % 360.0, 6))) == 36
     assert WideSearchConfig(yaw_sigma_k=0.0).yaw_offsets(np.radians(30.0)) == [0.0]
     for bad in ({"height_step": 1.0}, {"height_sigma_k": -1.0}, {"yaw_step_deg": 0.0}, {"candidate_agl_factor": 0.0},
-                {"max_agl_ratio": 1.0}, {"max_hypotheses": 0}, {"max_hypotheses": 2.5}):
+                {"max_agl_ratio": 1.0}, {"max_hypotheses": 0}, {"max_hypotheses": 2.5},
+                {"max_hypotheses": True}, {"candidates": True}):
         with pytest.raises(Exception, match="wide search"):
             WideSearchConfig(**bad)
 
